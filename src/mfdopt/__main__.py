@@ -1,0 +1,7 @@
+"""``python -m mfdopt`` runs the command line."""
+
+import sys
+
+from mfdopt.cli import main
+
+sys.exit(main())

@@ -1,0 +1,60 @@
+"""The ``mfdopt`` command.
+
+Each sub-command is a thin wrapper: it parses arguments, calls library
+functions, prints and writes results. Errors that a user can fix
+(:class:`mfdopt.errors.MfdoptError`) end the program with exit code 2 and a
+one-line message, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+
+
+def _cmd_data_check(args: argparse.Namespace) -> int:
+    from mfdopt.identification.labdata import check_files, format_summary
+
+    summaries = check_files(args.files)
+    if args.json:
+        print(json.dumps({"files": summaries}, indent=2))
+    else:
+        for s in summaries:
+            print(format_summary(s))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Build the argument parser of every sub-command."""
+    p = argparse.ArgumentParser(prog="mfdopt", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True)
+
+    data = sub.add_parser("data", help="lab-test data files")
+    data_sub = data.add_subparsers(dest="data_command", required=True)
+    chk = data_sub.add_parser("check", help="validate and summarise lab-test CSV files")
+    chk.add_argument("files", nargs="+", help="lab-test CSV files")
+    chk.add_argument("--json", action="store_true", help="print one JSON object")
+    chk.set_defaults(func=_cmd_data_check)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the console script; returns the exit code."""
+    from mfdopt.errors import MfdoptError
+
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except MfdoptError as exc:
+        print(f"mfdopt: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("mfdopt: interrupted; no partial output was written", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
