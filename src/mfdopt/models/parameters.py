@@ -1,0 +1,324 @@
+"""Device parameter sets: typed, documented plain data with units, bounds and provenance.
+
+A :class:`ParameterSet` holds the SI values of one device model's parameters,
+the bounds an identification may use, the actuation the pressure laws refer
+to, and where the numbers came from. It round-trips through JSON exactly.
+
+Shipped sets live as JSON files next to this module and load by name with
+:func:`load_parameter_set`; a path to a JSON file works the same way.
+
+Actuation-dependent laws (thesis Table 2.2) are affine in the actuation ``u``
+(pressure [Pa] for the MFD, band tension [N] for the BRFD)::
+
+    Fc_fwd(u) = Cc_fwd * u + Fc0_fwd      (thesis: Fc0_fwd = 0)
+    sigma0(u) = alpha_sigma0 * u + sigma0_0
+
+The thesis fixes the intercepts of the friction levels at zero. We keep them
+as parameters (default 0, normally held fixed) so that a test file without an
+actuation column can be fitted with constant levels: gain fixed at 0 and the
+intercept free.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from mfdopt.errors import InputError
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """Metadata of one model parameter.
+
+    Attributes
+    ----------
+    name : str
+        Parameter name, as used in JSON and on the command line.
+    unit : str
+        SI unit; ``"N/u"`` means newton per actuation unit (per Pa or per N).
+    description : str
+        What the parameter means physically.
+    lower, upper : float
+        Default physical bounds used by identification.
+    scale : float
+        Typical magnitude, used to scale the optimisation variables.
+    stage : str
+        Model stage the parameter belongs to ("1", "2", "3", "1-3").
+    """
+
+    name: str
+    unit: str
+    description: str
+    lower: float
+    upper: float
+    scale: float
+    stage: str = "1"
+
+
+_INF = float("inf")
+
+#: Parameter specifications shared by the device models, in model order.
+SPECS: dict[str, ParamSpec] = {
+    s.name: s
+    for s in [
+        ParamSpec("Cc_fwd", "N/u", "Coulomb level gain, forward sliding", 0.0, _INF, 1e-3),
+        ParamSpec("Cc_bwd", "N/u", "Coulomb level gain, backward sliding", 0.0, _INF, 1e-3),
+        ParamSpec("Cs_fwd", "N/u", "static (Stribeck peak) level gain, forward", 0.0, _INF, 1e-3),
+        ParamSpec("Cs_bwd", "N/u", "static (Stribeck peak) level gain, backward", 0.0, _INF, 1e-3),
+        ParamSpec("Fc0_fwd", "N", "Coulomb level at zero actuation, forward", 0.0, _INF, 1e3),
+        ParamSpec("Fc0_bwd", "N", "Coulomb level at zero actuation, backward", 0.0, _INF, 1e3),
+        ParamSpec("Fs0_fwd", "N", "static level at zero actuation, forward", 0.0, _INF, 1e3),
+        ParamSpec("Fs0_bwd", "N", "static level at zero actuation, backward", 0.0, _INF, 1e3),
+        ParamSpec("alpha_sigma0", "N/m/u", "bristle stiffness gain with actuation", 0.0, _INF, 1.0),
+        ParamSpec("sigma0_0", "N/m", "bristle stiffness at zero actuation", 1e2, 1e10, 1e6),
+        ParamSpec("sigma1", "N s/m", "bristle micro-damping", 0.0, 1e7, 1e3),
+        ParamSpec("sigma2", "N s/m", "viscous friction", 0.0, 1e7, 1e3),
+        ParamSpec("vs", "m/s", "Stribeck velocity", 1e-5, 1.0, 1e-2),
+        ParamSpec("k2", "N/m", "stage-2 stiffness: shoes stuck to the drum", 0.0, 1e10, 1e5, "2"),
+        ParamSpec("d2", "m", "stage-2 travel: width of the anchor-pin gap", 1e-6, 0.2, 1e-3, "2"),
+        ParamSpec("k3", "N/m", "stage-3 stiffness: shoe on the anchor pin", 1e2, 1e10, 1e6, "3"),
+        ParamSpec("d3", "m", "stage-3 travel before sliding resumes", 1e-6, 0.2, 1e-3, "3"),
+        ParamSpec("gamma1", "1/m", "transition sharpness (Richards rate)", 10.0, 1e6, 1e3, "1-3"),
+        ParamSpec("gamma2", "-", "transition asymmetry (Richards exponent)", 0.05, 20.0, 1.0, "1-3"),
+    ]
+}
+
+#: Parameters of each device model, in the order of the model's parameter vector.
+MODEL_PARAMS: dict[str, tuple[str, ...]] = {
+    "coulomb": ("Cc_fwd", "Cc_bwd", "Fc0_fwd", "Fc0_bwd", "sigma2"),
+    "lugre": tuple(list(SPECS)[:13]),
+    "mfd3": tuple(SPECS),
+}
+
+#: Actuation kinds and their SI unit.
+ACTUATION_UNITS = {"pressure": "Pa", "tension": "N", "none": "-"}
+
+
+@dataclass(frozen=True)
+class Provenance:
+    """Where a parameter set came from.
+
+    Attributes
+    ----------
+    source : str
+        Document, data set or study that produced the numbers.
+    method : str
+        How they were obtained (chosen, scaled, identified by ...).
+    date : str
+        ISO date.
+    representative : bool
+        True when the values are our own representative choice, not a
+        measurement or a published table.
+    notes : str
+        Anything a user must know to use the set correctly.
+    """
+
+    source: str
+    method: str
+    date: str
+    representative: bool = False
+    notes: str = ""
+
+
+@dataclass(frozen=True)
+class ParameterSet:
+    """Values of one device model's parameters, in SI.
+
+    Attributes
+    ----------
+    name : str
+        Set name, e.g. ``"mfd-prototype"``.
+    model : str
+        Device model: ``"mfd3"``, ``"lugre"`` or ``"coulomb"``.
+    values : dict of str to float
+        Parameter values [SI, see :data:`SPECS` units].
+    actuation_kind : str
+        ``"pressure"`` [Pa], ``"tension"`` [N] or ``"none"``.
+    actuation_max : float
+        Largest actuation the device accepts [Pa or N]; 0 when ``"none"``.
+    actuation_nominal : float
+        Actuation at which a set fitted with constant levels is valid [Pa or N].
+    bounds : dict of str to (float, float)
+        Bounds overriding the defaults of :data:`SPECS`.
+    provenance : Provenance
+        Where the numbers came from.
+    uncertainty : dict
+        Optional standard errors and intervals from identification.
+    """
+
+    name: str
+    model: str
+    values: dict[str, float]
+    actuation_kind: str
+    actuation_max: float
+    provenance: Provenance
+    actuation_nominal: float = 0.0
+    bounds: dict[str, tuple[float, float]] = field(default_factory=dict)
+    uncertainty: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.model not in MODEL_PARAMS:
+            raise InputError(
+                f"parameter set {self.name!r}: unknown model {self.model!r}; "
+                f"use one of {', '.join(MODEL_PARAMS)}"
+            )
+        names = MODEL_PARAMS[self.model]
+        missing = [n for n in names if n not in self.values]
+        if missing:
+            raise InputError(
+                f"parameter set {self.name!r}: missing parameter(s) {', '.join(missing)} "
+                f"for model {self.model}"
+            )
+        extra = [n for n in self.values if n not in names]
+        if extra:
+            raise InputError(
+                f"parameter set {self.name!r}: unknown parameter(s) {', '.join(extra)} "
+                f"for model {self.model}; known: {', '.join(names)}"
+            )
+        if self.actuation_kind not in ACTUATION_UNITS:
+            raise InputError(
+                f"parameter set {self.name!r}: actuation kind {self.actuation_kind!r} unknown; "
+                f"use pressure, tension or none"
+            )
+        for n in names:
+            lo, hi = self.bound(n)
+            v = float(self.values[n])
+            if not (lo <= v <= hi):
+                raise InputError(
+                    f"parameter set {self.name!r}: {n} = {v:g} {SPECS[n].unit} is outside its "
+                    f"bounds [{lo:g}, {hi:g}]; fix the value or the bounds"
+                )
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Parameter names in model order."""
+        return MODEL_PARAMS[self.model]
+
+    def vector(self) -> list[float]:
+        """Parameter values as a list in model order [SI]."""
+        return [float(self.values[n]) for n in self.names]
+
+    def bound(self, name: str) -> tuple[float, float]:
+        """Bounds of one parameter: the set's override or the default [SI]."""
+        if name in self.bounds:
+            lo, hi = self.bounds[name]
+            return float(lo), float(hi)
+        return SPECS[name].lower, SPECS[name].upper
+
+    def with_values(self, **values: float) -> ParameterSet:
+        """Copy with some values replaced."""
+        return replace(self, values={**self.values, **{k: float(v) for k, v in values.items()}})
+
+    def to_dict(self) -> dict:
+        """JSON-able dictionary; units are written beside the values for readers."""
+        return {
+            "name": self.name,
+            "model": self.model,
+            "actuation": {
+                "kind": self.actuation_kind,
+                "unit": ACTUATION_UNITS[self.actuation_kind],
+                "max": self.actuation_max,
+                "nominal": self.actuation_nominal,
+            },
+            "values": {n: float(self.values[n]) for n in self.names},
+            "units": {n: SPECS[n].unit for n in self.names},
+            "bounds": {n: list(b) for n, b in self.bounds.items()},
+            "provenance": {
+                "source": self.provenance.source,
+                "method": self.provenance.method,
+                "date": self.provenance.date,
+                "representative": self.provenance.representative,
+                "notes": self.provenance.notes,
+            },
+            "uncertainty": self.uncertainty,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict, *, origin: str = "<dict>") -> ParameterSet:
+        """Build from :meth:`to_dict` output; ``origin`` names the file in errors."""
+        try:
+            act = d.get("actuation", {})
+            prov = d.get("provenance", {})
+            return cls(
+                name=str(d["name"]),
+                model=str(d["model"]),
+                values={k: float(v) for k, v in d["values"].items()},
+                actuation_kind=str(act.get("kind", "none")),
+                actuation_max=float(act.get("max", 0.0)),
+                actuation_nominal=float(act.get("nominal", 0.0)),
+                bounds={k: (float(v[0]), float(v[1])) for k, v in d.get("bounds", {}).items()},
+                provenance=Provenance(
+                    source=str(prov.get("source", "")),
+                    method=str(prov.get("method", "")),
+                    date=str(prov.get("date", "")),
+                    representative=bool(prov.get("representative", False)),
+                    notes=str(prov.get("notes", "")),
+                ),
+                uncertainty=dict(d.get("uncertainty", {})),
+            )
+        except KeyError as exc:
+            raise InputError(f"{origin}: missing key {exc.args[0]!r} in parameter set") from None
+        except (TypeError, ValueError) as exc:
+            if isinstance(exc, InputError):
+                raise InputError(f"{origin}: {exc}") from None
+            raise InputError(f"{origin}: malformed parameter set ({exc})") from None
+
+
+PARAMSET_DIR = Path(__file__).with_name("paramsets")
+
+
+def available_parameter_sets() -> list[str]:
+    """Names of the shipped parameter sets."""
+    return sorted(p.stem for p in PARAMSET_DIR.glob("*.json"))
+
+
+def load_parameter_set(name_or_path: str | os.PathLike) -> ParameterSet:
+    """Load a shipped set by name, or a JSON file by path.
+
+    Parameters
+    ----------
+    name_or_path : str or path
+        A shipped name (see :func:`available_parameter_sets`) or a JSON file.
+    """
+    p = Path(name_or_path)
+    if p.suffix != ".json" and not p.exists():
+        candidate = PARAMSET_DIR / f"{name_or_path}.json"
+        if not candidate.exists():
+            raise InputError(
+                f"unknown parameter set {str(name_or_path)!r}; use a JSON file or one of "
+                f"{', '.join(available_parameter_sets())}"
+            )
+        p = candidate
+    if not p.exists():
+        raise InputError(f"{p}: parameter file not found")
+    try:
+        d = json.loads(p.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{p}: not valid JSON ({exc}); fix or regenerate the file") from None
+    if not isinstance(d, dict):
+        raise InputError(f"{p}: a parameter file must hold one JSON object")
+    return ParameterSet.from_dict(d, origin=str(p))
+
+
+def write_json_atomic(obj: object, path: str | os.PathLike) -> None:
+    """Write JSON to ``path`` through a temporary file and a rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            json.dump(obj, f, indent=2)
+            f.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def save_parameter_set(ps: ParameterSet, path: str | os.PathLike) -> None:
+    """Write a parameter set as JSON, atomically."""
+    write_json_atomic(ps.to_dict(), path)
