@@ -83,7 +83,7 @@ SPECS: dict[str, ParamSpec] = {
         ParamSpec("k3", "N/m", "stage-3 stiffness: shoe on the anchor pin", 1e2, 1e10, 1e6, "3"),
         ParamSpec("d3", "m", "stage-3 travel before sliding resumes", 1e-6, 0.2, 1e-3, "3"),
         ParamSpec("gamma1", "1/m", "transition sharpness (Richards rate)", 10.0, 1e6, 1e3, "1-3"),
-        ParamSpec("gamma2", "-", "transition asymmetry (Richards exponent)", 0.05, 20.0, 1.0, "1-3"),
+        ParamSpec("gamma2", "-", "transition asymmetry (Richards exponent)", 0.05, 20, 1.0, "1-3"),
     ]
 }
 

@@ -26,7 +26,8 @@ def _functions(model: DeviceModel) -> tuple[ca.Function, ca.Function, ca.Functio
     th = ca.SX.sym("theta", model.np)
     zdot = ca.Function("zdot", [z, v, th, u], [model.zdot(z, v, th, u)])
     force = ca.Function("force", [z, x, v, latch, th, u], [model.force(z, x, v, latch, th, u)])
-    rev = ca.Function("rev", [z, x, v, latch, th, u, nd], [model.on_reversal(z, x, v, latch, th, u, nd)])
+    new_latch = model.on_reversal(z, x, v, latch, th, u, nd)
+    rev = ca.Function("rev", [z, x, v, latch, th, u, nd], [new_latch])
     return zdot, force, rev
 
 
@@ -69,10 +70,9 @@ def reference_device_response(
     v0 = float(velocity(np.array([t0]))[0])
     d = 1.0 if v0 >= 0 else -1.0
     # same initial state as the fixed-step simulator
-    init = ca.Function(
-        "init", *_init_io(model)
-    )
-    state0 = np.asarray(init(float(displacement(np.array([t0]))[0]), f0, d, actuation, theta)).ravel()
+    init = ca.Function("init", *_init_io(model))
+    x_start = float(displacement(np.array([t0]))[0])
+    state0 = np.asarray(init(x_start, f0, d, actuation, theta)).ravel()
     nz = model.nz
     z = state0[:nz]
     latch = state0[nz:]
