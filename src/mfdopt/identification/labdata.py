@@ -1,0 +1,713 @@
+"""Lab-test CSV files: read, validate, convert to SI, write, summarise.
+
+A lab-test file is a comma-separated table with one header line of
+unit-suffixed column names (``time_s, displacement_in, force_kip, ...``),
+optionally preceded by ``# key: value`` comment lines. The schema is documented
+in ``data/SCHEMA.md``. Readers convert every quantity to SI with the factor
+tables of :mod:`mfdopt.units`; nothing downstream sees a file unit.
+
+Files from test machines are messy, so the reader tolerates a UTF-8 byte-order
+mark, CRLF line endings, spaces around names and cells, extra columns, blank
+lines and comment lines. Everything else that is wrong raises
+:class:`mfdopt.errors.InputError` with one line naming the file, the line
+(1-based, counting header and comment lines, as a text editor shows it) or the
+column, and what to do about it.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import re
+import tempfile
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from mfdopt import units
+from mfdopt.errors import InputError
+from mfdopt.simulate.reversals import find_reversals
+
+__all__ = [
+    "LabTest",
+    "check_files",
+    "format_summary",
+    "read_lab_csv",
+    "write_lab_csv",
+]
+
+_TENSION = {k: units.FORCE[k] for k in ("lbf", "N")}
+
+#: column-name prefix -> (quantity, factor table to SI); longest prefix first so that
+#: ``friction_force_`` wins over ``force_``
+_PREFIXES: tuple[tuple[str, str, Mapping[str, float]], ...] = (
+    ("friction_force_", "force", units.FORCE),
+    ("displacement_", "displacement", units.LENGTH),
+    ("velocity_", "velocity", units.VELOCITY),
+    ("pressure_", "pressure", units.PRESSURE),
+    ("tension_", "tension", _TENSION),
+    ("force_", "force", units.FORCE),
+    ("time_", "time", units.TIME),
+)
+_BARE_NAMES = {p[:-1]: (q, t, p) for p, q, t in _PREFIXES}
+_REQUIRED = ("time", "displacement", "force")
+_ACTUATION = ("pressure", "tension")
+_SI_UNIT = {"pressure": "Pa", "tension": "N"}
+#: absolute floor of the header-constant/column agreement test: a sensor-level
+#: offset that should never count as a disagreement
+_ACTUATION_ATOL = {"pressure": units.PSI, "tension": units.LBF}  # [Pa], [N]
+_ACTUATION_RTOL = 0.05
+
+# strict decimal numbers only: no nan/inf words, no underscores, no non-ASCII digits
+_NUM = r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?"
+_NUMBER = re.compile(_NUM, re.ASCII)
+_COLUMN = re.compile(rf"(?:{_NUM}\n)*{_NUM}", re.ASCII)
+_NONFINITE_WORDS = {
+    s + w
+    for s in ("", "+", "-")
+    for w in ("nan", "inf", "infinity", "1.#inf", "1.#ind", "1.#qnan")
+}
+_META = re.compile(r"#\s*([A-Za-z_][A-Za-z0-9_.\-]*)\s*:\s*(.*?)\s*$")
+_TRUE = {"true", "yes", "1", "on"}
+
+
+@dataclass(frozen=True, eq=False)
+class LabTest:
+    """One displacement-driven lab test, in SI units.
+
+    Arrays are one-dimensional, of equal length and read-only.
+
+    Attributes
+    ----------
+    path : str
+        File path as given to the reader (or ``""`` for a test built in memory).
+    time : array [s]
+        Sample times, strictly increasing.
+    displacement : array [m]
+        Device stroke.
+    force : array [N]
+        Measured device (friction) force.
+    velocity : array [m/s] or None
+        Measured stroke velocity, None if the file has no velocity column.
+    actuation_kind : {"pressure", "tension"} or None
+        What sets the friction force: hydraulic pressure (MFD) or band tension (BRFD).
+    actuation : array [Pa] or [N], or None
+        Actuation per sample; a header constant is broadcast to every sample.
+    metadata : dict of str to str
+        ``# key: value`` header lines other than actuation constants.
+    units : dict of str to str
+        Unit found in the file for each quantity, e.g. ``{"displacement": "in"}``.
+    """
+
+    path: str
+    time: np.ndarray
+    displacement: np.ndarray
+    force: np.ndarray
+    velocity: np.ndarray | None = None
+    actuation_kind: str | None = None
+    actuation: np.ndarray | None = None
+    metadata: dict[str, str] = field(default_factory=dict)
+    units: dict[str, str] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        n = None
+        for name in ("time", "displacement", "force", "velocity", "actuation"):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            arr = np.array(value, dtype=float)
+            if arr.ndim != 1:
+                raise InputError(f"LabTest.{name} must be one-dimensional, got shape {arr.shape}")
+            if n is None:
+                n = arr.size
+            elif arr.size != n:
+                raise InputError(
+                    f"LabTest.{name} has {arr.size} samples but time has {n}; "
+                    "give every array the same length"
+                )
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+        if (self.actuation is None) != (self.actuation_kind is None):
+            raise InputError("LabTest.actuation and actuation_kind must be given together")
+        if self.actuation_kind not in (None, *_ACTUATION):
+            raise InputError(
+                f"LabTest.actuation_kind is {self.actuation_kind!r}; use 'pressure', "
+                "'tension' or None"
+            )
+        object.__setattr__(self, "metadata", {str(k): str(v) for k, v in self.metadata.items()})
+        object.__setattr__(self, "units", {str(k): str(v) for k, v in self.units.items()})
+
+    @property
+    def n(self) -> int:
+        """Number of samples."""
+        return int(self.time.size)
+
+    @property
+    def dt(self) -> float:
+        """Median sampling step [s]."""
+        return float(np.median(np.diff(self.time))) if self.n > 1 else math.nan
+
+    @property
+    def rate_hz(self) -> float:
+        """Sampling rate from the median step [Hz]."""
+        return 1.0 / self.dt
+
+    @property
+    def duration(self) -> float:
+        """Time from the first to the last sample [s]."""
+        return float(self.time[-1] - self.time[0]) if self.n else 0.0
+
+    @property
+    def is_synthetic(self) -> bool:
+        """True if the header says ``# synthetic: true`` or the file name contains "synthetic"."""
+        flag = self.metadata.get("synthetic", "").strip().lower() in _TRUE
+        return flag or "synthetic" in Path(self.path).name.lower()
+
+
+# --------------------------------------------------------------------------- reading
+
+
+def _known(prefix: str, table: Mapping[str, float]) -> str:
+    return ", ".join(prefix + u for u in table)
+
+
+def _classify(name: str, where: str, path: str) -> tuple[str, str, float] | None:
+    """Quantity, unit and SI factor of a column (or header key) name, None if extra."""
+    low = name.lower()
+    if low in _BARE_NAMES:
+        _, table, prefix = _BARE_NAMES[low]
+        raise InputError(
+            f"{path}: {where} {name!r} has no unit suffix; rename it to one of "
+            f"{_known(prefix, table)}"
+        )
+    for prefix, quantity, table in _PREFIXES:
+        if low.startswith(prefix):
+            suffix = name[len(prefix) :]
+            if suffix in table:
+                return quantity, suffix, table[suffix]
+            hint = [u for u in table if u.lower() == suffix.lower()]
+            did = f" (did you mean {prefix}{hint[0]}?)" if hint else ""
+            raise InputError(
+                f"{path}: {where} {name!r} has unknown unit {suffix!r}{did}; "
+                f"known: {_known(prefix, table)}"
+            )
+    return None
+
+
+def _decode(path: str) -> str:
+    try:
+        raw = Path(path).read_bytes()
+    except FileNotFoundError:
+        raise InputError(f"{path}: file not found; check the path") from None
+    except IsADirectoryError:
+        raise InputError(f"{path}: is a directory, not a CSV file; give the file path") from None
+    except OSError as exc:
+        msg = f"{path}: cannot read the file ({exc.strerror}); check the path and permissions"
+        raise InputError(msg) from None
+    if not raw.strip():
+        raise InputError(f"{path}: file is empty; export the test data again")
+    if raw.startswith((b"\xff\xfe", b"\xfe\xff")):
+        raise InputError(
+            f"{path}: UTF-16 text (byte-order mark at byte 0); save the file as UTF-8 "
+            "comma-separated text"
+        )
+    nul = raw.find(b"\x00")
+    if nul >= 0:
+        line = raw.count(b"\n", 0, nul) + 1
+        raise InputError(
+            f"{path}: binary file (NUL byte at line {line}, byte {nul}); "
+            "export the data as a UTF-8 comma-separated text file"
+        )
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = raw.count(b"\n", 0, exc.start) + 1
+        raise InputError(
+            f"{path}: not UTF-8 text (byte 0x{raw[exc.start]:02x} at line {line}, "
+            f"byte {exc.start}); export the data as a UTF-8 comma-separated text file"
+        ) from None
+    if not text.strip():
+        raise InputError(f"{path}: file is empty; export the test data again")
+    return text
+
+
+def _split_lines(text: str) -> list[str]:
+    if "\n" not in text and "\r" in text:  # classic Mac line endings
+        return text.split("\r")
+    return [s[:-1] if s.endswith("\r") else s for s in text.split("\n")]
+
+
+def _header_constant(
+    key: str, value: str, lineno: int, path: str
+) -> tuple[str, str, float] | None:
+    """Actuation constant of a ``# pressure_psi: 500`` line, None for plain metadata."""
+    low = key.lower()
+    if not (low in _ACTUATION or low.startswith(tuple(k + "_" for k in _ACTUATION))):
+        return None
+    quantity, unit, factor = _classify(key, f"line {lineno}: header key", path)  # type: ignore[misc]
+    if not _NUMBER.fullmatch(value):
+        raise InputError(
+            f"{path}: line {lineno}: header '# {key}: {value}' must be a plain number "
+            f"in {unit}; write e.g. '# {key}: 500'"
+        )
+    si = float(value) * factor
+    if not math.isfinite(si):
+        raise InputError(f"{path}: line {lineno}: header '# {key}' overflows; check the value")
+    if si < 0:
+        raise InputError(
+            f"{path}: line {lineno}: header '# {key}: {value}' is negative; "
+            f"{quantity} must be >= 0, fix the sign or the sensor offset"
+        )
+    return quantity, unit, si
+
+
+def _cell_problem(text: str) -> str:
+    if text == "":
+        return "empty cell; fill in the value or delete the row"
+    if text.lower() in _NONFINITE_WORDS:
+        return (
+            f"{text!r} is NaN or inf, not a measured value; fill in the value or delete the row"
+        )
+    if _NUMBER.fullmatch(text):
+        return f"{text!r} overflows to inf; check the value and its unit"
+    shown = text if len(text) <= 40 else text[:37] + "..."
+    return f"text {shown!r} is not a number; write a plain decimal number or delete the row"
+
+
+def read_lab_csv(path, *, min_samples: int = 20, max_gap_factor: float = 1.5) -> LabTest:
+    """Read and validate a lab-test CSV file, converting every column to SI.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The CSV file; the schema is in ``data/SCHEMA.md``.
+    min_samples : int, optional
+        Fewest data rows accepted (at least 2).
+    max_gap_factor : float, optional
+        A time step larger than this factor times the median step [-] is a gap
+        in sampling and an error (must be > 1).
+
+    Returns
+    -------
+    LabTest
+        Time [s], displacement [m], force [N], optional velocity [m/s] and
+        actuation ([Pa] pressure or [N] band tension), header metadata and the
+        file units.
+
+    Raises
+    ------
+    InputError
+        One line naming the file, the line or column, and the fix.
+    """
+    path = os.fspath(path)
+    if isinstance(path, bytes):
+        path = os.fsdecode(path)
+    if int(min_samples) < 2:
+        raise InputError(f"min_samples={min_samples} must be at least 2")
+    if not max_gap_factor > 1:
+        raise InputError(f"max_gap_factor={max_gap_factor} must be greater than 1")
+    lines = _split_lines(_decode(path))
+
+    # ---- comment header, header line, data lines
+    metadata: dict[str, str] = {}
+    constants: dict[str, tuple[str, float, int, str]] = {}  # kind -> (unit, SI, line, key)
+    header: list[str] | None = None
+    header_line = 0
+    data_text: list[str] = []
+    data_lineno: list[int] = []
+    for i, line in enumerate(lines, start=1):
+        stripped = line.strip()
+        if not stripped:
+            continue
+        if stripped.startswith("#"):
+            if header is not None:
+                continue  # comments inside the data carry no metadata
+            m = _META.fullmatch(stripped)
+            if not m:
+                continue
+            key, value = m.group(1), m.group(2)
+            const = _header_constant(key, value, i, path)
+            if const is None:
+                metadata[key] = value
+                continue
+            kind, unit, si = const
+            if kind in constants:
+                raise InputError(
+                    f"{path}: line {i}: {kind} is already given at line {constants[kind][2]}; "
+                    "keep one header line"
+                )
+            constants[kind] = (unit, si, i, key)
+            continue
+        if header is None:
+            # names quoted after a space keep their quotes in the csv module; drop them
+            header = [c.strip().strip('"').strip() for c in next(csv.reader([line]))]
+            header_line = i
+        elif stripped[0] == "," and not stripped.replace(",", "").strip():
+            continue  # ",,,," lines that spreadsheets leave at the end
+        else:
+            data_text.append(line)
+            data_lineno.append(i)
+    if header is None:
+        raise InputError(
+            f"{path}: no header line, only comments; add a header such as "
+            "'time_s,displacement_m,force_N'"
+        )
+
+    # ---- columns
+    if len(header) == 1 and (";" in header[0] or "\t" in header[0]):
+        sep = "';'" if ";" in header[0] else "tab"
+        raise InputError(
+            f"{path}: line {header_line}: columns are separated by {sep}; "
+            "re-export with commas as separators and '.' as the decimal mark"
+        )
+    if any(header) and all(_NUMBER.fullmatch(c) for c in header if c):
+        raise InputError(
+            f"{path}: line {header_line} looks like data, not a header; add a header line "
+            "such as 'time_s,displacement_m,force_N' before it"
+        )
+    seen: dict[str, int] = {}
+    columns: dict[str, tuple[int, str, str, float]] = {}  # quantity -> (index, name, unit, f)
+    for j, name in enumerate(header):
+        if not name:
+            continue  # unnamed column, e.g. from a trailing comma
+        if name in seen:
+            raise InputError(
+                f"{path}: line {header_line}: column {name!r} appears twice (columns "
+                f"{seen[name] + 1} and {j + 1}); delete or rename one"
+            )
+        seen[name] = j
+        cls = _classify(name, f"line {header_line}: column", path)
+        if cls is None:
+            continue  # extra column, ignored
+        quantity, unit, factor = cls
+        if quantity in columns:
+            other = columns[quantity][1]
+            raise InputError(
+                f"{path}: line {header_line}: columns {other!r} and {name!r} are both "
+                f"{quantity}; keep exactly one {quantity} column"
+            )
+        columns[quantity] = (j, name, unit, factor)
+    for quantity in _REQUIRED:
+        if quantity not in columns:
+            _, table, prefix = _BARE_NAMES[quantity]
+            alias = " (or friction_force_*)" if quantity == "force" else ""
+            found = ", ".join(c for c in header if c) or "none"
+            raise InputError(
+                f"{path}: line {header_line}: no {quantity} column (found: {found}); "
+                f"add one of {_known(prefix, table)}{alias}"
+            )
+    kinds = {k for k in _ACTUATION if k in columns} | set(constants)
+    if len(kinds) > 1:
+        given = [f"column {columns[k][1]!r}" for k in _ACTUATION if k in columns]
+        given += [f"header '# {c[3]}' (line {c[2]})" for c in constants.values()]
+        raise InputError(
+            f"{path}: both pressure and tension are given ({', '.join(given)}); "
+            "a test has one actuation, keep only the pressure or only the tension"
+        )
+
+    # ---- rows
+    rows = []
+    linenos = []
+    ncol = len(header)
+    for lineno, fields in zip(data_lineno, csv.reader(data_text), strict=True):
+        if len(fields) != ncol and (
+            len(fields) < ncol or any(f.strip() for f in fields[ncol:])
+        ):
+            raise InputError(
+                f"{path}: line {lineno} has {len(fields)} cells but the header (line "
+                f"{header_line}) has {ncol}; fix the row or delete it"
+            )
+        rows.append(fields)
+        linenos.append(lineno)
+    if not rows:
+        raise InputError(
+            f"{path}: header only, no data rows after line {header_line}; "
+            "export the test with its samples"
+        )
+
+    # ---- strict numbers; report the first bad cell in file order
+    values: dict[str, np.ndarray] = {}
+    first_bad: tuple[int, int, str, str] | None = None  # (row, col, name, problem)
+    for quantity, (j, name, _, factor) in columns.items():
+        cells = [r[j].strip() for r in rows]
+        bad = None
+        # one match over the whole column is fast; locate the bad cell only if it fails
+        if not _COLUMN.fullmatch("\n".join(cells)):
+            bad = next(k for k, c in enumerate(cells) if not _NUMBER.fullmatch(c))
+        if bad is None:
+            arr = np.array(cells, dtype=float)
+            inf = np.flatnonzero(~np.isfinite(arr))
+            bad = int(inf[0]) if inf.size else None
+        if bad is not None:
+            cand = (bad, j, name, _cell_problem(cells[bad]))
+            if first_bad is None or cand[:2] < first_bad[:2]:
+                first_bad = cand
+            continue
+        values[quantity] = arr * factor
+    if first_bad is not None:
+        k, _, name, problem = first_bad
+        raise InputError(f"{path}: line {linenos[k]}, column {name!r}: {problem}")
+
+    n = len(rows)
+    if n < min_samples:
+        raise InputError(
+            f"{path}: only {n} data rows (lines {linenos[0]}-{linenos[-1]}), at least "
+            f"{min_samples} are needed; "
+            "use the complete test record"
+        )
+
+    # ---- time base
+    t = values["time"]
+    tname = columns["time"][1]
+    tu = columns["time"][2]
+    step = np.diff(t)
+    back = np.flatnonzero(step <= 0)
+    if back.size:
+        k = int(back[0]) + 1
+        what = "repeats" if step[k - 1] == 0 else "goes back"
+        jt = columns["time"][0]
+        raise InputError(
+            f"{path}: line {linenos[k]}, column {tname!r}: time {what} "
+            f"({rows[k][jt].strip()} {tu} after {rows[k - 1][jt].strip()} {tu} at line "
+            f"{linenos[k - 1]}); sort the rows by time and remove repeated samples"
+        )
+    med = float(np.median(step))
+    gaps = np.flatnonzero(step > max_gap_factor * med)
+    if gaps.size:
+        k = int(gaps[0]) + 1
+        raise InputError(
+            f"{path}: line {linenos[k]}: gap in sampling, time jumps from {t[k - 1]:.6g} s "
+            f"to {t[k]:.6g} s (step {step[k - 1]:.3g} s, median {med:.3g} s, "
+            f"limit x{max_gap_factor:g}); resample to a uniform step or split the file here"
+        )
+
+    # ---- actuation
+    kind = next(iter(kinds)) if kinds else None
+    actuation = None
+    file_units = {q: c[2] for q, c in columns.items()}
+    if kind is not None:
+        if kind in columns:
+            j, name, unit, _ = columns[kind]
+            actuation = values[kind]
+            neg = np.flatnonzero(actuation < 0)
+            if neg.size:
+                k = int(neg[0])
+                raise InputError(
+                    f"{path}: line {linenos[k]}, column {name!r}: negative {kind} "
+                    f"{rows[k][j].strip()} {unit}; {kind} must be >= 0, "
+                    "fix the sign or the sensor offset"
+                )
+        if kind in constants:
+            cunit, csi, cline, ckey = constants[kind]
+            if actuation is None:
+                actuation = np.full(n, csi)
+                file_units[kind] = cunit
+            else:
+                tol = max(_ACTUATION_RTOL * abs(csi), _ACTUATION_ATOL[kind])
+                off = np.flatnonzero(np.abs(actuation - csi) > tol)
+                if off.size:
+                    k = int(off[0])
+                    j, name, unit, factor = columns[kind]
+                    raise InputError(
+                        f"{path}: line {linenos[k]}, column {name!r}: {kind} "
+                        f"{rows[k][j].strip()} {unit} disagrees with header "
+                        f"'# {ckey}' (line {cline}, {csi / factor:.6g} {unit}) by more than "
+                        f"{_ACTUATION_RTOL:.0%}; remove the header line or the column"
+                    )
+
+    return LabTest(
+        path=path,
+        time=t,
+        displacement=values["displacement"],
+        force=values["force"],
+        velocity=values.get("velocity"),
+        actuation_kind=kind,
+        actuation=actuation,
+        metadata=metadata,
+        units=file_units,
+    )
+
+
+# --------------------------------------------------------------------------- writing
+
+
+def write_lab_csv(test: LabTest, path, *, header: dict[str, str] | None = None) -> None:
+    """Write a lab test as an SI CSV file, atomically.
+
+    Columns are ``time_s, displacement_m, force_N`` and, when present,
+    ``velocity_m_s`` and ``pressure_Pa`` or ``tension_N``. The test's metadata,
+    updated with ``header``, is written first as ``# key: value`` lines. The
+    file is written to a temporary file in the same directory and renamed, so a
+    reader never sees a half-written file. Values are written with the shortest
+    repr that reads back to the same float.
+
+    Parameters
+    ----------
+    test : LabTest
+        The test, SI units: time [s], displacement [m], force [N], velocity [m/s],
+        actuation [Pa] or [N].
+    path : str or path-like
+        Destination file; replaced if it exists.
+    header : dict of str to str, optional
+        Extra or overriding header entries.
+
+    Raises
+    ------
+    InputError
+        If a header key is not a simple name or a value spans several lines.
+    """
+    path = os.fspath(path)
+    meta = dict(test.metadata)
+    meta.update(header or {})
+    head = []
+    for key, value in meta.items():
+        key, value = str(key).strip(), str(value).strip()
+        if not _META.fullmatch(f"# {key}: x"):
+            raise InputError(
+                f"{path}: header key {key!r} is not a simple name; use letters, digits, "
+                "'_', '.', '-'"
+            )
+        if "\n" in value or "\r" in value:
+            raise InputError(f"{path}: header {key!r} spans several lines; write it on one line")
+        head.append(f"# {key}: {value}\n")
+    names = ["time_s", "displacement_m", "force_N"]
+    cols = [test.time, test.displacement, test.force]
+    if test.velocity is not None:
+        names.append("velocity_m_s")
+        cols.append(test.velocity)
+    if test.actuation is not None:
+        names.append(f"{test.actuation_kind}_{_SI_UNIT[test.actuation_kind]}")
+        cols.append(test.actuation)
+    table = np.column_stack(cols).tolist()  # python floats: repr round-trips exactly
+    body = "".join(",".join(map(repr, row)) + "\n" for row in table)
+
+    directory = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=".", suffix=".csv.tmp", dir=directory)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
+            fh.write("".join(head))
+            fh.write(",".join(names) + "\n")
+            fh.write(body)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+# --------------------------------------------------------------------------- summaries
+
+
+def _range(x: np.ndarray) -> list[float]:
+    return [float(np.min(x)), float(np.max(x))]
+
+
+def summarize(test: LabTest) -> dict:
+    """Summary of one lab test as a JSON-able dict of plain numbers and strings.
+
+    Parameters
+    ----------
+    test : LabTest
+        A test read by :func:`read_lab_csv`.
+
+    Returns
+    -------
+    dict
+        ``file``, ``samples``, ``duration_s`` [s], ``rate_hz`` [Hz],
+        ``displacement_range_m`` [m], ``force_range_N`` [N], ``velocity_range_m_s``
+        [m/s] (from the velocity column, else from the gradient of displacement),
+        ``velocity_source``, ``actuation_kind``, ``actuation_range`` [Pa] or [N] or
+        None, ``actuation_unit``, ``reversals`` (turning points of the stroke with
+        a hysteresis of 2 % of its peak-to-peak, at least 1e-5 m), ``synthetic``,
+        ``units`` (file units) and ``metadata``.
+    """
+    if test.velocity is not None:
+        v, vsrc = test.velocity, "column"
+    else:
+        v, vsrc = np.gradient(test.displacement, test.time), "gradient of displacement"
+    threshold = max(0.02 * float(np.ptp(test.displacement)), 1e-5)
+    return {
+        "file": test.path,
+        "samples": test.n,
+        "duration_s": float(test.duration),
+        "rate_hz": float(test.rate_hz),
+        "displacement_range_m": _range(test.displacement),
+        "force_range_N": _range(test.force),
+        "velocity_range_m_s": _range(v),
+        "velocity_source": vsrc,
+        "actuation_kind": test.actuation_kind,
+        "actuation_range": None if test.actuation is None else _range(test.actuation),
+        "actuation_unit": None if test.actuation_kind is None else _SI_UNIT[test.actuation_kind],
+        "reversals": int(find_reversals(test.displacement, threshold).count),
+        "synthetic": bool(test.is_synthetic),
+        "units": dict(test.units),
+        "metadata": dict(test.metadata),
+    }
+
+
+def check_files(paths: Iterable) -> list[dict]:
+    """Read and validate lab-test files and summarise each.
+
+    Parameters
+    ----------
+    paths : iterable of str or path-like
+        CSV files.
+
+    Returns
+    -------
+    list of dict
+        One :func:`summarize` dict per file, in order.
+
+    Raises
+    ------
+    InputError
+        At the first file that does not validate; the message names it.
+    """
+    return [summarize(read_lab_csv(p)) for p in paths]
+
+
+def format_summary(summary: dict) -> str:
+    """Human-readable lines for one :func:`check_files` summary.
+
+    Parameters
+    ----------
+    summary : dict
+        As returned by :func:`summarize`.
+
+    Returns
+    -------
+    str
+        A few lines: samples and rate, then ranges in mm, kN, m/s and MPa or N.
+    """
+    s = summary
+    u = s.get("units", {})
+    dlo, dhi = (1e3 * x for x in s["displacement_range_m"])
+    flo, fhi = (1e-3 * x for x in s["force_range_N"])
+    vlo, vhi = s["velocity_range_m_s"]
+    tag = "  [synthetic]" if s.get("synthetic") else ""
+    lines = [
+        f"{s['file']}: OK{tag}",
+        f"  {s['samples']} samples, {s['duration_s']:.4g} s at {s['rate_hz']:.6g} Hz, "
+        f"{s['reversals']} reversals",
+        f"  displacement {dlo:+.4g} .. {dhi:+.4g} mm   (file: {u.get('displacement', '?')})",
+        f"  force        {flo:+.4g} .. {fhi:+.4g} kN   (file: {u.get('force', '?')})",
+        f"  velocity     {vlo:+.4g} .. {vhi:+.4g} m/s  ({s.get('velocity_source', '')})",
+    ]
+    kind = s.get("actuation_kind")
+    if kind is None:
+        lines.append("  actuation    none")
+    else:
+        alo, ahi = s["actuation_range"]
+        scale, unit = (1e-6, "MPa") if kind == "pressure" else (1.0, "N")
+        lines.append(
+            f"  {kind:<12} {alo * scale:.4g} .. {ahi * scale:.4g} {unit}   "
+            f"(file: {u.get(kind, '?')})"
+        )
+    return "\n".join(lines)
