@@ -80,6 +80,9 @@ class RayleighDamping:
 
     kind = "rayleigh"
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "modes", tuple(self.modes))
+
 
 @dataclass(frozen=True)
 class ModalDamping:
@@ -97,6 +100,10 @@ class ModalDamping:
     ratios: tuple[float, ...] = (0.02,)
 
     kind = "modal"
+
+    def __post_init__(self) -> None:
+        # accept any sequence; store a tuple so the description stays immutable
+        object.__setattr__(self, "ratios", tuple(np.atleast_1d(self.ratios).tolist()))
 
 
 @dataclass(frozen=True)
@@ -454,9 +461,7 @@ def _check_lengths(where: str, **arrays: np.ndarray) -> int:
     sizes = {k: v.size for k, v in arrays.items()}
     if len(set(sizes.values())) > 1:
         detail = ", ".join(f"{v} {k}" for k, v in sizes.items())
-        raise InputError(
-            f"{where}: inconsistent story counts ({detail}); give one value per story"
-        )
+        raise InputError(f"{where}: inconsistent story counts ({detail}); give one value per story")
     return next(iter(sizes.values()))
 
 
@@ -530,7 +535,9 @@ def _matrix(A: object, key: str, unit: str, where: str, n: int | None) -> np.nda
     try:
         a = np.asarray(A, dtype=float)
     except (TypeError, ValueError):
-        raise InputError(f"{where}: matrix {key} must be a square array of numbers [{unit}]") from None
+        raise InputError(
+            f"{where}: matrix {key} must be a square array of numbers [{unit}]"
+        ) from None
     if a.ndim != 2 or a.shape[0] != a.shape[1] or a.shape[0] == 0:
         raise InputError(
             f"{where}: matrix {key} has shape {a.shape}; it must be square (n x n) [{unit}]"

@@ -144,7 +144,9 @@ class DamperPlacement:
             object.__setattr__(self, "angles", (t1, t2))
         elif self.brace == "diagonal":
             if self.angles is not None:
-                raise InputError(f"{where}: angles are for toggle braces; give theta for a diagonal")
+                raise InputError(
+                    f"{where}: angles are for toggle braces; give theta for a diagonal"
+                )
             if self.theta is None:
                 raise InputError(
                     f"{where}: a diagonal brace needs theta [rad] from the horizontal, "
