@@ -60,16 +60,22 @@ partial reversal does. Our decisions [OURS]:
 * **Stage 3** continues from the end of stage 2 with stiffness ``k3``:
   ``F3 = F_b + d_r (k2 g + k3 (s - s_rel - g))`` and blends into stage 1 after
   ``d3``.
+* **Pieces** are held constant outside their own travel range (release up
+  to ``s_rel``, gap over ``[s_rel, s_rel + g]``, anchor from ``s_rel + g``), so
+  neighbouring pieces meet continuously at each corner.
 * **Blends** use the Richards curve ``R(y) = (1 + exp(-gamma1 y))^(-gamma2)``
   (our reading of Eq. 2.14) centred at each stage start, renormalised to be
   exactly 0 at the reversal (``s = 0``), so the force is continuous there:
-  ``F = F_rel + m_a (F2 + m_b (F3 + m_c (F1 - F3) - F2) - F_rel)``.
+  ``F = F_rel + m_a (F2 + m_b (F3 + m_c (F1 - F3) - F2) - F_rel)``. They round
+  the corners between pieces; ``m_c`` hands over to the LuGre force ``F1``.
 * **Friction capacity.** The stuck shoes cannot transmit more than the
-  friction force, so the force in the direction of motion is capped by the
-  LuGre force: ``F = d_r smin(d_r F, d_r F1)``. This makes the stage forces
-  consistent at every pressure (at zero pressure no force builds up in the
-  gap) and makes ``d3`` matter only when ``k2 g + k3 d3`` is below the
-  friction level.
+  friction capacity of the contact, the Stribeck level ``g`` of the new
+  direction: each stage force is capped, ``F_i <- d_r smin(d_r F_i, g)``,
+  before blending. This keeps the stage forces consistent at every pressure
+  (at zero pressure no force builds up in the gap) and makes ``d3`` matter
+  only when ``k2 g + k3 d3`` is below the friction level. The cap uses the
+  steady level, not the LuGre force, because the bristle state still points
+  the old way right after a reversal.
 * **Partial reversal inside stage 2 or 3**: a new reversal latches the current
   force and gap position and the sequence restarts from there; with little
   force held the release is short, and the gap to cross is the part already
@@ -107,7 +113,8 @@ class Smoothing:
         Velocity width of the smooth sign and abs. Default 1e-4 m/s, two
         orders below typical Stribeck velocities (0.01 m/s).
     eps_x : float [m]
-        Travel width of the smooth max and clip. Default 1e-5 m.
+        Travel width of the smooth max and clip. Default 1e-6 m: a corner of a
+        k3 = 4 MN/m anchor stiffness is then rounded by 2 N.
     eps_f : float [-]
         Width of the friction cap relative to the mean Coulomb level.
         Default 1e-3 (a 0.05% bias of the sliding force at most).
@@ -117,7 +124,7 @@ class Smoothing:
     """
 
     eps_v: float = 1e-4
-    eps_x: float = 1e-5
+    eps_x: float = 1e-6
     eps_f: float = 1e-3
     eps_g: float = 1e-3
 
@@ -251,6 +258,42 @@ class DeviceModel:
         r0 = self._richards(-centre, theta)
         return (self._richards(s_pos - centre, theta) - r0) / (1 - r0)
 
+    def capacity(self, v, d_r, theta, u):
+        """Friction capacity [N] of the contact in direction ``d_r``: the Stribeck level."""
+        lv = self.levels(theta, u)
+        p = self.unpack(theta)
+        w = 0.5 * (1 + d_r)
+        fc = w * lv["Fc_fwd"] + (1 - w) * lv["Fc_bwd"]
+        fs = w * lv["Fs_fwd"] + (1 - w) * lv["Fs_bwd"]
+        return fc + (fs - fc) * ca.exp(-((v / p["vs"]) ** 2)) + self.smoothing.eps_g
+
+    def _forces(self, z, x, v, latch, theta, u):
+        """Sliding force ``F1``, the blended force and the capacity of the mfd3 model [N]."""
+        f1 = self.friction_force(z, v, theta, u)
+        p = self.unpack(theta)
+        lv = self.levels(theta, u)
+        f_r, d_r = latch[1], latch[2]
+        s, s_pos, s_rel, f_b, gap = self._stage_geometry(x, latch, theta, u)
+        cap = self.capacity(v, d_r, theta, u)
+        eps_f = self._eps_force(theta, u)
+
+        def capped(f):
+            # stuck shoes transmit at most the friction capacity of the contact
+            return d_r * smin(d_r * f, cap, eps_f)
+
+        # each piece is held constant outside its own travel range, so that the
+        # blends only round the corners and never pull in a far extrapolation
+        eps_x = self.smoothing.eps_x
+        f_rel = capped(f_r + d_r * lv["sigma0"] * smin(s, s_rel, eps_x))
+        f2 = capped(f_b + d_r * p["k2"] * sclip(s - s_rel, 0, gap, eps_x))
+        f3 = capped(f_b + d_r * (p["k2"] * gap + p["k3"] * smax(s - s_rel - gap, 0, eps_x)))
+        m_a = self._blend(s_pos, s_rel, theta)
+        m_b = self._blend(s_pos, s_rel + gap, theta)
+        m_c = self._blend(s_pos, s_rel + gap + p["d3"], theta)
+        g_c = f3 + m_c * (f1 - f3)
+        g_b = f2 + m_b * (g_c - f2)
+        return f1, f_rel + m_a * (g_b - f_rel), cap
+
     def force(self, z, x, v, latch, theta, u):
         """Device force [N] from the state and the inputs.
 
@@ -269,23 +312,9 @@ class DeviceModel:
         u : SX/MX [Pa or N]
             Actuation.
         """
-        f1 = self.friction_force(z, v, theta, u)
         if self.name != "mfd3":
-            return f1
-        p = self.unpack(theta)
-        lv = self.levels(theta, u)
-        x_r, f_r, d_r, q_r = (latch[i] for i in range(4))
-        s, s_pos, s_rel, f_b, gap = self._stage_geometry(x, latch, theta, u)
-        f_rel = f_r + d_r * lv["sigma0"] * s
-        f2 = f_b + d_r * p["k2"] * (s - s_rel)
-        f3 = f_b + d_r * (p["k2"] * gap + p["k3"] * (s - s_rel - gap))
-        m_a = self._blend(s_pos, s_rel, theta)
-        m_b = self._blend(s_pos, s_rel + gap, theta)
-        m_c = self._blend(s_pos, s_rel + gap + p["d3"], theta)
-        g_c = f3 + m_c * (f1 - f3)
-        g_b = f2 + m_b * (g_c - f2)
-        f_stage = f_rel + m_a * (g_b - f_rel)
-        return d_r * smin(d_r * f_stage, d_r * f1, self._eps_force(theta, u))
+            return self.friction_force(z, v, theta, u)
+        return self._forces(z, x, v, latch, theta, u)[1]
 
     def gap_position(self, x, latch, theta, u):
         """Position of the shoes in the anchor-pin gap [m], ``0 <= q <= d2``."""
@@ -294,15 +323,21 @@ class DeviceModel:
         crossed = sclip(s - s_rel, 0, gap, self.smoothing.eps_x)
         return q_r + d_r * crossed
 
-    def stage(self, x, latch, theta, u):
-        """Diagnostic stage number (1 sliding or releasing, 2 gap, 3 anchor pin)."""
+    def stage(self, z, x, v, latch, theta, u):
+        """Diagnostic stage number.
+
+        1: sliding, or releasing the force held at the reversal, or whenever the
+        friction cap binds; 2: crossing the gap; 3: on the anchor pin.
+        """
         if self.name != "mfd3":
             return ca.SX(1) if isinstance(x, ca.SX) else ca.MX(1)
-        p = self.unpack(theta)
         s, s_pos, s_rel, f_b, gap = self._stage_geometry(x, latch, theta, u)
+        f1, f_stage, cap = self._forces(z, x, v, latch, theta, u)
+        d_r = latch[2]
+        capped = d_r * f_stage >= 0.99 * cap
         in2 = ca.logic_and(s > s_rel, s <= s_rel + gap)
-        in3 = ca.logic_and(s > s_rel + gap, s <= s_rel + gap + p["d3"])
-        return ca.if_else(in2, 2, ca.if_else(in3, 3, 1))
+        in3 = ca.logic_and(s > s_rel + gap, s <= s_rel + gap + self.unpack(theta)["d3"])
+        return ca.if_else(capped, 1, ca.if_else(in2, 2, ca.if_else(in3, 3, 1)))
 
     # -- discrete update ----------------------------------------------------
     def on_reversal(self, z, x, v, latch, theta, u, new_dir):

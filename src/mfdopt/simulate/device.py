@@ -82,7 +82,9 @@ def build_step(model: DeviceModel, detect: str = "flags") -> ca.Function:
     state = ca.SX.sym("state", nz + nl)
     inp = ca.SX.sym("inp", N_STEP_INPUTS)
     theta = ca.SX.sym("theta", model.np)
-    z0, latch0 = state[:nz], state[nz:]
+    # casadi slices a 1-vector to 1x0 with [:0]; build the empty state explicitly
+    z0 = state[:nz] if nz else ca.SX(0, 1)
+    latch0 = state[nz:]
     x0, x1, v0, v1, u, flag, frac, new_dir, h = (inp[i] for i in range(N_STEP_INPUTS))
     d_idx = model.latch_names.index("d_r")
     if detect == "velocity":
@@ -111,7 +113,7 @@ def build_step(model: DeviceModel, detect: str = "flags") -> ca.Function:
     latch1 = flag * latch_rev + (1 - flag) * latch0
     z1 = bristle_advance(model, z_s, 0.5 * (vs + v1), theta, u, tau2)
     f1 = model.force(z1, x1, v1, latch1, theta, u)
-    stage = model.stage(x1, latch1, theta, u)
+    stage = model.stage(z1, x1, v1, latch1, theta, u)
     zout = z1[0] if nz else ca.SX(0)
     return ca.Function(
         f"{model.name}_step_{detect}",
@@ -370,6 +372,7 @@ class DeviceSimulator:
             st = ca.SX.sym("st", m.nz + m.nlatch)
             x, v, u = ca.SX.sym("x"), ca.SX.sym("v"), ca.SX.sym("u")
             th = ca.SX.sym("th", m.np)
-            f = m.force(st[: m.nz], x, v, st[m.nz :], th, u)
+            z = st[: m.nz] if m.nz else ca.SX(0, 1)
+            f = m.force(z, x, v, st[m.nz :], th, u)
             self._f0fun = ca.Function("force0", [st, x, v, u, th], [f])
         return self._f0fun(st0, drive.displacement[0], drive.velocity[0], drive.actuation[0], theta)
