@@ -37,6 +37,10 @@ def build_parser() -> argparse.ArgumentParser:
     chk.add_argument("files", nargs="+", help="lab-test CSV files")
     chk.add_argument("--json", action="store_true", help="print one JSON object")
     chk.set_defaults(func=_cmd_data_check)
+
+    from mfdopt.report import commands_device
+
+    commands_device.add_parsers(sub, data_sub)
     return p
 
 

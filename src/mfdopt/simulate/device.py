@@ -185,17 +185,62 @@ class DriveInput:
         )
 
 
-def velocity_from_displacement(time: np.ndarray, displacement: np.ndarray) -> np.ndarray:
+def smoothing_window(time: np.ndarray, window_s: float = 0.1) -> int:
+    """Odd Savitzky-Golay window length [samples] for ``window_s`` [s], at least 7."""
+    dt = float(np.median(np.diff(time)))
+    return max(7, int(round(window_s / dt)) | 1)
+
+
+def velocity_from_displacement(
+    time: np.ndarray, displacement: np.ndarray, window_s: float = 0.1
+) -> np.ndarray:
     """Stroke velocity [m/s] from a sampled displacement [m].
 
-    A Savitzky-Golay derivative (cubic, 50 ms window, at least 5 samples) keeps
-    sensor noise from flipping the sign of the velocity between reversals.
+    A cubic Savitzky-Golay derivative over ``window_s`` (0.1 s: about 12 Hz
+    bandwidth) keeps sensor noise from flipping the sign of the velocity
+    between reversals.
     """
-    dt = float(np.median(np.diff(time)))
-    win = max(5, int(round(0.05 / dt)) | 1)
+    win = smoothing_window(time, window_s)
     if displacement.size <= win:
         return np.gradient(displacement, time)
+    dt = float(np.median(np.diff(time)))
     return savgol_filter(displacement, win, 3, deriv=1, delta=dt)
+
+
+def reversal_threshold(raw: np.ndarray, smoothed: np.ndarray) -> float:
+    """Travel hysteresis [m] for turning points of a measured stroke.
+
+    Six times the robust noise level of the raw signal around its smoothed
+    version (median absolute deviation), at least 5 micrometres: small enough
+    to keep the partial reversals of an earthquake test, large enough that
+    noise makes no false ones.
+    """
+    r = np.asarray(raw, float) - np.asarray(smoothed, float)
+    sigma = 1.4826 * float(np.median(np.abs(r - np.median(r))))
+    return max(6.0 * sigma, 5e-6)
+
+
+def _refine_reversals(rev_index, rev_dir, v):
+    """Move each turning point to the nearest sign change of the velocity.
+
+    Returns the sample after each crossing and where in the step (0..1) it lies.
+    """
+    steps, fracs = [], []
+    n = v.size
+    for i, d in zip(rev_index, rev_dir, strict=True):
+        # a crossing into direction d: v[k-1] * d <= 0 < v[k] * d
+        lo, hi = max(1, i - 200), min(n - 1, i + 200)
+        k = np.arange(lo, hi + 1)
+        ok = (v[k - 1] * d <= 0) & (v[k] * d > 0)
+        if not ok.any():
+            steps.append(max(i, 1))
+            fracs.append(1.0)
+            continue
+        kk = k[ok][np.argmin(np.abs(k[ok] - i))]
+        den = v[kk - 1] - v[kk]
+        steps.append(int(kk))
+        fracs.append(float(np.clip(v[kk - 1] / den, 0.0, 1.0)) if den != 0 else 1.0)
+    return np.asarray(steps, int), np.asarray(fracs)
 
 
 def drive_from_samples(
@@ -205,12 +250,19 @@ def drive_from_samples(
     actuation: float | np.ndarray = 0.0,
     *,
     threshold: float | None = None,
+    smooth: bool = True,
 ) -> DriveInput:
     """Build a :class:`DriveInput` from a measured displacement history.
 
-    Reversals are the turning points of the displacement with a travel
-    hysteresis ``threshold`` [m] (default: 0.5% of the peak-to-peak stroke,
-    at least 20 micrometres), latched at the extremum sample.
+    Measured strokes carry sensor noise. When ``smooth`` is true the model is
+    driven by the Savitzky-Golay smoothed displacement (cubic, 0.1 s window)
+    and, if no velocity is given, its derivative. Turning points are found on
+    that signal with a travel hysteresis ``threshold`` [m] (default from
+    :func:`reversal_threshold`: a few times the noise left after smoothing,
+    so that small partial reversals count) and then placed at the zero
+    crossing of the velocity next to them, inside the step: at a slow reversal
+    the displacement is flat and its noisy extremum sample can be far from the
+    real turning point.
 
     Parameters
     ----------
@@ -220,20 +272,28 @@ def drive_from_samples(
         Measured velocity; derived from the displacement when absent.
     actuation : float or array [Pa or N]
     threshold : float [m], optional
+    smooth : bool
+        Smooth the displacement before use.
     """
     t = np.asarray(time, dtype=float)
     x = np.asarray(displacement, dtype=float)
+    win = smoothing_window(t)
+    if smooth and x.size > win:
+        x = savgol_filter(x, win, 3)
     v = velocity_from_displacement(t, x) if velocity is None else np.asarray(velocity, float)
     u = np.broadcast_to(np.asarray(actuation, dtype=float), t.shape).astype(float)
     if threshold is None:
-        threshold = max(0.005 * float(np.ptp(x)), 2e-5)
+        threshold = reversal_threshold(np.asarray(displacement, float), x)
     rev = find_reversals(x, threshold)
+    keep = rev.index > 0
+    steps, fracs = _refine_reversals(rev.index[keep], rev.direction[keep], v)
     flags = np.zeros(t.size)
     dirs = np.zeros(t.size)
-    idx = rev.index[rev.index > 0]
-    flags[idx] = 1.0
-    dirs[idx] = rev.direction[rev.index > 0]
-    return DriveInput(t, x, v, u, flags, np.ones(t.size), dirs, rev.initial_direction)
+    frac = np.ones(t.size)
+    flags[steps] = 1.0
+    dirs[steps] = rev.direction[keep]
+    frac[steps] = fracs
+    return DriveInput(t, x, v, u, flags, frac, dirs, rev.initial_direction)
 
 
 def drive_from_function(

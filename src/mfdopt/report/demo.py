@@ -1,0 +1,124 @@
+"""``mfdopt demo``: the main job on the shipped data.
+
+Steps, each printed as it runs:
+
+1. load and validate the shipped lab data (real BRFD tests, synthetic MFD campaign);
+2. simulate the 3-stage model along every synthetic test with its truth set
+   ``mfd-prototype`` and report the errors (they are the sensor noise);
+3. simulate the BRFD tests with the fitted set ``brfd-36lb`` when it is shipped;
+4. draw hysteresis figures like the thesis's Figs. 2.21-2.30;
+5. write ``summary.json`` and ``summary.txt`` under ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from mfdopt.errors import InputError
+
+
+def _say(msg: str) -> None:
+    print(msg, flush=True)
+
+
+def _run_set(files, params, sim, label, out_png, max_rows=6):
+    """Simulate each file with ``params``; return per-test metrics and write a figure."""
+    from mfdopt.identification.labdata import read_lab_csv
+    from mfdopt.identification.metrics import fit_metrics
+    from mfdopt.identification.testsim import simulate_lab_test
+    from mfdopt.report.device_plots import LoopData, plot_hysteresis
+
+    rows, loops = [], []
+    for i, f in enumerate(files, 1):
+        t0 = time.perf_counter()
+        test = read_lab_csv(f)
+        resp = simulate_lab_test(params, test, sim)
+        m = fit_metrics(test.force, resp.force)
+        rows.append({"file": Path(f).name, **m.to_dict(), "wall_s": time.perf_counter() - t0})
+        _say(f"  [{i}/{len(files)}] {Path(f).name}: RMSE {m.rmse_N:8.1f} N  "
+             f"NRMSE {m.nrmse:.4f}  TRAC {m.trac:.4f}")
+        if len(loops) < max_rows:
+            loops.append(LoopData(Path(f).stem, test.time, test.displacement, resp.velocity,
+                                  resp.force, np.asarray(test.force)))
+    plot_hysteresis(loops, out_png, title=label)
+    return rows
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    """Run the demo; see the module docstring."""
+    from mfdopt.identification.labdata import check_files
+    from mfdopt.models.parameters import available_parameter_sets, load_parameter_set
+    from mfdopt.models.parameters import write_json_atomic
+    from mfdopt.paths import data_dir
+    from mfdopt.simulate.device import DeviceSimulator
+
+    t_start = time.perf_counter()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    data = data_dir()
+    synth = sorted((data / "synthetic_mfd").glob("synthetic_*.csv"))
+    brfd = sorted((data / "friction_tests" / "brfd_dataset2").glob("harmonic_test*.csv"))
+    if not synth:
+        raise InputError(
+            f"{data / 'synthetic_mfd'}: no synthetic files; run "
+            "`mfdopt data synth --out data/synthetic_mfd`"
+        )
+    if args.quick:
+        synth = [f for f in synth if "0.5Hz" in f.name or "kobe" in f.name]
+        brfd = brfd[2:5]
+
+    _say(f"1/4 checking {len(synth) + len(brfd)} lab-test files in {data}")
+    summaries = check_files([str(f) for f in synth + brfd])
+    for s in summaries:
+        _say(f"  {Path(s['file']).name}: {s['samples']} samples, {s['duration_s']:.1f} s at "
+             f"{s['rate_hz']:.0f} Hz, {s['reversals']} reversals")
+
+    sim = DeviceSimulator("mfd3")
+    proto = load_parameter_set("mfd-prototype")
+    harmonic = [f for f in synth if "harmonic" in f.name]
+    quake = [f for f in synth if "_eq_" in f.name]
+    _say(f"2/4 simulating {len(synth)} synthetic MFD tests with {proto.name}")
+    result = {"synthetic": {"params": proto.name}, "brfd": None}
+    result["synthetic"]["harmonic"] = _run_set(
+        harmonic, proto, sim, "Synthetic MFD, harmonic tests: model vs data",
+        out / "synthetic_harmonic.png", max_rows=10)
+    result["synthetic"]["earthquake"] = _run_set(
+        quake, proto, sim, "Synthetic MFD, earthquake tests: model vs data",
+        out / "synthetic_earthquake.png")
+
+    if "brfd-36lb" in available_parameter_sets():
+        brfd_ps = load_parameter_set("brfd-36lb")
+        _say(f"3/4 simulating {len(brfd)} real BRFD tests with {brfd_ps.name}")
+        result["brfd"] = {"params": brfd_ps.name, "tests": _run_set(
+            brfd, brfd_ps, DeviceSimulator(brfd_ps.model),
+            "BRFD (real data, Coble et al.): model vs measured", out / "brfd_harmonic.png")}
+    else:
+        _say("3/4 no brfd-36lb parameter set shipped yet: skipping the BRFD comparison")
+
+    _say("4/4 writing summary")
+    result["wall_s"] = time.perf_counter() - t_start
+    result["files"] = summaries
+    write_json_atomic(result, out / "summary.json")
+    lines = [f"mfdopt demo, {time.strftime('%Y-%m-%d %H:%M')}", ""]
+    for key in ("harmonic", "earthquake"):
+        rows = result["synthetic"][key]
+        lines.append(f"synthetic {key} tests with {proto.name} (errors = sensor noise):")
+        lines += [f"  {r['file']:45s} RMSE {r['rmse_N']:8.1f} N  NRMSE {r['nrmse']:.4f}"
+                  for r in rows]
+    if result["brfd"]:
+        lines.append(f"BRFD tests with {result['brfd']['params']}:")
+        lines += [f"  {r['file']:45s} RMSE {r['rmse_N']:8.1f} N  NRMSE {r['nrmse']:.4f}"
+                  for r in result["brfd"]["tests"]]
+    lines.append(f"wall time {result['wall_s']:.1f} s")
+    tmp = out / ".summary.txt.tmp"
+    tmp.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    tmp.replace(out / "summary.txt")
+    _say(f"done in {result['wall_s']:.1f} s: figures and summary in {out}")
+    print(json.dumps({"out": str(out), "wall_s": result["wall_s"]}), file=sys.stderr)
+    return 0
