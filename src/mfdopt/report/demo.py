@@ -53,8 +53,11 @@ def _run_set(files, params, sim, label, out_png, max_rows=6):
 def cmd_demo(args: argparse.Namespace) -> int:
     """Run the demo; see the module docstring."""
     from mfdopt.identification.labdata import check_files
-    from mfdopt.models.parameters import available_parameter_sets, load_parameter_set
-    from mfdopt.models.parameters import write_json_atomic
+    from mfdopt.models.parameters import (
+        available_parameter_sets,
+        load_parameter_set,
+        write_json_atomic,
+    )
     from mfdopt.paths import data_dir
     from mfdopt.simulate.device import DeviceSimulator
 
