@@ -1,0 +1,517 @@
+"""Response spectra, the ASCE 7-16 design spectrum, and record scaling.
+
+* :func:`response_spectrum`: elastic SDOF spectra of a record by the exact
+  recurrence for piecewise-linear excitation (Nigam & Jennings 1969).
+* :func:`asce7_design_spectrum`: the ASCE 7-16 Sec. 11.4.6 design spectrum
+  from mapped ``Ss``, ``S1`` and the site class.
+* :func:`scale_to_spectrum`: one amplitude factor that fits a record's
+  5 %-damped spectrum to a design spectrum over ``0.2 T1 - 1.5 T1``.
+
+References
+----------
+Nigam, N. C., Jennings, P. C. (1969). Calculation of response spectra from
+strong-motion earthquake records. Bull. Seismol. Soc. Am. 59(2), 909-922.
+ASCE/SEI 7-16 (2017). Minimum Design Loads and Associated Criteria for
+Buildings and Other Structures. Sec. 11.4 (site coefficients, design
+spectrum) and Sec. 16.2.3 (amplitude scaling of records).
+Chopra, A. K. (2012). Dynamics of Structures, 4th ed. Pearson (pseudo-spectral
+quantities ``V = w D``, ``A = w^2 D``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.signal import lfilter
+
+from mfdopt.errors import InputError
+from mfdopt.hazards.ground_motion import GroundMotion
+from mfdopt.units import G0
+
+
+@dataclass(frozen=True)
+class Spectrum:
+    """Elastic response spectrum of a record.
+
+    Attributes
+    ----------
+    periods : array (np,) [s]
+        Natural periods.
+    sa : array (np,) [m/s^2]
+        Pseudo-spectral acceleration ``w^2 Sd`` (``= PGA`` at ``T = 0``).
+    sv : array (np,) [m/s]
+        Pseudo-spectral velocity ``w Sd``.
+    sd : array (np,) [m]
+        Spectral displacement ``max_t |u(t)|`` of the relative displacement.
+    damping : float [-]
+        Damping ratio.
+    """
+
+    periods: np.ndarray
+    sa: np.ndarray
+    sv: np.ndarray
+    sd: np.ndarray
+    damping: float
+
+
+def nigam_jennings_coefficients(
+    periods: ArrayLike, damping: float, dt: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Exact one-step matrices for ``u'' + 2 z w u' + w^2 u = -a(t)``.
+
+    With ``a`` linear over each step, ``[u, v]_{k+1} = A [u, v]_k + B [a_k, a_{k+1}]``
+    exactly (Nigam & Jennings 1969).
+
+    Parameters
+    ----------
+    periods : array (np,) [s]
+        Natural periods, > 0.
+    damping : float [-]
+        Damping ratio, 0 <= z < 1.
+    dt : float [s]
+        Time step.
+
+    Returns
+    -------
+    A : array (np, 2, 2) [-, s; 1/s, -]
+        State transition over one step.
+    B : array (np, 2, 2) [s^2; s]
+        Input matrix for the accelerations at the step's start and end.
+
+    Notes
+    -----
+    ``B`` subtracts terms of order ``z / (w^3 dt)`` from each other to leave a
+    result of order ``dt^2``: the relative round-off is about
+    ``1e-16 x 12 z (T / (2 pi dt))^3``, below 1e-4 for ``T < 7e4 dt`` at 5 %
+    damping (the tests compare with the matrix exponential up to
+    ``T = 2000 s`` at ``dt = 0.02 s``).
+    """
+    T = np.asarray(periods, dtype=float)
+    z = float(damping)
+    w = 2.0 * np.pi / T
+    r = np.sqrt(1.0 - z * z)
+    wd = w * r
+    h = dt
+    E = np.exp(-z * w * h)
+    S = np.sin(wd * h)
+    C = np.cos(wd * h)
+    A = np.empty(T.shape + (2, 2))
+    A[..., 0, 0] = E * (z / r * S + C)
+    A[..., 0, 1] = E * S / wd
+    A[..., 1, 0] = -w / r * E * S
+    A[..., 1, 1] = E * (C - z / r * S)
+    k1 = (2.0 * z * z - 1.0) / (w * w * h)
+    k2 = 2.0 * z / (w**3 * h)
+    cs = C - z / r * S
+    sd = wd * S + z * w * C
+    B = np.empty(T.shape + (2, 2))
+    B[..., 0, 0] = E * ((k1 + z / w) * S / wd + (k2 + 1.0 / w**2) * C) - k2
+    B[..., 0, 1] = -E * (k1 * S / wd + k2 * C) - 1.0 / w**2 + k2
+    B[..., 1, 0] = E * ((k1 + z / w) * cs - (k2 + 1.0 / w**2) * sd) + 1.0 / (w * w * h)
+    B[..., 1, 1] = -E * (k1 * cs - k2 * sd) - 1.0 / (w * w * h)
+    return A, B
+
+
+def sdof_displacement(accel: ArrayLike, dt: float, period: float, damping: float = 0.05):
+    """Relative displacement history of one SDOF oscillator, from rest.
+
+    Parameters
+    ----------
+    accel : array (n,) [m/s^2]
+        Ground acceleration (linear between samples).
+    dt : float [s]
+        Time step.
+    period : float [s]
+        Natural period, > 0.
+    damping : float [-]
+        Damping ratio.
+
+    Returns
+    -------
+    array (n,) [m]
+        ``u_k`` with ``u_0 = 0`` and ``u'_0 = 0``.
+    """
+    a = np.asarray(accel, dtype=float)
+    A, B = nigam_jennings_coefficients(np.array([period]), damping, dt)
+    return _displacement(a, A[0], B[0])
+
+
+def _displacement(a: np.ndarray, A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """Run the recurrence as a second-order IIR filter (C loop of ``lfilter``)."""
+    a11, a12, a21, a22 = A[0, 0], A[0, 1], A[1, 0], A[1, 1]
+    b0u, b1u, b0v, b1v = B[0, 0], B[0, 1], B[1, 0], B[1, 1]
+    # u(z)/a(z) from x_{k+1} = A x_k + B0 a_k + B1 a_{k+1}: numerator and characteristic polynomial
+    num = np.array([b1u, b0u - a22 * b1u + a12 * b1v, -a22 * b0u + a12 * b0v])
+    den = np.array([1.0, -(a11 + a22), a11 * a22 - a12 * a21])
+    # initial delays that make u_0 = 0 and u_1 = b0u a_0 + b1u a_1 (rest at t = 0)
+    zi = np.array([-num[0] * a[0], (a22 * b1u - a12 * b1v) * a[0]])
+    u, _ = lfilter(num, den, a, zi=zi)
+    return u
+
+
+def response_spectrum(
+    accel: ArrayLike | GroundMotion,
+    dt: float | None,
+    periods: ArrayLike,
+    damping: float = 0.05,
+) -> Spectrum:
+    """Elastic response spectrum by the Nigam-Jennings recurrence.
+
+    Parameters
+    ----------
+    accel : array (n,) [m/s^2] or GroundMotion
+        Ground acceleration; a :class:`GroundMotion` brings its own ``dt``.
+    dt : float or None [s]
+        Time step (None with a GroundMotion).
+    periods : array (np,) [s]
+        Natural periods, >= 0; ``T = 0`` gives ``Sa = PGA``, ``Sd = 0``.
+    damping : float [-]
+        Damping ratio, 0 <= z < 1 (0.05 by default).
+
+    Returns
+    -------
+    Spectrum
+        ``sd = max |u|``, ``sv = w sd``, ``sa = w^2 sd`` (pseudo-spectral).
+    """
+    if isinstance(accel, GroundMotion):
+        a = accel.accel
+        dt = accel.dt if dt is None else dt
+    else:
+        a = np.asarray(accel, dtype=float).ravel()
+    if dt is None or not (np.isfinite(dt) and dt > 0):
+        raise InputError(f"response_spectrum: dt={dt!r} must be a positive time step [s]")
+    if a.size < 2 or not np.all(np.isfinite(a)):
+        raise InputError("response_spectrum: need at least two finite acceleration samples")
+    T = np.atleast_1d(np.asarray(periods, dtype=float))
+    if T.ndim != 1 or not np.all(np.isfinite(T)) or np.any(T < 0):
+        raise InputError("response_spectrum: periods must be a 1-D array of values >= 0 s")
+    if not (0.0 <= damping < 1.0):
+        raise InputError(f"response_spectrum: damping={damping!r} must be in [0, 1)")
+    sd = np.zeros(T.size)
+    sa = np.zeros(T.size)
+    sv = np.zeros(T.size)
+    pos = np.flatnonzero(T > 0)
+    if pos.size:
+        A, B = nigam_jennings_coefficients(T[pos], damping, dt)
+        for k, i in enumerate(pos):
+            sd[i] = np.max(np.abs(_displacement(a, A[k], B[k])))
+        w = 2.0 * np.pi / T[pos]
+        sv[pos] = w * sd[pos]
+        sa[pos] = w**2 * sd[pos]
+    sa[T == 0] = np.max(np.abs(a))
+    return Spectrum(periods=T, sa=sa, sv=sv, sd=sd, damping=float(damping))
+
+
+# --- ASCE 7-16 design spectrum -------------------------------------------------------------
+
+_SS_GRID = np.array([0.25, 0.50, 0.75, 1.00, 1.25, 1.50])
+_S1_GRID = np.array([0.1, 0.2, 0.3, 0.4, 0.5, 0.6])
+#: ASCE 7-16 Table 11.4-1, Fa; NaN: "see Sec. 11.4.8" (site-specific analysis)
+_FA = {
+    "A": [0.8, 0.8, 0.8, 0.8, 0.8, 0.8],
+    "B": [0.9, 0.9, 0.9, 0.9, 0.9, 0.9],
+    "C": [1.3, 1.3, 1.2, 1.2, 1.2, 1.2],
+    "D": [1.6, 1.4, 1.2, 1.1, 1.0, 1.0],
+    "E": [2.4, 1.7, 1.3, np.nan, np.nan, np.nan],
+}
+#: ASCE 7-16 Table 11.4-2, Fv; NaN: "see Sec. 11.4.8"
+_FV = {
+    "A": [0.8, 0.8, 0.8, 0.8, 0.8, 0.8],
+    "B": [0.8, 0.8, 0.8, 0.8, 0.8, 0.8],
+    "C": [1.5, 1.5, 1.5, 1.5, 1.5, 1.4],
+    "D": [2.4, 2.2, 2.0, 1.9, 1.8, 1.7],
+    "E": [4.2, np.nan, np.nan, np.nan, np.nan, np.nan],
+}
+SITE_CLASSES = ("A", "B", "B_unmeasured", "C", "D", "D_default", "E")
+
+
+def _interp_table(x: float, grid: np.ndarray, row: list[float], what: str, site: str) -> float:
+    vals = np.asarray(row, dtype=float)
+    xc = float(np.clip(x, grid[0], grid[-1]))
+    j = int(np.searchsorted(grid, xc, side="left"))
+    if j < grid.size and grid[j] == xc:
+        v = vals[j]
+    else:
+        v = (
+            float(np.interp(xc, grid, vals))
+            if not np.any(np.isnan(vals[j - 1 : j + 1]))
+            else np.nan
+        )
+    if np.isnan(v):
+        raise InputError(
+            f"asce7: site class {site} with {what}={x:g} g needs a site-specific analysis "
+            "(ASCE 7-16 Sec. 11.4.8); give a design spectrum function instead"
+        )
+    return float(v)
+
+
+def asce7_site_coefficients(Ss: float, S1: float, site_class: str) -> tuple[float, float]:
+    """Site coefficients ``Fa``, ``Fv`` (ASCE 7-16 Tables 11.4-1 and 11.4-2).
+
+    Straight-line interpolation between the tabulated ``Ss`` (0.25-1.5 g) and
+    ``S1`` (0.1-0.6 g); values beyond the table ends take the end column.
+
+    Parameters
+    ----------
+    Ss, S1 : float [g]
+        Mapped MCE_R spectral accelerations at 0.2 s and 1 s (site class B/C
+        reference), in units of g.
+    site_class : {'A', 'B', 'B_unmeasured', 'C', 'D', 'D_default', 'E'}
+        ``'D_default'``: Site Class D taken as the default because the soil is
+        not known well enough to classify; ``Fa`` is then not taken below 1.2
+        (ASCE 7-16 Sec. 11.4.3). ``'B_unmeasured'``: Site Class B without
+        measured shear-wave velocities, ``Fa = Fv = 1.0`` (Sec. 11.4.3). The
+        footnoted class D values for ``S1 >= 0.2`` are used as tabulated;
+        whether Sec. 11.4.8 asks for a site-specific analysis is the user's to
+        check. Class E is tabulated here only for ``Ss <= 0.75`` and
+        ``S1 <= 0.1``; beyond, the table refers to Sec. 11.4.8 and this
+        function refuses rather than guess.
+
+    Returns
+    -------
+    Fa, Fv : float [-]
+
+    Raises
+    ------
+    InputError
+        Unknown class, class F, or class E beyond the tabulated values
+        (``Ss > 0.75`` or ``S1 > 0.1``; Sec. 11.4.8).
+    """
+    site = str(site_class).strip().upper()
+    site = {"D_DEFAULT": "D_default", "B_UNMEASURED": "B_unmeasured"}.get(site, site)
+    if site == "F":
+        raise InputError(
+            "asce7: site class F requires a site response analysis (ASCE 7-16 Sec. 11.4.8)"
+        )
+    if site not in SITE_CLASSES:
+        raise InputError(f"asce7: site class {site_class!r} unknown; use one of {SITE_CLASSES}")
+    if not (np.isfinite(Ss) and Ss >= 0 and np.isfinite(S1) and S1 >= 0):
+        raise InputError(f"asce7: Ss={Ss!r} and S1={S1!r} must be >= 0 (units of g)")
+    if site == "B_unmeasured":
+        return 1.0, 1.0
+    row = "D" if site == "D_default" else site
+    Fa = _interp_table(Ss, _SS_GRID, _FA[row], "Ss", site)
+    Fv = _interp_table(S1, _S1_GRID, _FV[row], "S1", site)
+    if site == "D_default":
+        Fa = max(Fa, 1.2)
+    return Fa, Fv
+
+
+@dataclass(frozen=True)
+class DesignParameters:
+    """ASCE 7-16 design spectrum parameters.
+
+    Attributes
+    ----------
+    Fa, Fv : float [-]
+        Site coefficients.
+    SDS, SD1 : float [g]
+        Design spectral accelerations at short periods and at 1 s.
+    T0, Ts, TL : float [s]
+        Corner periods ``0.2 SD1/SDS``, ``SD1/SDS`` and the long-period
+        transition.
+    """
+
+    Fa: float
+    Fv: float
+    SDS: float
+    SD1: float
+    T0: float
+    Ts: float
+    TL: float
+
+
+def asce7_parameters(Ss: float, S1: float, site_class: str, TL: float = 8.0) -> DesignParameters:
+    """``SDS = 2/3 Fa Ss``, ``SD1 = 2/3 Fv S1`` and the corner periods (ASCE 7-16 Sec. 11.4).
+
+    Parameters
+    ----------
+    Ss, S1 : float [g]
+        Mapped spectral accelerations.
+    site_class : str
+        See :func:`asce7_site_coefficients`.
+    TL : float [s]
+        Long-period transition period (maps of ASCE 7-16 Ch. 22; 8 s default,
+        6 s for New England).
+
+    Returns
+    -------
+    DesignParameters
+    """
+    if not (np.isfinite(TL) and TL > 0):
+        raise InputError(f"asce7: TL={TL!r} must be positive [s]")
+    Fa, Fv = asce7_site_coefficients(Ss, S1, site_class)
+    SDS = 2.0 / 3.0 * Fa * Ss
+    SD1 = 2.0 / 3.0 * Fv * S1
+    if not (SDS > 0 and SD1 > 0):
+        raise InputError("asce7: Ss and S1 must be positive for a design spectrum")
+    return DesignParameters(Fa, Fv, SDS, SD1, 0.2 * SD1 / SDS, SD1 / SDS, float(TL))
+
+
+def asce7_design_spectrum(
+    periods: ArrayLike, Ss: float, S1: float, site_class: str, TL: float = 8.0
+) -> np.ndarray:
+    """ASCE 7-16 design response spectrum (Sec. 11.4.6, Fig. 11.4-1).
+
+    ``Sa = SDS (0.4 + 0.6 T/T0)`` for ``T < T0``; ``SDS`` up to ``Ts``;
+    ``SD1 / T`` up to ``TL``; ``SD1 TL / T^2`` beyond.
+
+    Parameters
+    ----------
+    periods : array [s]
+        Periods, >= 0.
+    Ss, S1 : float [g]
+        Mapped MCE_R spectral accelerations.
+    site_class : str
+        See :func:`asce7_site_coefficients`.
+    TL : float [s]
+        Long-period transition period.
+
+    Returns
+    -------
+    array [m/s^2]
+        Design spectral acceleration (5 % damping).
+    """
+    p = asce7_parameters(Ss, S1, site_class, TL)
+    T = np.asarray(periods, dtype=float)
+    if np.any(T < 0) or not np.all(np.isfinite(T)):
+        raise InputError("asce7_design_spectrum: periods must be finite and >= 0 s")
+    Tsafe = np.where(T > 0, T, 1.0)
+    sa = np.where(
+        T < p.T0,
+        p.SDS * (0.4 + 0.6 * T / p.T0),
+        np.where(T <= p.Ts, p.SDS, np.where(T <= p.TL, p.SD1 / Tsafe, p.SD1 * p.TL / Tsafe**2)),
+    )
+    return sa * G0
+
+
+DesignSpec = Callable[[np.ndarray], np.ndarray] | tuple
+
+
+def design_function(design: DesignSpec) -> Callable[[np.ndarray], np.ndarray]:
+    """A callable ``periods [s] -> Sa [m/s^2]`` from a function or ``(Ss, S1, site[, TL])``.
+
+    Parameters
+    ----------
+    design : callable or tuple
+        Either a function of the periods returning ``Sa`` [m/s^2], or the
+        arguments of :func:`asce7_design_spectrum` after the periods.
+
+    Returns
+    -------
+    callable
+    """
+    if callable(design):
+        return design
+    if isinstance(design, tuple) and len(design) in (3, 4):
+        args = design
+        asce7_parameters(*args)  # validate now, not at first call
+        return lambda T: asce7_design_spectrum(T, *args)
+    raise InputError(
+        f"design spectrum {design!r} not understood; pass a function of the periods or "
+        "(Ss, S1, site_class[, TL])"
+    )
+
+
+@dataclass(frozen=True)
+class ScalingDetails:
+    """How a record was scaled to a design spectrum.
+
+    Attributes
+    ----------
+    method : str
+        ``'mean'`` or ``'not_below_90'``.
+    band : tuple of float [s]
+        Period range used, ``(lo T1, hi T1)``.
+    periods : array [s]
+        Periods of the comparison (log-spaced over the band).
+    record_sa : array [m/s^2]
+        Unscaled record's 5 %-damped pseudo-acceleration.
+    design_sa : array [m/s^2]
+        Design spectrum.
+    ratio : array [-]
+        Scaled record over design, ``factor record_sa / design_sa``.
+    """
+
+    method: str
+    band: tuple[float, float]
+    periods: np.ndarray
+    record_sa: np.ndarray
+    design_sa: np.ndarray
+    ratio: np.ndarray
+
+
+def scale_to_spectrum(
+    record: GroundMotion,
+    design: DesignSpec,
+    T1: float,
+    band: tuple[float, float] = (0.2, 1.5),
+    method: str = "mean",
+    *,
+    damping: float = 0.05,
+    n_periods: int = 60,
+) -> tuple[float, ScalingDetails]:
+    """One amplitude factor that fits a record's spectrum to a design spectrum.
+
+    Parameters
+    ----------
+    record : GroundMotion
+        Record to scale.
+    design : callable or tuple
+        Design spectrum: ``f(periods [s]) -> Sa [m/s^2]`` or
+        ``(Ss, S1, site_class[, TL])`` for :func:`asce7_design_spectrum`.
+    T1 : float [s]
+        Fundamental period of the structure.
+    band : (float, float) [-]
+        Period range as multiples of ``T1``; (0.2, 1.5) as in ASCE 7-10
+        Sec. 16.1.3 (ASCE 7-16 Sec. 16.2.3 uses 0.2 to 2.0 for 3-D analysis).
+    method : {'mean', 'not_below_90'}
+        ``'mean'`` (default): least squares in log, ``ln k = mean(ln(Sa_design /
+        Sa_record))`` over log-spaced periods in the band, so the geometric
+        mean of the scaled-to-design ratio is exactly 1. ``'not_below_90'``:
+        the smallest ``k`` with ``k Sa_record >= 0.9 Sa_design`` everywhere in
+        the band (the ASCE 7-16 Sec. 16.2.3 amplitude-scaling rule applied to a
+        single record).
+    damping : float [-]
+        Damping of the record's spectrum (0.05).
+    n_periods : int
+        Number of log-spaced periods in the band.
+
+    Returns
+    -------
+    factor : float [-]
+    details : ScalingDetails
+    """
+    if not (np.isfinite(T1) and T1 > 0):
+        raise InputError(f"scale_to_spectrum: T1={T1!r} must be positive [s]")
+    lo, hi = float(band[0]), float(band[1])
+    if not (0 < lo < hi):
+        raise InputError(f"scale_to_spectrum: band={band!r} must be (lo, hi) with 0 < lo < hi")
+    if method not in ("mean", "not_below_90"):
+        raise InputError(
+            f"scale_to_spectrum: method={method!r} unknown; use 'mean' or 'not_below_90'"
+        )
+    f = design_function(design)
+    T = np.geomspace(lo * T1, hi * T1, int(n_periods))
+    rec = response_spectrum(record, None, T, damping).sa
+    des = np.asarray(f(T), dtype=float)
+    if des.shape != T.shape or np.any(~np.isfinite(des)) or np.any(des <= 0):
+        raise InputError("scale_to_spectrum: the design spectrum must be positive over the band")
+    if np.any(rec <= 0):
+        raise InputError(f"scale_to_spectrum: record {record.name!r} has a zero spectrum")
+    if method == "mean":
+        factor = float(np.exp(np.mean(np.log(des / rec))))
+    else:
+        factor = float(np.max(0.9 * des / rec))
+    details = ScalingDetails(
+        method=method,
+        band=(lo * T1, hi * T1),
+        periods=T,
+        record_sa=rec,
+        design_sa=des,
+        ratio=factor * rec / des,
+    )
+    return factor, details
