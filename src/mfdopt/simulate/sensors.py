@@ -77,7 +77,9 @@ def parse_channel(spec: str, n: int, m: int) -> list[tuple[str, int]]:
     try:
         i = int(idx)
     except ValueError:
-        raise InputError(f"sensor {spec!r}: index {idx!r} is not an integer; e.g. drift:1") from None
+        raise InputError(
+            f"sensor {spec!r}: index {idx!r} is not an integer; e.g. drift:1"
+        ) from None
     if not 1 <= i <= size:
         raise InputError(f"sensor {spec!r}: {what} {i} is out of range 1..{size}")
     return [(kind, i - 1)]

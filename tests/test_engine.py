@@ -1,0 +1,426 @@
+"""Closed-loop engine: accuracy against scipy, physics checks, controller plumbing."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from mfdopt.control.base import MeasurementHistory, SymbolicController
+from mfdopt.control.passive import PassiveController, passive_case
+from mfdopt.design.indices import performance_indices, response_peaks
+from mfdopt.errors import InputError, SolverError
+from mfdopt.hazards import load_shipped
+from mfdopt.models.building import ModalDamping, modal_analysis, shear_building
+from mfdopt.models.building_io import load_building
+from mfdopt.models.layout import uniform_layout
+from mfdopt.models.parameters import load_parameter_set
+from mfdopt.simulate.engine import (
+    Engine,
+    EngineOptions,
+    Excitation,
+    discretize,
+    reference_response,
+)
+from mfdopt.simulate.sensors import Sensors
+from mfdopt.simulate.structure import (
+    build_structure,
+    device_friction_levels,
+    equivalent_viscous_coefficients,
+)
+
+
+def lab_device(force_scale: float = 1.5e-3, travel_scale: float = 0.05):
+    """The 200 kN set scaled to the Dyke three-story model (about 300 N, 0.5 mm gap)."""
+    ps = load_parameter_set("mfd-200kN")
+    v = dict(ps.values)
+    a, b = force_scale, travel_scale
+    for k in ("Cc_fwd", "Cc_bwd", "Cs_fwd", "Cs_bwd", "Fc0_fwd", "Fc0_bwd", "Fs0_fwd", "Fs0_bwd"):
+        v[k] *= a
+    for k in ("alpha_sigma0", "sigma0_0", "sigma1", "sigma2", "k2", "k3"):
+        v[k] *= a / b
+    for k in ("vs", "d2", "d3"):
+        v[k] *= b
+    v["gamma1"] /= b
+    return replace(ps, name="mfd-lab", values=v)
+
+
+@pytest.fixture(scope="module")
+def dyke_structure():
+    b, _ = load_building("dyke3")
+    return build_structure(b, uniform_layout([1], brace="chevron"), params={0: lab_device()})
+
+
+def _harmonic(amplitude, freq, ramp=0.5):
+    w = 2 * np.pi * freq
+
+    def ag(t):
+        return amplitude * np.sin(w * t) * np.minimum(np.asarray(t) / ramp, 1.0)
+
+    return ag
+
+
+# ---------------------------------------------------------------------------
+# accuracy against solve_ivp (Radau, rtol 1e-9)
+# ---------------------------------------------------------------------------
+
+
+def test_passive_on_matches_radau_reference(dyke_structure):
+    st = dyke_structure
+    ag = _harmonic(2.0, 4.0)
+    T = 2.5
+    eng = Engine(st, EngineOptions(jit=False))
+    h, _ = eng.step_sizes()
+    t = np.arange(0.0, T + 1e-12, h)
+    res = eng.run(Excitation(t, ground_accel=ag(t)), PassiveController(st.actuation_max))
+    Mi = st.building.M @ np.ones(st.n)
+    ref = reference_response(
+        st, lambda tt: -Mi * ag(tt), res.time, st.actuation_max, rtol=1e-9, atol=1e-12
+    )
+    assert ref["n_events"] >= 10  # reversals were handled as events
+    p = np.array([-Mi * ag(tt) for tt in res.time])
+    acc_ref = st.absolute_acceleration(ref["x"], ref["xd"], p, ref["f_nl"], ag(res.time))
+    drift_ref = ref["x"] @ st.drift_matrix.T
+    e_drift = np.abs(res.drift).max() / np.abs(drift_ref).max() - 1
+    e_acc = np.abs(res.acceleration).max() / np.abs(acc_ref).max() - 1
+    assert abs(e_drift) < 0.005
+    assert abs(e_acc) < 0.005
+    # the devices did slide (friction level reached), so this is not a linear check
+    assert np.abs(res.device_force).max() > 0.9 * np.abs(ref["f_nl"]).max()
+
+
+def test_linear_part_is_exact_for_any_step():
+    """Free vibration of the bare building: the discrete map is expm, whatever the step."""
+    b = shear_building("s3", [1e5] * 3, [2e8, 1.8e8, 1.5e8], [3.0] * 3, ModalDamping((0.05,)))
+    st = build_structure(b)
+    modal = modal_analysis(b)
+    x0 = np.concatenate([modal.shapes[:, 0] * 0.01 / modal.shapes[-1, 0], np.zeros(3)])
+    exc = Excitation.ground(0.01, np.zeros(301))
+    r_fine = Engine(st, EngineOptions(dt=0.001, dt_control=0.01, jit=False)).run(
+        exc, initial_state=x0
+    )
+    r_coarse = Engine(st, EngineOptions(dt=0.01, dt_control=0.01, jit=False)).run(
+        exc, initial_state=x0
+    )
+    np.testing.assert_allclose(r_coarse.displacement, r_fine.displacement[::10], atol=1e-12)
+
+
+def test_free_vibration_decay_matches_modal_damping():
+    zeta = 0.03
+    b = shear_building("s3", [1e5] * 3, [2e8, 1.8e8, 1.5e8], [3.0] * 3, ModalDamping((zeta,)))
+    st = build_structure(b)
+    modal = modal_analysis(b)
+    phi = modal.shapes[:, 0] / modal.shapes[-1, 0]
+    x0 = np.concatenate([0.01 * phi, np.zeros(3)])
+    T1 = modal.periods[0]
+    exc = Excitation.ground(0.01, np.zeros(2))
+    r = Engine(st, EngineOptions(dt=T1 / 200, dt_control=T1 / 200, jit=False)).run(
+        exc, duration=10 * T1, initial_state=x0
+    )
+    roof = r.displacement[:, -1]
+    # positive peaks (local maxima), refined by a parabola through three samples
+    k = np.where((roof[1:-1] > roof[:-2]) & (roof[1:-1] >= roof[2:]) & (roof[1:-1] > 0))[0] + 1
+    y0, y1, y2 = roof[k - 1], roof[k], roof[k + 1]
+    peaks = y1 - 0.25 * (y0 - y2) ** 2 / (y0 - 2 * y1 + y2)
+    delta = np.log(peaks[0] / peaks[-1]) / (peaks.size - 1)
+    zeta_est = delta / np.sqrt(4 * np.pi**2 + delta**2)
+    assert zeta_est == pytest.approx(zeta, rel=0.01)
+
+
+def test_fine_load_is_integrated_exactly_inside_a_coarse_step():
+    """A 5 ms pulse sampled at 0.1 ms keeps its impulse when the engine steps 10 ms."""
+    b = shear_building("s2", [1e5, 1e5], [2e8, 1.5e8], [3.0, 3.0], ModalDamping((0.02,)))
+    st = build_structure(b)
+    t = np.arange(0.0, 1.0 + 1e-12, 1e-4)
+    f = np.zeros((t.size, 2))
+    f[:, 1] = 1e6 * np.clip(1 - np.abs(t - 0.105) / 0.0025, 0, None)
+    exc = Excitation(t, floor_forces=f)
+    fine = Engine(st, EngineOptions(dt=1e-4, dt_control=0.01, jit=False)).run(exc)
+    coarse = Engine(st, EngineOptions(dt=0.01, dt_control=0.01, jit=False)).run(exc)
+    np.testing.assert_allclose(
+        coarse.displacement, fine.displacement[::100], atol=1e-9 * np.abs(fine.displacement).max()
+    )
+
+
+def test_discretize_matches_expm_and_holds_a_ramp():
+    A = np.array([[0.0, 1.0], [-100.0, -1.0]])
+    B = np.array([[0.0], [1.0]])
+    h = 0.05
+    Phi, G0, G1 = discretize(A, B, h)
+    from scipy.integrate import solve_ivp
+
+    sol = solve_ivp(lambda t, s: A @ s + B[:, 0] * (2 + 3 * t / h), (0, h), [0.1, -0.2],
+                    rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(Phi @ [0.1, -0.2] + G0[:, 0] * 2 + G1[:, 0] * 5, sol.y[:, -1],
+                               rtol=1e-9)
+
+
+# ---------------------------------------------------------------------------
+# passive cases and energy
+# ---------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def short_quake():
+    b, lay = load_building("short")
+    st = build_structure(b, lay)
+    gm = load_shipped("elcentro1940_ns")
+    exc = Excitation(gm.time - gm.time[0], ground_accel=gm.accel, name=gm.name)
+    opts = EngineOptions(jit=False)
+    unc_st, _ = passive_case("uncontrolled", st)
+    unc = Engine(unc_st, opts).run(exc, duration=12.0)
+    on_st, on_ctrl = passive_case("passive-on", st)
+    on = Engine(on_st, opts).run(exc, on_ctrl, duration=12.0)
+    return st, exc, unc, on
+
+
+def test_passive_on_reduces_peak_drift_and_dissipates_energy(short_quake):
+    st, exc, unc, on = short_quake
+    ind = performance_indices(on, unc)
+    assert ind.J1 < 0.9
+    assert ind.J3 < 0.9
+    assert 0 < ind.J4 < 0.1
+    pk = response_peaks(on)
+    assert pk.energy_dissipated > 0
+    assert np.all(pk.energy_per_device > 0)
+    # the work of the devices is (almost) all dissipation: F v >= 0 most of the time
+    power = on.device_force * on.stroke_rate
+    assert np.mean(power >= -1e-6 * np.abs(power).max()) > 0.8
+
+
+def test_viscous_equivalent_runs_on_the_same_engine(short_quake):
+    st, exc, unc, on = short_quake
+    X = response_peaks(on).peak_stroke
+    vst, ctrl = passive_case("viscous", st, X)
+    assert ctrl is None and vst.n_nonlinear == 0
+    c = equivalent_viscous_coefficients(st, X)
+    np.testing.assert_allclose(vst.viscous_c, c)
+    r = Engine(vst, EngineOptions(jit=False)).run(exc, duration=12.0)
+    np.testing.assert_allclose(r.device_force, r.stroke_rate * c[None, :])
+    assert response_peaks(r).energy_dissipated > 0
+    assert performance_indices(r, unc).J1 < 1.0
+
+
+def test_passive_off_runs_with_zero_actuation(dyke_structure):
+    st = dyke_structure
+    ag = _harmonic(1.0, 4.0)
+    t = np.arange(0, 1.0, 0.001)
+    _, ctrl = passive_case("passive-off", st)
+    r = Engine(st, EngineOptions(jit=False)).run(Excitation(t, ground_accel=ag(t)), ctrl)
+    assert np.all(r.actuation == 0)
+    # no friction at zero pressure: only the viscous sigma2 term is left
+    on = device_friction_levels(st.params[0], st.actuation_max[0])
+    assert np.abs(r.device_force).max() < 0.3 * on
+
+
+# ---------------------------------------------------------------------------
+# controller in the loop
+# ---------------------------------------------------------------------------
+
+
+class CountingController:
+    """Python controller: counts its calls, alternates two commands."""
+
+    name = "counting"
+    passive = False
+
+    def __init__(self, low, high):
+        self.low, self.high = low, high
+        self.calls = 0
+        self.times = []
+
+    def reset(self, n_devices, dt_control):
+        self.n = n_devices
+        self.calls = 0
+        self.times = []
+
+    def command(self, t, y):
+        self.calls += 1
+        self.times.append(t)
+        return np.full(self.n, self.high if self.calls % 2 else self.low)
+
+
+def test_sample_and_hold_at_the_controller_rate(dyke_structure):
+    st = dyke_structure
+    ag = _harmonic(1.0, 4.0)
+    t = np.arange(0, 1.0 + 1e-9, 0.001)
+    ctrl = CountingController(0.0, 0.5 * st.actuation_max[0])
+    eng = Engine(st, EngineOptions(dt=0.0005, dt_control=0.02, jit=False))
+    r = eng.run(Excitation(t, ground_accel=ag(t)), ctrl)
+    assert ctrl.calls == 50
+    np.testing.assert_allclose(np.diff(ctrl.times), 0.02)
+    # commands held over each period (no rate limit): actuation constant inside a period
+    u = r.actuation[1:, 0].reshape(50, 40)
+    assert np.all(u == u[:, :1])
+    np.testing.assert_allclose(u[::2, 0], 0.5 * st.actuation_max[0])
+    np.testing.assert_allclose(u[1::2, 0], 0.0)
+
+
+def test_command_saturation_and_rate_limit(dyke_structure):
+    st = dyke_structure
+    umax = st.actuation_max[0]
+    ag = _harmonic(1.0, 4.0)
+    t = np.arange(0, 0.5 + 1e-9, 0.001)
+    rate = 20 * umax  # full range in 50 ms
+    ctrl = CountingController(-5 * umax, 5 * umax)
+    eng = Engine(st, EngineOptions(dt=0.0005, dt_control=0.01, rate_limit=rate, jit=False))
+    r = eng.run(Excitation(t, ground_accel=ag(t)), ctrl)
+    u = r.actuation[:, 0]
+    assert u.min() >= 0.0 and u.max() <= umax
+    assert np.abs(np.diff(u)).max() <= rate * 0.0005 * (1 + 1e-9)
+    assert u.max() > 0  # it moved
+    np.testing.assert_allclose(r.commands[:2, 0], [5 * umax, -5 * umax])  # raw commands kept
+
+
+def test_symbolic_and_python_paths_agree(dyke_structure):
+    st = dyke_structure
+    ag = _harmonic(2.0, 4.0)
+    t = np.arange(0, 1.0 + 1e-9, 0.001)
+    exc = Excitation(t, ground_accel=ag(t))
+    u = 0.7 * st.actuation_max
+    r_sym = Engine(st, EngineOptions(jit=False)).run(exc, PassiveController(u))
+    r_py = Engine(st, EngineOptions(jit=False)).run(exc, CountingController(u[0], u[0]))
+    assert r_sym.compiled_loop and not r_py.compiled_loop
+    np.testing.assert_allclose(r_sym.displacement, r_py.displacement, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(r_sym.device_force, r_py.device_force, rtol=1e-12, atol=1e-9)
+
+
+class WindowController(SymbolicController):
+    """Symbolic law with a measurement window in its state (as ISDC will need)."""
+
+    name = "window"
+
+    def __init__(self, depth, gain):
+        super().__init__()
+        self.depth, self.gain = depth, gain
+
+    def build_law(self, n_devices, n_measurements, dt_control):
+        import casadi as ca
+
+        from mfdopt.control.base import shift_window
+
+        y = ca.SX.sym("y", n_measurements)
+        c = ca.SX.sym("c", self.depth * n_measurements)
+        c1 = shift_window(c, y, self.depth)
+        oldest = c1[(self.depth - 1) * n_measurements :]
+        u = ca.repmat(self.gain * ca.fabs(oldest[0]), n_devices, 1)
+        law = ca.Function("law", [y, c], [u, c1])
+        return law, np.zeros(self.depth * n_measurements)
+
+
+def test_symbolic_law_with_history_matches_its_python_evaluation(dyke_structure):
+    st = dyke_structure
+    ag = _harmonic(2.0, 4.0)
+    t = np.arange(0, 0.6 + 1e-9, 0.001)
+    exc = Excitation(t, ground_accel=ag(t))
+    sensors = Sensors(("drift:1",))
+    eng = Engine(st, EngineOptions(jit=False, chunk=7), sensors)
+    ctrl = WindowController(3, 5e9)
+    r = eng.run(exc, ctrl)
+    # the delayed feedback: command k uses the measurement of call k-2
+    y = r.measurements[:, 0]
+    np.testing.assert_allclose(r.commands[2:, 0], 5e9 * np.abs(y[:-2]), rtol=1e-12)
+    # the same controller evaluated numerically (Python path) gives the same commands
+    ctrl.reset(1, r.dt_control)
+    cmds = np.array([ctrl.command(0.0, [yy])[0] for yy in y])
+    np.testing.assert_allclose(cmds, r.commands[:, 0], rtol=1e-12)
+
+
+def test_measurement_history_buffer():
+    h = MeasurementHistory(3)
+    for k in range(5):
+        h.push([k, -k])
+    np.testing.assert_array_equal(h.window(), [[4, -4], [3, -3], [2, -2]])
+    with pytest.raises(InputError):
+        MeasurementHistory(0)
+
+
+def test_sensor_noise_and_dropout_reproducible(dyke_structure):
+    st = dyke_structure
+    ag = _harmonic(1.0, 4.0)
+    t = np.arange(0, 1.0 + 1e-9, 0.001)
+    exc = Excitation(t, ground_accel=ag(t))
+
+    def run(seed):
+        s = Sensors(("drift:1", "accel:3"), noise_std=(1e-5, 0.01), dropout=0.3, seed=seed)
+        return Engine(st, EngineOptions(jit=False, dt_control=0.005), s).run(
+            exc, CountingController(0.0, 0.0)
+        )
+
+    a, b, c = run(1), run(1), run(2)
+    np.testing.assert_array_equal(a.measurements, b.measurements)
+    assert not np.array_equal(a.measurements, c.measurements)
+    held = np.mean(a.measurements[1:] == a.measurements[:-1], axis=0)
+    assert np.all((held > 0.15) & (held < 0.45))
+    clean = Engine(st, EngineOptions(jit=False, dt_control=0.005), Sensors(("drift:1",))).run(
+        exc, CountingController(0.0, 0.0)
+    )
+    fresh = a.measurements[1:, 0] != a.measurements[:-1, 0]
+    err = (a.measurements[:, 0] - clean.measurements[:, 0])[1:][fresh]
+    assert np.std(err) == pytest.approx(1e-5, rel=0.25)
+
+
+def test_sensor_channels_are_the_structure_outputs(dyke_structure):
+    st = dyke_structure
+    ag = _harmonic(2.0, 4.0)
+    t = np.arange(0, 0.5 + 1e-9, 0.001)
+    s = Sensors(("drift:2", "velocity:3", "accel:1", "stroke:1", "force:1"))
+    r = Engine(st, EngineOptions(jit=False, dt=0.001, dt_control=0.01), s).run(
+        Excitation(t, ground_accel=ag(t)), CountingController(0.0, 0.0)
+    )
+    k = np.round(r.command_time / r.dt).astype(int)
+    expect = np.c_[r.drift[k, 1], r.velocity[k, 2], r.acceleration[k, 0], r.stroke[k, 0],
+                   r.device_force[k, 0]]
+    np.testing.assert_allclose(r.measurements, expect, rtol=1e-9, atol=1e-12)
+    with pytest.raises(InputError, match="out of range"):
+        Engine(st, sensors=Sensors(("drift:9",))).run(Excitation(t, ground_accel=ag(t)))
+
+
+# ---------------------------------------------------------------------------
+# divergence and bad input
+# ---------------------------------------------------------------------------
+
+
+def test_divergence_raises_solver_error_naming_the_time():
+    b, _ = load_building("dyke3")
+    st = build_structure(b)
+    exc = Excitation.ground(0.001, np.r_[np.zeros(200), np.full(800, 1e4)])
+    with pytest.raises(SolverError, match=r"diverged at t = 0\.2\d* s"):
+        Engine(st, EngineOptions(jit=False)).run(exc)
+
+
+def test_nonfinite_controller_command_raises(dyke_structure):
+    class Bad(CountingController):
+        def command(self, t, y):
+            return np.full(self.n, np.nan if t > 0.05 else 0.0)
+
+    ag = _harmonic(1.0, 4.0)
+    t = np.arange(0, 0.2, 0.001)
+    with pytest.raises(SolverError, match=r"t = 0\.06"):
+        Engine(dyke_structure, EngineOptions(jit=False)).run(
+            Excitation(t, ground_accel=ag(t)), Bad(0, 0)
+        )
+
+
+def test_bad_excitation_and_layout():
+    with pytest.raises(InputError, match="increasing"):
+        Excitation(np.array([0.0, 0.0, 1.0]), ground_accel=np.zeros(3))
+    with pytest.raises(InputError, match="NaN"):
+        Excitation.ground(0.01, [0.0, np.nan, 0.0])
+    b, _ = load_building("dyke3")
+    with pytest.raises(InputError, match="out of range"):
+        build_structure(b, uniform_layout([5], brace="chevron"))
+
+
+def test_configuration_is_built_once(dyke_structure):
+    from mfdopt.simulate import engine as eng_mod
+
+    ag = _harmonic(1.0, 4.0)
+    t = np.arange(0, 0.2, 0.001)
+    exc = Excitation(t, ground_accel=ag(t))
+    Engine(dyke_structure, EngineOptions(jit=False)).run(exc, PassiveController(0.0))
+    n = len(eng_mod._CACHE)
+    for _ in range(3):
+        Engine(dyke_structure, EngineOptions(jit=False)).run(exc, PassiveController(0.0))
+    assert len(eng_mod._CACHE) == n
