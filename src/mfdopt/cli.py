@@ -41,6 +41,10 @@ def build_parser() -> argparse.ArgumentParser:
     from mfdopt.report import commands_device
 
     commands_device.add_parsers(sub, data_sub)
+
+    from mfdopt.report import commands_ident
+
+    commands_ident.add_parsers(sub)
     return p
 
 

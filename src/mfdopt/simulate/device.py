@@ -243,6 +243,40 @@ def _refine_reversals(rev_index, rev_dir, v):
     return np.asarray(steps, int), np.asarray(fracs)
 
 
+def noise_level(x: np.ndarray) -> float:
+    """Robust RMS of white noise on a smooth signal, from its second differences."""
+    d2 = np.diff(np.asarray(x, float), 2)
+    return 1.4826 * float(np.median(np.abs(d2 - np.median(d2)))) / np.sqrt(6.0)
+
+
+#: candidate smoothing windows [s], from light to heavy
+SMOOTHING_WINDOWS = (0.05, 0.1, 0.2, 0.4)
+
+
+def adaptive_window(time: np.ndarray, x: np.ndarray) -> int:
+    """Savitzky-Golay window [samples] adapted to the noise of ``x``.
+
+    The heaviest candidate of :data:`SMOOTHING_WINDOWS` whose removed part is
+    still consistent with noise alone (RMS below 1.2 times the noise level
+    from second differences): it smooths as much as the signal allows, so the
+    noise left in the stroke, which biases the friction levels through the
+    nonlinear model, is as small as possible without cutting real motion.
+    """
+    sigma = noise_level(x)
+    best = smoothing_window(time, SMOOTHING_WINDOWS[0])
+    if sigma <= 0:
+        return best
+    for w_s in SMOOTHING_WINDOWS:
+        win = smoothing_window(time, w_s)
+        if x.size <= 2 * win:
+            break
+        removed = x - savgol_filter(x, win, 3)
+        if float(np.sqrt(np.mean(removed**2))) > 1.2 * sigma:
+            break
+        best = win
+    return best
+
+
 def drive_from_samples(
     time: np.ndarray,
     displacement: np.ndarray,
@@ -255,8 +289,9 @@ def drive_from_samples(
     """Build a :class:`DriveInput` from a measured displacement history.
 
     Measured strokes carry sensor noise. When ``smooth`` is true the model is
-    driven by the Savitzky-Golay smoothed displacement (cubic, 0.1 s window)
-    and, if no velocity is given, its derivative. Turning points are found on
+    driven by the Savitzky-Golay smoothed displacement (cubic, window chosen by
+    :func:`adaptive_window`) and, if no velocity is given, its derivative.
+    Turning points are found on
     that signal with a travel hysteresis ``threshold`` [m] (default from
     :func:`reversal_threshold`: a few times the noise left after smoothing,
     so that small partial reversals count) and then placed at the zero
@@ -277,10 +312,14 @@ def drive_from_samples(
     """
     t = np.asarray(time, dtype=float)
     x = np.asarray(displacement, dtype=float)
-    win = smoothing_window(t)
+    win = adaptive_window(t, x) if smooth else 0
     if smooth and x.size > win:
         x = savgol_filter(x, win, 3)
-    v = velocity_from_displacement(t, x) if velocity is None else np.asarray(velocity, float)
+    if velocity is None:
+        dt = float(np.median(np.diff(t)))
+        v = savgol_filter(x, win, 3, deriv=1, delta=dt) if win else np.gradient(x, t)
+        velocity = v
+    v = np.asarray(velocity, float)
     u = np.broadcast_to(np.asarray(actuation, dtype=float), t.shape).astype(float)
     if threshold is None:
         threshold = reversal_threshold(np.asarray(displacement, float), x)

@@ -1,0 +1,140 @@
+"""A bounded Levenberg-Marquardt solver for small-parameter, many-residual problems.
+
+Identification problems here have tens of parameters and up to a few hundred
+thousand residuals. ``scipy.optimize.least_squares`` (``trf``) takes an SVD of
+the full Jacobian at every iteration, which dominates the run time at that
+shape. This solver works on the normal equations instead (``J^T J`` is only
+p x p), with Marquardt's diagonal scaling, a multiplicative damping update and
+projection onto the bounds, so one iteration costs one residual-and-Jacobian
+evaluation plus a few p x p solves.
+
+Convergence (any of): relative cost decrease below ``ftol`` on an accepted
+step, relative step below ``xtol``, or projected scaled gradient below
+``gtol``. Hitting ``max_iter`` is reported as *not* converged.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class LMResult:
+    """Outcome of :func:`levenberg_marquardt`.
+
+    Attributes
+    ----------
+    x : array
+        Final point.
+    cost : float
+        ``0.5 |r|^2`` at ``x``.
+    success : bool
+    status : int
+        1 ftol, 2 xtol, 3 gtol, 0 iteration limit, -1 damping blew up.
+    message : str
+    nfev : int
+        Residual-and-Jacobian evaluations.
+    """
+
+    x: np.ndarray
+    cost: float
+    success: bool
+    status: int
+    message: str
+    nfev: int
+
+
+def levenberg_marquardt(
+    fun_jac: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
+    x0: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    *,
+    fun: Callable[[np.ndarray], np.ndarray] | None = None,
+    max_iter: int = 100,
+    ftol: float = 1e-9,
+    xtol: float = 1e-9,
+    gtol: float = 1e-9,
+    callback: Callable[[int, float], None] | None = None,
+) -> LMResult:
+    """Minimise ``0.5 |r(x)|^2`` within box bounds.
+
+    Variables at a bound whose gradient pushes outwards are held (an active
+    set), so the step is taken in the remaining ones and is not spoiled by
+    clipping. Trial points are scored with ``fun`` (residual only) when given;
+    the Jacobian is computed only at accepted points.
+
+    Parameters
+    ----------
+    fun_jac : callable
+        ``x -> (r, J)``.
+    x0, lower, upper : arrays
+        Start and bounds (``lower <= x0 <= upper``).
+    fun : callable, optional
+        ``x -> r``, cheaper than ``fun_jac``.
+    max_iter : int
+        Limit on evaluations.
+    ftol, xtol, gtol : float
+        Convergence tolerances.
+    callback : callable, optional
+        Called with (evaluation count, cost) after each evaluation.
+    """
+    x = np.clip(np.asarray(x0, float), lower, upper)
+    r, J = fun_jac(x)
+    nfev = 1
+    cost = 0.5 * float(r @ r)
+    lam = 1e-3
+    dscale = np.zeros(x.size)
+    if callback:
+        callback(nfev, cost)
+    status, message = 0, "iteration limit reached before convergence"
+    score = fun if fun is not None else (lambda z: fun_jac(z)[0])
+    while nfev < max_iter:
+        g = J.T @ r
+        A = J.T @ J
+        dscale = np.maximum(dscale, np.sqrt(np.diag(A)))
+        ds = np.where(dscale > 0, dscale, 1.0)
+        held = ((x <= lower) & (g > 0)) | ((x >= upper) & (g < 0))
+        act = ~held
+        if np.max(np.abs(g[act] / ds[act]), initial=0.0) <= gtol * max(1.0, np.sqrt(2 * cost)):
+            status, message = 3, "projected gradient below gtol"
+            break
+        accepted = False
+        Aa = A[np.ix_(act, act)]
+        ga = g[act]
+        while lam < 1e16 and nfev < max_iter:
+            step = np.zeros(x.size)
+            try:
+                step[act] = -np.linalg.solve(Aa + lam * np.diag(ds[act] ** 2), ga)
+            except np.linalg.LinAlgError:
+                lam *= 10
+                continue
+            x_new = np.clip(x + step, lower, upper)
+            r_new = score(x_new)
+            nfev += 1
+            cost_new = 0.5 * float(r_new @ r_new)
+            if callback:
+                callback(nfev, cost_new)
+            if np.isfinite(cost_new) and cost_new < cost:
+                rel_df = (cost - cost_new) / max(cost, 1e-300)
+                rel_dx = np.linalg.norm((x_new - x) * ds) / max(np.linalg.norm(x * ds), 1e-300)
+                x, cost = x_new, cost_new
+                r, J = fun_jac(x)
+                lam = max(lam / 3.0, 1e-12)
+                accepted = True
+                if rel_df < ftol:
+                    status, message = 1, "relative cost decrease below ftol"
+                elif rel_dx < xtol:
+                    status, message = 2, "relative step below xtol"
+                break
+            lam *= 4.0
+        if status:
+            break
+        if not accepted:
+            if lam >= 1e16:
+                status, message = -1, "damping grew without a decrease: no descent step found"
+            break
+    return LMResult(x, cost, status > 0, status, message, nfev)

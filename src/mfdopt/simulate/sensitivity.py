@@ -1,0 +1,116 @@
+"""Forward sensitivities of displacement-driven device simulations.
+
+For identification we need the force history and its exact Jacobian with
+respect to the parameters. Differentiating the whole ``mapaccum`` graph at
+the MX level works but is slow; instead each step is augmented with its own
+forward sensitivity, in SX,
+
+    S[k+1] = (d step / d state) S[k] + d step / d theta,
+    dF[k]  = (d F / d state) S[k] + d F / d theta,
+
+and the augmented step is mapped over the history. The augmented step can be
+JIT-compiled (CasADi's ``shell`` compiler, i.e. the system C compiler), which
+is about 5x faster than the SX virtual machine; when no compiler works we fall
+back to the virtual machine and say so.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import casadi as ca
+import numpy as np
+
+from mfdopt.models.friction import DeviceModel
+from mfdopt.simulate.device import DriveInput, build_initial_state, build_step
+
+_JIT_OPTS = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"], "verbose": False}}
+
+
+def _compile(name: str, ins, outs, jit: bool) -> tuple[ca.Function, bool]:
+    if jit:
+        try:
+            return ca.Function(name, ins, outs, _JIT_OPTS), True
+        except RuntimeError as exc:  # no working C compiler
+            warnings.warn(
+                f"JIT compilation of {name} failed ({str(exc).splitlines()[0]}); "
+                "using CasADi's virtual machine (slower)",
+                RuntimeWarning,
+                stacklevel=3,
+            )
+    return ca.Function(name, ins, outs), False
+
+
+class SensitivitySimulator:
+    """Force histories and their parameter Jacobians for one device model.
+
+    Built once per model; ``mapaccum`` Functions are cached per history length.
+
+    Parameters
+    ----------
+    model : DeviceModel
+    jit : bool
+        JIT-compile the steps with the system C compiler.
+    """
+
+    def __init__(self, model: DeviceModel, *, jit: bool = True) -> None:
+        self.model = model
+        ns, npar = model.nz + model.nlatch, model.np
+        step = build_step(model, "flags")
+        init = build_initial_state(model)
+        s = ca.SX.sym("s", ns)
+        S = ca.SX.sym("S", ns, npar)
+        inp = ca.SX.sym("inp", step.size1_in(1))
+        th = ca.SX.sym("theta", npar)
+        s_next, out = step(s, inp, th)
+        f = out[0]
+        s_next_S = ca.jacobian(s_next, s) @ S + ca.jacobian(s_next, th)
+        df = ca.jacobian(f, s) @ S + ca.jacobian(f, th)
+        self.step, self.jit = _compile(
+            f"{model.name}_fwd", [s, inp, th], [s_next, ca.vertcat(f, out[1])], jit
+        )
+        self.aug_step, _ = _compile(
+            f"{model.name}_sens",
+            [ca.vertcat(s, ca.vec(S)), inp, th],
+            [ca.vertcat(s_next, ca.vec(s_next_S)), ca.vertcat(f, df.T)],
+            jit,
+        )
+        # initial state and its sensitivity
+        x0, f0, d0, u0 = (ca.SX.sym(n) for n in ("x0", "f0", "d0", "u0"))
+        st0 = init(x0, f0, d0, u0, th)
+        self.init = ca.Function("init_sens", [x0, f0, d0, u0, th],
+                                [st0, ca.vec(ca.jacobian(st0, th))])
+        self.ns, self.np = ns, npar
+        self._fwd: dict[int, ca.Function] = {}
+        self._sens: dict[int, ca.Function] = {}
+
+    def _map(self, cache: dict, fun: ca.Function, n: int) -> ca.Function:
+        if n not in cache:
+            cache[n] = fun.mapaccum(f"{fun.name()}_{n}", n)
+        return cache[n]
+
+    def force(self, theta: np.ndarray, drive: DriveInput, f0: float) -> np.ndarray:
+        """Model force [N] at the samples of ``drive`` after the first."""
+        st0, _ = self.init(drive.displacement[0], f0, drive.initial_direction,
+                           drive.actuation[0], theta)
+        _, out = self._map(self._fwd, self.step, drive.n - 1)(st0, drive.step_inputs(), theta)
+        return np.asarray(out)[0]
+
+    def force_and_stage(self, theta, drive: DriveInput, f0: float):
+        """Model force [N] and stage at the samples after the first."""
+        st0, _ = self.init(drive.displacement[0], f0, drive.initial_direction,
+                           drive.actuation[0], theta)
+        _, out = self._map(self._fwd, self.step, drive.n - 1)(st0, drive.step_inputs(), theta)
+        out = np.asarray(out)
+        return out[0], out[1]
+
+    def force_and_jacobian(
+        self, theta: np.ndarray, drive: DriveInput, f0: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Model force [N] (n-1) and its Jacobian wrt the parameters ((n-1) x np)."""
+        st0, S0 = self.init(drive.displacement[0], f0, drive.initial_direction,
+                            drive.actuation[0], theta)
+        sim = self._map(self._sens, self.aug_step, drive.n - 1)
+        _, out = sim(ca.vertcat(st0, S0), drive.step_inputs(), theta)
+        out = np.asarray(out)
+        return out[0], out[1:].T

@@ -1,0 +1,170 @@
+"""Joint identification: recovery on synthetic data, uncertainty, solver, bad input."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from mfdopt.errors import InputError
+from mfdopt.identification.joint import FitOptions, fit
+from mfdopt.identification.labdata import LabTest, read_lab_csv
+from mfdopt.identification.lm import levenberg_marquardt
+from mfdopt.identification.synthetic import NoiseModel, write_campaign
+from mfdopt.models.parameters import load_parameter_set
+from mfdopt.paths import data_dir
+
+TRUTH = load_parameter_set("mfd-prototype")
+SYNTH = data_dir() / "synthetic_mfd"
+
+
+@pytest.fixture(scope="module")
+def noise_free(tmp_path_factory):
+    out = tmp_path_factory.mktemp("nf")
+    write_campaign(out, noise=NoiseModel(0, 0, 0, bits=48), harmonic_hz=(0.5,),
+                   harmonic_psi=(0, 500, 1000, 1500), earthquakes={}, cycles=4)
+    return [read_lab_csv(p) for p in sorted(out.glob("*.csv"))]
+
+
+def test_noise_free_recovery_within_one_percent(noise_free):
+    res = fit(noise_free, "mfd3", options=FitOptions(n_starts=1))
+    assert res.success, res.message
+    for name, e in res.estimates.items():
+        if e.free and name != "sigma1":  # sigma1 is flagged unidentifiable with noise
+            assert e.value == pytest.approx(TRUTH.values[name], rel=0.01), name
+    assert max(t["rmse_N"] for t in res.tests) < 2.0
+
+
+def test_shipped_noise_intervals_and_identifiability():
+    files = sorted(SYNTH.glob("synthetic_mfd_harmonic_0.5Hz_*.csv"))
+    res = fit([read_lab_csv(f) for f in files], "mfd3", options=FitOptions(n_starts=1))
+    assert res.success
+    # sigma1 (micro-damping) is not excited by these tests and must be flagged
+    assert not res.estimates["sigma1"].identifiable
+    assert any("sigma1" in w for w in res.warnings)
+    covered = [lo <= TRUTH.values[n] <= hi
+               for n, e in res.estimates.items() if e.free and e.identifiable
+               for lo, hi in [e.ci95]]
+    assert np.mean(covered) >= 0.8
+    # residuals are at the sensor noise (about 18 N) on every test
+    assert all(15 < t["rmse_N"] < 25 for t in res.tests)
+    # correlation matrix is a correlation matrix
+    c = res.correlation
+    assert np.allclose(np.diag(c)[np.isfinite(np.diag(c))], 1.0, atol=1e-9)
+    assert {"rms_near_reversal_N", "share_of_sse_near_reversal"} <= set(res.diagnostics[0])
+
+
+def test_fit_harmonic_predicts_earthquake_tests(tmp_path):
+    files = sorted(SYNTH.glob("synthetic_mfd_harmonic_0.5Hz_*.csv"))
+    out = tmp_path / "p.json"
+    r = subprocess.run([sys.executable, "-m", "mfdopt", "fit", *map(str, files), "--out",
+                        str(out), "--starts", "1", "--json", "--quiet"],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    res = json.loads(r.stdout.strip().splitlines()[-1])
+    assert {"tests", "parameters", "status", "wall_s"} <= set(res)
+    assert res["status"] == "converged"
+    assert {"file", "rmse_N", "nrmse", "mae_N", "trac"} == set(res["tests"][0])
+    eq = sorted(SYNTH.glob("synthetic_mfd_eq_*.csv"))
+    r = subprocess.run([sys.executable, "-m", "mfdopt", "predict", "--params", str(out),
+                        *map(str, eq), "--json"], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    pred = json.loads(r.stdout.strip().splitlines()[-1])
+    assert len(pred["tests"]) == 4
+    assert all(t["rmse_N"] < 60 and t["trac"] > 0.999 for t in pred["tests"])
+
+
+def test_levenberg_marquardt_matches_scipy_on_bounded_problem():
+    from scipy.optimize import least_squares
+
+    t = np.linspace(0, 3, 50)
+    y = 2.0 * np.exp(-1.3 * t) + 0.5
+
+    def fj(x):
+        e = np.exp(-x[1] * t)
+        r = x[0] * e + x[2] - y
+        return r, np.column_stack([e, -x[0] * t * e, np.ones_like(t)])
+
+    lo, hi = np.array([0, 0, 0.6]), np.array([5, 5, 5])  # bound active on x[2]
+    res = levenberg_marquardt(fj, np.array([1.0, 1.0, 1.0]), lo, hi, max_iter=200)
+    ref = least_squares(lambda x: fj(x)[0], [1.0, 1.0, 1.0], jac=lambda x: fj(x)[1],
+                        bounds=(lo, hi), xtol=1e-14, ftol=1e-14, gtol=1e-14)
+    assert res.success
+    np.testing.assert_allclose(res.x, ref.x, rtol=1e-5)
+    assert res.x[2] == pytest.approx(0.6)
+
+
+def _test(x, f, name="t.csv"):
+    t = np.arange(x.size) * 0.01
+    return LabTest(path=name, time=t, displacement=x, force=f)
+
+
+def test_data_that_cannot_support_the_model():
+    t = np.arange(2000) * 0.01
+    rng = np.random.default_rng(0)
+    loop_x = 0.02 * np.sin(2 * np.pi * 0.5 * t)
+    loop_f = 1e3 * np.tanh(np.gradient(loop_x) / 1e-4) + rng.normal(0, 10, t.size)
+    with pytest.raises(InputError, match="never reverses"):
+        fit([_test(0.001 * t, loop_f)], "lugre")
+    with pytest.raises(InputError, match="constant"):
+        fit([_test(loop_x, rng.normal(0, 10, t.size))], "lugre")
+    with pytest.raises(InputError, match="displacement is zero"):
+        fit([_test(np.zeros(t.size), loop_f)], "lugre")
+    with pytest.raises(InputError, match="inconsistent units"):
+        fit([_test(loop_x, loop_f, "a.csv"), _test(1000 * loop_x, loop_f, "b.csv")], "lugre")
+    with pytest.raises(InputError, match="unknown model"):
+        fit([_test(loop_x, loop_f)], "dahl")
+    with pytest.raises(InputError, match="outside its bounds"):
+        fit([_test(loop_x, loop_f)], "lugre", init=load_parameter_set("mfd-prototype")
+            .__class__.from_dict({**load_parameter_set("mfd-prototype").to_dict(),
+                                  "model": "lugre",
+                                  "values": {k: v for k, v in TRUTH.values.items()
+                                             if k in ("Cc_fwd", "Cc_bwd", "Cs_fwd", "Cs_bwd",
+                                                      "Fc0_fwd", "Fc0_bwd", "Fs0_fwd",
+                                                      "Fs0_bwd", "alpha_sigma0", "sigma0_0",
+                                                      "sigma1", "sigma2", "vs")},
+                                  "bounds": {"sigma0_0": [1e8, 1e9]}}))
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["--model", "dahl"],
+        ["--fix", "k2"],
+        ["--fix", "nosuch=1"],
+        ["--fix", "vs=-1"],
+    ],
+)
+def test_fit_cli_bad_input(tmp_path, args):
+    f = SYNTH / "synthetic_mfd_harmonic_0.5Hz_800psi.csv"
+    out = tmp_path / "p.json"
+    r = subprocess.run([sys.executable, "-m", "mfdopt", "fit", str(f), "--out", str(out),
+                        *args], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2
+    assert "Traceback" not in r.stderr
+    assert r.stderr.strip().splitlines()[-1].startswith("mfdopt: error:")
+    assert not out.exists()
+
+
+def test_interrupted_fit_leaves_no_output(tmp_path):
+    files = sorted(SYNTH.glob("synthetic_mfd_harmonic_0.05Hz_*psi.csv"))[1:]
+    out = tmp_path / "p.json"
+    p = subprocess.Popen([sys.executable, "-m", "mfdopt", "fit", *map(str, files), "--out",
+                          str(out), "--starts", "4"], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    # wait for the fit to start iterating, then interrupt it as Ctrl-C does
+    t0 = time.time()
+    line = ""
+    while "start 1/" not in line and time.time() - t0 < 120:
+        line = p.stderr.readline()
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 130
+    assert "Traceback" not in err
+    assert not out.exists()
+    assert not list(tmp_path.glob(".*tmp"))
