@@ -98,6 +98,10 @@ class FitOptions:
         point: with real data the model error, not the sensor noise, sets how
         well a test can be fitted, and noise weights would let the cleanest
         test dominate.
+    initial_gap : {"fit", "centre"}
+        mfd3 only: estimate where the shoes sit in the gap at the start of each
+        test (a nuisance per test, in [0, 1] of ``d2``), or assume them centred.
+        The first excursion of a test crosses an unknown part of the gap.
     offsets : {"auto", "on", "off"}
         One force offset (load-cell zero) per test as extra unknowns. "auto"
         turns them on when the tests carry an actuation: the proportional laws
@@ -111,14 +115,15 @@ class FitOptions:
     seed: int = 0
     start_spread: float = 0.4
     max_iter: int = 200
-    ftol: float = 1e-9
-    xtol: float = 1e-9
-    gtol: float = 1e-9
+    ftol: float = 1e-8
+    xtol: float = 1e-8
+    gtol: float = 1e-8
     jit: bool = True
     max_step_travel: float = 5e-4
     min_rate_hz: float = 50.0
     offsets: str = "auto"
     reweight: bool = True
+    initial_gap: str = "fit"
 
 
 @dataclass
@@ -201,11 +206,15 @@ class JointProblem:
     offsets : bool
         Add one force offset per test (load-cell zero) as extra unknowns,
         after the model parameters in ``xi`` (scaled by each test's noise).
+    gaps : bool
+        Add the initial position of the shoes in the gap of each test (as a
+        fraction of ``d2``, in [0, 1]) as extra unknowns, after the offsets.
     """
 
     def __init__(self, model: str, tests: list[TestData], values0: dict[str, float],
                  free: list[str], scale: np.ndarray, *, jit: bool = True,
-                 simulator: SensitivitySimulator | None = None, offsets: bool = False) -> None:
+                 simulator: SensitivitySimulator | None = None, offsets: bool = False,
+                 gaps: bool = False) -> None:
         self.model = model
         self.names = MODEL_PARAMS[model]
         self.tests = tests
@@ -223,7 +232,8 @@ class JointProblem:
         self.n_res = int(sum(m.sum() for m in self.masks))
         self.offsets = offsets
         self.offset_scale = np.array([td.noise for td in tests]) if offsets else np.zeros(0)
-        self.n_free = self.idx.size + self.offset_scale.size
+        self.n_gap = len(tests) if gaps else 0
+        self.n_free = self.idx.size + self.offset_scale.size + self.n_gap
         self._cache: tuple | None = None
 
     def theta(self, xi: np.ndarray) -> np.ndarray:
@@ -236,18 +246,28 @@ class JointProblem:
         """Force offset of each test [N] (zeros without offsets)."""
         if not self.offsets:
             return np.zeros(len(self.tests))
-        return self.offset_scale * np.asarray(xi, float)[self.idx.size:]
+        k = self.idx.size
+        return self.offset_scale * np.asarray(xi, float)[k:k + self.offset_scale.size]
 
-    def forces(self, theta: np.ndarray) -> list[np.ndarray]:
+    def gap_values(self, xi: np.ndarray) -> np.ndarray:
+        """Initial gap fraction of each test (0.5, centred, when not estimated)."""
+        if not self.n_gap:
+            return np.full(len(self.tests), 0.5)
+        return np.asarray(xi, float)[self.n_free - self.n_gap:]
+
+    def forces(self, theta: np.ndarray, gaps: np.ndarray | None = None) -> list[np.ndarray]:
         """Model force [N] of each test at its resampled instants (first sample excluded)."""
-        return [self.sim.force(theta, td.drive, float(td.measured[0])) for td in self.tests]
+        gaps = np.full(len(self.tests), 0.5) if gaps is None else gaps
+        return [self.sim.force(theta, td.drive, float(td.measured[0]), float(g))
+                for td, g in zip(self.tests, gaps, strict=True)]
 
     def residual(self, xi: np.ndarray) -> np.ndarray:
         """Weighted residuals of all tests."""
         th = self.theta(xi)
         off = self.offset_values(xi)
         out = []
-        for td, m, f, o in zip(self.tests, self.masks, self.forces(th), off, strict=True):
+        forces = self.forces(th, self.gap_values(xi))
+        for td, m, f, o in zip(self.tests, self.masks, forces, off, strict=True):
             out.append(td.weight * (f - td.measured[1:] + o)[m])
         r = np.concatenate(out)
         if not np.all(np.isfinite(r)):
@@ -261,16 +281,22 @@ class JointProblem:
             return self._cache[1], self._cache[2]
         th = self.theta(xi)
         off = self.offset_values(xi)
+        gaps = self.gap_values(xi)
         rs, js = [], []
         n_off = self.offset_scale.size
         for i, (td, m) in enumerate(zip(self.tests, self.masks, strict=True)):
-            f, J = self.sim.force_and_jacobian(th, td.drive, float(td.measured[0]))
+            f, J = self.sim.force_and_jacobian(th, td.drive, float(td.measured[0]),
+                                               float(gaps[i]))
             rs.append(td.weight * (f - td.measured[1:] + off[i])[m])
             Ji = td.weight * J[m][:, self.idx] * self.scale
             if n_off:
                 Jo = np.zeros((Ji.shape[0], n_off))
                 Jo[:, i] = td.weight * self.offset_scale[i]
                 Ji = np.hstack([Ji, Jo])
+            if self.n_gap:
+                Jg = np.zeros((Ji.shape[0], self.n_gap))
+                Jg[:, i] = td.weight * J[m][:, -1]
+                Ji = np.hstack([Ji, Jg])
             js.append(Ji)
         r, J = np.concatenate(rs), np.vstack(js)
         if not (np.all(np.isfinite(r)) and np.all(np.isfinite(J))):
@@ -373,7 +399,7 @@ def _uncertainty(problem: JointProblem, xi: np.ndarray, lo, hi):
     bread = (Vt.T * inv_s**2) @ Vt  # (J^T J)^+
     meat, lags = _correlated_meat(r, J, segs)
     cov_xi = bread @ meat @ bread * (r.size / dof)
-    D = np.diag(np.concatenate([problem.scale, problem.offset_scale]))
+    D = np.diag(np.concatenate([problem.scale, problem.offset_scale, np.ones(problem.n_gap)]))
     cov = D @ cov_xi @ D
     n_off = problem.offset_scale.size
     names = problem.free + [f"offset[{td.name}]" for td in problem.tests][:n_off]
@@ -570,12 +596,18 @@ def fit(
     if opts.offsets not in ("auto", "on", "off"):
         raise InputError(f"offsets={opts.offsets!r}: use auto, on or off")
     use_off = opts.offsets == "on" or (opts.offsets == "auto" and with_act)
-    problem = JointProblem(model, data, values0, free, scale, jit=opts.jit, offsets=use_off)
+    if opts.initial_gap not in ("fit", "centre"):
+        raise InputError(f"initial_gap={opts.initial_gap!r}: use fit or centre")
+    use_gap = model == "mfd3" and opts.initial_gap == "fit"
+    problem = JointProblem(model, data, values0, free, scale, jit=opts.jit, offsets=use_off,
+                           gaps=use_gap)
     n_off = len(data) if use_off else 0
-    lo = np.concatenate([lo_all / scale, np.full(n_off, -1e3)])
-    hi = np.concatenate([hi_all / scale, np.full(n_off, 1e3)])
+    n_gap = len(data) if use_gap else 0
+    lo = np.concatenate([lo_all / scale, np.full(n_off, -1e3), np.zeros(n_gap)])
+    hi = np.concatenate([hi_all / scale, np.full(n_off, 1e3), np.ones(n_gap)])
     rng = np.random.default_rng(opts.seed)
-    xi0 = np.concatenate([np.array([values0[n] for n in free]) / scale, np.zeros(n_off)])
+    xi0 = np.concatenate([np.array([values0[n] for n in free]) / scale, np.zeros(n_off),
+                          np.full(n_gap, 0.5)])
     starts = [xi0]
     nf = len(free)
     for _ in range(opts.n_starts - 1):
@@ -599,14 +631,14 @@ def fit(
     xs, c, ok, msg = best
     if opts.reweight:
         off = problem.offset_values(xs)
+        fs = problem.forces(problem.theta(xs), problem.gap_values(xs))
         rms = [float(np.sqrt(np.mean((f - td.measured[1:] + o)[m] ** 2)))
-               for td, m, f, o in zip(data, problem.masks, problem.forces(problem.theta(xs)),
-                                      off, strict=True)]
+               for td, m, f, o in zip(data, problem.masks, fs, off, strict=True)]
         new_w = [1.0 / max(r_, td.noise) for r_, td in zip(rms, data, strict=True)]
         if max(abs(w * td.noise - 1.0) for w, td in zip(new_w, data, strict=True)) > 0.5:
             data = [replace(td, weight=w) for td, w in zip(data, new_w, strict=True)]
             problem = JointProblem(model, data, values0, free, scale, offsets=use_off,
-                                   simulator=problem.sim)
+                                   gaps=use_gap, simulator=problem.sim)
             if progress:
                 progress("reweighting each test by its own residual level and refining")
             xs, c, ok, msg, nfev = _run_start(problem, xs, lo, hi, opts, progress, "refine")
@@ -619,6 +651,7 @@ def fit(
     estimates, warn = {}, []
     se_all = np.sqrt(np.clip(np.diag(cov), 0, None))
     se = se_all[:nf]
+    gaps = problem.gap_values(xs)
     corr = cov[:nf, :nf] / np.outer(np.where(se > 0, se, 1), np.where(se > 0, se, 1))
     offsets = problem.offset_values(xs)
     for n in problem.names:
@@ -661,7 +694,7 @@ def fit(
         uncertainty={n: {"stderr": estimates[n].stderr, "ci95": list(estimates[n].ci95)}
                      for n in free},
     )
-    per_test, diags = evaluate_tests(problem, theta, values, offsets)
+    per_test, diags = evaluate_tests(problem, theta, values, offsets, gaps)
     if not ok:
         warn.insert(0, f"the fit did not converge: {msg}")
     return FitResult(
@@ -683,7 +716,10 @@ def fit(
         extra={
             "residual_noise": lags,
             "offsets_N": {td.name: {"value": float(o), "stderr": float(e)}
-                          for td, o, e in zip(data, offsets, se_all[nf:], strict=False)},
+                          for td, o, e in zip(data, offsets, se_all[nf:nf + n_off],
+                                              strict=False)} if n_off else {},
+            "initial_gap_fraction": {td.name: float(g) for td, g in zip(data, gaps,
+                                                                        strict=True)},
         },
     )
 
@@ -698,7 +734,7 @@ def reversal_zone_length(values: dict[str, float], model: str, level: float) -> 
 
 
 def evaluate_tests(problem: JointProblem, theta: np.ndarray, values: dict[str, float],
-                   offsets: np.ndarray | None = None):
+                   offsets: np.ndarray | None = None, gaps: np.ndarray | None = None):
     """Per-test metrics at ``theta`` and where in the cycle the residual sits.
 
     Metrics compare the model with the measured force corrected by the fitted
@@ -706,7 +742,7 @@ def evaluate_tests(problem: JointProblem, theta: np.ndarray, values: dict[str, f
     """
     rows, diags = [], []
     offsets = np.zeros(len(problem.tests)) if offsets is None else offsets
-    for td, f, o in zip(problem.tests, problem.forces(theta), offsets, strict=True):
+    for td, f, o in zip(problem.tests, problem.forces(theta, gaps), offsets, strict=True):
         meas = td.measured[1:] - o
         m = fit_metrics(meas, f)
         rows.append({"file": td.name, **m.to_dict(), "samples": int(meas.size),

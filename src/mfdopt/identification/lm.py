@@ -9,8 +9,12 @@ projection onto the bounds, so one iteration costs one residual-and-Jacobian
 evaluation plus a few p x p solves.
 
 Convergence (any of): relative cost decrease below ``ftol`` on an accepted
-step, relative step below ``xtol``, or projected scaled gradient below
-``gtol``. Hitting ``max_iter`` is reported as *not* converged.
+step, relative step below ``xtol``, projected scaled gradient below ``gtol``,
+or a relative cost decrease below ``stall_tol`` over the last ``stall_window``
+accepted steps (a flat valley, where the cost no longer changes at the
+precision that matters although the step test is not met; the parameters
+along the valley then carry large standard errors, which the covariance
+reports). Hitting ``max_iter`` is reported as *not* converged.
 """
 
 from __future__ import annotations
@@ -33,7 +37,8 @@ class LMResult:
         ``0.5 |r|^2`` at ``x``.
     success : bool
     status : int
-        1 ftol, 2 xtol, 3 gtol, 0 iteration limit, -1 damping blew up.
+        1 ftol, 2 xtol, 3 gtol, 4 stalled in a flat valley, 0 iteration limit,
+        -1 damping blew up.
     message : str
     nfev : int
         Residual-and-Jacobian evaluations.
@@ -58,6 +63,8 @@ def levenberg_marquardt(
     ftol: float = 1e-9,
     xtol: float = 1e-9,
     gtol: float = 1e-9,
+    stall_tol: float = 1e-6,
+    stall_window: int = 10,
     callback: Callable[[int, float], None] | None = None,
 ) -> LMResult:
     """Minimise ``0.5 |r(x)|^2`` within box bounds.
@@ -79,6 +86,8 @@ def levenberg_marquardt(
         Limit on evaluations.
     ftol, xtol, gtol : float
         Convergence tolerances.
+    stall_tol, stall_window : float, int
+        Flat-valley test (see module docstring).
     callback : callable, optional
         Called with (evaluation count, cost) after each evaluation.
     """
@@ -92,6 +101,7 @@ def levenberg_marquardt(
         callback(nfev, cost)
     status, message = 0, "iteration limit reached before convergence"
     score = fun if fun is not None else (lambda z: fun_jac(z)[0])
+    history = [cost]
     while nfev < max_iter:
         g = J.T @ r
         A = J.T @ J
@@ -125,10 +135,16 @@ def levenberg_marquardt(
                 r, J = fun_jac(x)
                 lam = max(lam / 3.0, 1e-12)
                 accepted = True
+                history.append(cost)
                 if rel_df < ftol:
                     status, message = 1, "relative cost decrease below ftol"
                 elif rel_dx < xtol:
                     status, message = 2, "relative step below xtol"
+                elif (len(history) > stall_window
+                      and history[-stall_window - 1] - cost
+                      < stall_tol * history[-stall_window - 1]):
+                    status, message = 4, (f"cost changed by less than {stall_tol:g} (relative) "
+                                          f"over {stall_window} steps: flat valley")
                 break
             lam *= 4.0
         if status:

@@ -81,7 +81,8 @@ partial reversal does. Our decisions [OURS]:
   force held the release is short, and the gap to cross is the part already
   crossed.
 * **Initial state**: ``F_r`` is the initial force (0 in a building, the first
-  measured force in a lab test), ``q_r = d2/2`` (shoes centred in the gap).
+  measured force in a lab test), ``q_r = d2/2`` (shoes centred in the gap)
+  unless a gap fraction is given; identification estimates it per test.
 
 Smoothing
 ---------
@@ -354,12 +355,16 @@ class DeviceModel:
         q_now = self.gap_position(x, latch, theta, u)
         return ca.vertcat(x, f_now, new_dir, q_now)
 
-    def initial_latch(self, x0, f0, dir0, theta):
-        """Latched values at the start: force ``f0`` held, shoes centred in the gap."""
+    def initial_latch(self, x0, f0, dir0, theta, gap_fraction=0.5):
+        """Latched values at the start: force ``f0`` held, shoes at ``gap_fraction * d2``.
+
+        ``gap_fraction`` 0.5 (default) centres the shoes in the gap; 0 puts them
+        against the backward pin, 1 against the forward pin.
+        """
         if self.name != "mfd3":
             return ca.vertcat(dir0)
         p = self.unpack(theta)
-        return ca.vertcat(x0, f0, dir0, 0.5 * p["d2"])
+        return ca.vertcat(x0, f0, dir0, gap_fraction * p["d2"])
 
     def initial_z(self, f0, theta, u):
         """Bristle state that carries the force ``f0`` at rest [m] (clipped to capacity)."""

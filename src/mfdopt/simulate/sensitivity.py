@@ -22,7 +22,7 @@ import casadi as ca
 import numpy as np
 
 from mfdopt.models.friction import DeviceModel
-from mfdopt.simulate.device import DriveInput, build_initial_state, build_step
+from mfdopt.simulate.device import DriveInput, build_step
 
 _JIT_OPTS = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"], "verbose": False}}
 
@@ -57,15 +57,17 @@ class SensitivitySimulator:
         self.model = model
         ns, npar = model.nz + model.nlatch, model.np
         step = build_step(model, "flags")
-        init = build_initial_state(model)
         s = ca.SX.sym("s", ns)
-        S = ca.SX.sym("S", ns, npar)
+        # one extra column: the sensitivity to the initial gap position, which
+        # only enters through the initial state
+        S = ca.SX.sym("S", ns, npar + 1)
         inp = ca.SX.sym("inp", step.size1_in(1))
         th = ca.SX.sym("theta", npar)
         s_next, out = step(s, inp, th)
         f = out[0]
-        s_next_S = ca.jacobian(s_next, s) @ S + ca.jacobian(s_next, th)
-        df = ca.jacobian(f, s) @ S + ca.jacobian(f, th)
+        B = ca.horzcat(ca.jacobian(s_next, th), ca.SX(ns, 1))
+        s_next_S = ca.jacobian(s_next, s) @ S + B
+        df = ca.jacobian(f, s) @ S + ca.horzcat(ca.jacobian(f, th), ca.SX(1, 1))
         self.step, self.jit = _compile(
             f"{model.name}_fwd", [s, inp, th], [s_next, ca.vertcat(f, out[1])], jit
         )
@@ -75,11 +77,12 @@ class SensitivitySimulator:
             [ca.vertcat(s_next, ca.vec(s_next_S)), ca.vertcat(f, df.T)],
             jit,
         )
-        # initial state and its sensitivity
-        x0, f0, d0, u0 = (ca.SX.sym(n) for n in ("x0", "f0", "d0", "u0"))
-        st0 = init(x0, f0, d0, u0, th)
-        self.init = ca.Function("init_sens", [x0, f0, d0, u0, th],
-                                [st0, ca.vec(ca.jacobian(st0, th))])
+        # initial state, with the shoes at a fraction of the gap, and its sensitivity
+        x0, f0, d0, u0, q0 = (ca.SX.sym(n) for n in ("x0", "f0", "d0", "u0", "q0"))
+        st0 = ca.vertcat(model.initial_z(f0, th, u0),
+                         model.initial_latch(x0, f0, d0, th, q0))
+        self.init = ca.Function("init_sens", [x0, f0, d0, u0, th, q0],
+                                [st0, ca.vec(ca.jacobian(st0, ca.vertcat(th, q0)))])
         self.ns, self.np = ns, npar
         self._fwd: dict[int, ca.Function] = {}
         self._sens: dict[int, ca.Function] = {}
@@ -89,27 +92,28 @@ class SensitivitySimulator:
             cache[n] = fun.mapaccum(f"{fun.name()}_{n}", n)
         return cache[n]
 
-    def force(self, theta: np.ndarray, drive: DriveInput, f0: float) -> np.ndarray:
+    def force(self, theta: np.ndarray, drive: DriveInput, f0: float,
+              gap_fraction: float = 0.5) -> np.ndarray:
         """Model force [N] at the samples of ``drive`` after the first."""
-        st0, _ = self.init(drive.displacement[0], f0, drive.initial_direction,
-                           drive.actuation[0], theta)
-        _, out = self._map(self._fwd, self.step, drive.n - 1)(st0, drive.step_inputs(), theta)
-        return np.asarray(out)[0]
+        return self.force_and_stage(theta, drive, f0, gap_fraction)[0]
 
-    def force_and_stage(self, theta, drive: DriveInput, f0: float):
+    def force_and_stage(self, theta, drive: DriveInput, f0: float, gap_fraction: float = 0.5):
         """Model force [N] and stage at the samples after the first."""
         st0, _ = self.init(drive.displacement[0], f0, drive.initial_direction,
-                           drive.actuation[0], theta)
+                           drive.actuation[0], theta, gap_fraction)
         _, out = self._map(self._fwd, self.step, drive.n - 1)(st0, drive.step_inputs(), theta)
         out = np.asarray(out)
         return out[0], out[1]
 
     def force_and_jacobian(
-        self, theta: np.ndarray, drive: DriveInput, f0: float
+        self, theta: np.ndarray, drive: DriveInput, f0: float, gap_fraction: float = 0.5
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Model force [N] (n-1) and its Jacobian wrt the parameters ((n-1) x np)."""
+        """Model force [N] (n-1) and its Jacobian ((n-1) x (np+1)).
+
+        The last column is the derivative with respect to the initial gap fraction.
+        """
         st0, S0 = self.init(drive.displacement[0], f0, drive.initial_direction,
-                            drive.actuation[0], theta)
+                            drive.actuation[0], theta, gap_fraction)
         sim = self._map(self._sens, self.aug_step, drive.n - 1)
         _, out = sim(ca.vertcat(st0, S0), drive.step_inputs(), theta)
         out = np.asarray(out)
