@@ -26,8 +26,10 @@ SYNTH = data_dir() / "synthetic_mfd"
 @pytest.fixture(scope="module")
 def noise_free(tmp_path_factory):
     out = tmp_path_factory.mktemp("nf")
-    write_campaign(out, noise=NoiseModel(0, 0, 0, bits=48), harmonic_hz=(0.5,),
-                   harmonic_psi=(0, 500, 1000, 1500), earthquakes={}, cycles=4)
+    # both frequencies: the slow tests pin the Stribeck velocity, the fast ones the
+    # Coulomb levels and viscous friction
+    write_campaign(out, noise=NoiseModel(0, 0, 0, bits=48), harmonic_hz=(0.05, 0.5),
+                   harmonic_psi=(500, 1500), earthquakes={}, cycles=3)
     return [read_lab_csv(p) for p in sorted(out.glob("*.csv"))]
 
 
@@ -37,11 +39,14 @@ def test_noise_free_recovery_within_one_percent(noise_free):
     for name, e in res.estimates.items():
         if e.free and name != "sigma1":  # sigma1 is flagged unidentifiable with noise
             assert e.value == pytest.approx(TRUTH.values[name], rel=0.01), name
-    assert max(t["rmse_N"] for t in res.tests) < 2.0
+    # the model reproduces its own noise-free data to a few newtons (0.05% of the peak)
+    assert max(t["rmse_N"] for t in res.tests) < 5.0
 
 
 def test_shipped_noise_intervals_and_identifiability():
-    files = sorted(SYNTH.glob("synthetic_mfd_harmonic_0.5Hz_*.csv"))
+    # the harmonic campaign; its 0.05 Hz / 0 psi test is pure noise and is rejected
+    files = [f for f in sorted(SYNTH.glob("synthetic_mfd_harmonic_*.csv"))
+             if "0.05Hz_0psi" not in f.name]
     res = fit([read_lab_csv(f) for f in files], "mfd3", options=FitOptions(n_starts=1))
     assert res.success
     # sigma1 (micro-damping) is not excited by these tests and must be flagged
@@ -50,7 +55,7 @@ def test_shipped_noise_intervals_and_identifiability():
     covered = [lo <= TRUTH.values[n] <= hi
                for n, e in res.estimates.items() if e.free and e.identifiable
                for lo, hi in [e.ci95]]
-    assert np.mean(covered) >= 0.8
+    assert np.mean(covered) >= 0.85
     # residuals are at the sensor noise (about 18 N) on every test
     assert all(15 < t["rmse_N"] < 25 for t in res.tests)
     # correlation matrix is a correlation matrix

@@ -28,8 +28,10 @@ Formulation [OURS; see the identification study for the comparison]:
   ``reweight`` the best start is refined once with each test weighted by its
   own residual level instead (feasible weighted least squares), which matters
   for real data where model error dominates sensor noise.
-* **Wash-out**: samples before a test's first reversal are not fitted; the
-  state of the device at the start (shoe position in the gap) is unknown.
+* **Initial state**: where the shoes sit in the gap at the start of a test is
+  unknown; it is estimated per test (a nuisance in [0, 1] of ``d2``). With
+  ``initial_gap="centre"`` it is assumed centred instead and the samples
+  before the first reversal are left out of the cost (wash-out).
 * **Multi-start**: the data-driven guess plus ``n_starts - 1`` log-normal
   perturbations of it (fixed seed); the best converged result is kept.
 """
@@ -223,11 +225,14 @@ class JointProblem:
         self.idx = np.array([self.names.index(n) for n in self.free], int)
         self.scale = np.asarray(scale, float)
         self.sim = simulator or SensitivitySimulator(DeviceModel(model), jit=jit)
+        # wash-out: without an estimated initial gap position, the part of a test
+        # before its first reversal depends on an unknown state and is not fitted
         self.masks = []
         for td in tests:
-            first = int(np.argmax(td.drive.flags)) if td.drive.flags.any() else 0
-            m = np.zeros(td.drive.n - 1, bool)
-            m[max(first - 1, 0):] = True
+            m = np.ones(td.drive.n - 1, bool)
+            if not gaps and model == "mfd3":
+                first = int(np.argmax(td.drive.flags)) if td.drive.flags.any() else 0
+                m[: max(first - 1, 0)] = False
             self.masks.append(m)
         self.n_res = int(sum(m.sum() for m in self.masks))
         self.offsets = offsets
@@ -343,48 +348,50 @@ def _ar1_filter(J: np.ndarray, rho: float) -> np.ndarray:
     return fwd + bwd - J
 
 
-def _residual_noise_model(r: np.ndarray, lag: int = 50) -> tuple[float, float, float]:
-    """White plus AR(1) fit of a residual: ``(sigma_w^2, sigma_d^2, rho)``.
-
-    Autocovariances of white noise plus an AR(1) process are ``c_0 = sw2 + sd2``
-    and ``c_k = sd2 rho^k`` for ``k >= 1``; ``rho`` comes from lags ``lag`` and
-    ``2 lag``, which is robust to the short-range correlation the smoothing of
-    the input adds.
-    """
-    n = r.size
+def _autocov(r: np.ndarray, lag: int) -> float:
     rr = r - r.mean()
-    c0 = float(rr @ rr) / n
-    if n < 4 * lag or c0 <= 0:
-        return c0, 0.0, 0.0
-    c1 = float(rr[:-lag] @ rr[lag:]) / n
-    c2 = float(rr[:-2 * lag] @ rr[2 * lag:]) / n
-    if c1 <= 0 or c2 <= 0 or c2 >= c1:
-        return c0, 0.0, 0.0
-    rho = (c2 / c1) ** (1.0 / lag)
-    sd2 = min(c1 / rho**lag, c0)
-    return c0 - sd2, sd2, rho
+    return float(rr[:-lag] @ rr[lag:]) / r.size if 0 < lag < r.size else float(rr @ rr) / r.size
 
 
-def _correlated_meat(r: np.ndarray, J: np.ndarray, segments: list[int]):
+def _correlated_meat(r: np.ndarray, J: np.ndarray, segments: list[int], dts: list[float],
+                     lag_s: float = 0.5):
     """``J^T Sigma J`` with a white-plus-AR(1) residual covariance per test.
 
     Slow sensor drift and systematic model error make the residuals of a test
     correlated over many samples; treating them as white would make the
-    intervals far too narrow. Each test gets its own noise model, fitted to its
-    residuals (:func:`_residual_noise_model`).
+    intervals far too narrow. The noise model is white noise plus a
+    first-order (AR(1)) process whose correlation time ``tau`` is shared by all
+    tests (one instrument) and estimated from the pooled autocovariances at
+    ``lag_s`` and ``2 lag_s`` (``c(2L)/c(L) = exp(-L/tau)``); the two variances
+    are estimated per test (``c(0) = sw2 + sd2``, ``c(L) = sd2 exp(-L/tau)``).
     """
     p = J.shape[1]
+    parts, start = [], 0
+    for n in segments:
+        parts.append((r[start:start + n], J[start:start + n]))
+        start += n
+    c1s, c2s = [], []
+    for (rr, _), dt in zip(parts, dts, strict=True):
+        m = max(1, int(round(lag_s / dt)))
+        ok = rr.size > 4 * m
+        c1s.append(_autocov(rr, m) if ok else 0.0)
+        c2s.append(_autocov(rr, 2 * m) if ok else 0.0)
+    c1, c2 = sum(c1s), sum(c2s)
+    tau = -lag_s / np.log(c2 / c1) if (c1 > 0 and 0 < c2 < c1) else 0.0
     meat = np.zeros((p, p))
     models = []
-    start = 0
-    for n in segments:
-        rr, JJ = r[start:start + n], J[start:start + n]
-        start += n
-        sw2, sd2, rho = _residual_noise_model(rr)
+    for (rr, JJ), dt, c1i in zip(parts, dts, c1s, strict=True):
+        c0 = _autocov(rr, 0)
+        if tau > 0 and c1i > 0:
+            rho = float(np.exp(-dt / tau))
+            sd2 = min(c1i * float(np.exp(lag_s / tau)), c0)
+        else:
+            rho, sd2 = 0.0, 0.0
+        sw2 = c0 - sd2
         meat += sw2 * (JJ.T @ JJ)
         if sd2 > 0:
             meat += sd2 * (JJ.T @ _ar1_filter(JJ, rho))
-        models.append({"white_var": sw2, "ar1_var": sd2, "ar1_rho": rho})
+        models.append({"white_var": sw2, "ar1_var": sd2, "ar1_rho": rho, "tau_s": tau})
     return 0.5 * (meat + meat.T), models
 
 
@@ -397,7 +404,8 @@ def _uncertainty(problem: JointProblem, xi: np.ndarray, lo, hi):
     tol = s[0] * 1e-10 if s.size else 0.0
     inv_s = np.where(s > tol, 1.0 / np.where(s > tol, s, 1.0), 0.0)
     bread = (Vt.T * inv_s**2) @ Vt  # (J^T J)^+
-    meat, lags = _correlated_meat(r, J, segs)
+    dts = [float(np.median(np.diff(td.drive.time))) for td in problem.tests]
+    meat, lags = _correlated_meat(r, J, segs, dts)
     cov_xi = bread @ meat @ bread * (r.size / dof)
     D = np.diag(np.concatenate([problem.scale, problem.offset_scale, np.ones(problem.n_gap)]))
     cov = D @ cov_xi @ D

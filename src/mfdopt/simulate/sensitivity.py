@@ -8,37 +8,20 @@ forward sensitivity, in SX,
     S[k+1] = (d step / d state) S[k] + d step / d theta,
     dF[k]  = (d F / d state) S[k] + d F / d theta,
 
-and the augmented step is mapped over the history. The augmented step can be
-JIT-compiled (CasADi's ``shell`` compiler, i.e. the system C compiler), which
-is about 5x faster than the SX virtual machine; when no compiler works we fall
-back to the virtual machine and say so.
+and the augmented step is mapped over the history. The steps are compiled to
+native code (:mod:`mfdopt.simulate.compiled`, cached on disk), about 5x faster
+than the SX virtual machine; without a compiler we fall back to the virtual
+machine and say so.
 """
 
 from __future__ import annotations
-
-import warnings
 
 import casadi as ca
 import numpy as np
 
 from mfdopt.models.friction import DeviceModel
+from mfdopt.simulate.compiled import compile_functions
 from mfdopt.simulate.device import DriveInput, build_step
-
-_JIT_OPTS = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"], "verbose": False}}
-
-
-def _compile(name: str, ins, outs, jit: bool) -> tuple[ca.Function, bool]:
-    if jit:
-        try:
-            return ca.Function(name, ins, outs, _JIT_OPTS), True
-        except RuntimeError as exc:  # no working C compiler
-            warnings.warn(
-                f"JIT compilation of {name} failed ({str(exc).splitlines()[0]}); "
-                "using CasADi's virtual machine (slower)",
-                RuntimeWarning,
-                stacklevel=3,
-            )
-    return ca.Function(name, ins, outs), False
 
 
 class SensitivitySimulator:
@@ -68,15 +51,17 @@ class SensitivitySimulator:
         B = ca.horzcat(ca.jacobian(s_next, th), ca.SX(ns, 1))
         s_next_S = ca.jacobian(s_next, s) @ S + B
         df = ca.jacobian(f, s) @ S + ca.horzcat(ca.jacobian(f, th), ca.SX(1, 1))
-        self.step, self.jit = _compile(
-            f"{model.name}_fwd", [s, inp, th], [s_next, ca.vertcat(f, out[1])], jit
-        )
-        self.aug_step, _ = _compile(
+        fwd = ca.Function(f"{model.name}_fwd", [s, inp, th], [s_next, ca.vertcat(f, out[1])])
+        sens = ca.Function(
             f"{model.name}_sens",
             [ca.vertcat(s, ca.vec(S)), inp, th],
             [ca.vertcat(s_next, ca.vec(s_next_S)), ca.vertcat(f, df.T)],
-            jit,
         )
+        if jit:
+            (fwd, sens), self.jit = compile_functions([fwd, sens])
+        else:
+            self.jit = False
+        self.step, self.aug_step = fwd, sens
         # initial state, with the shoes at a fraction of the gap, and its sensitivity
         x0, f0, d0, u0, q0 = (ca.SX.sym(n) for n in ("x0", "f0", "d0", "u0", "q0"))
         st0 = ca.vertcat(model.initial_z(f0, th, u0),

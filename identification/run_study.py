@@ -1,0 +1,361 @@
+"""Run an identification study from its config and write its committed results.
+
+    python identification/run_study.py synthetic
+    python identification/run_study.py brfd
+
+Each study folder gets ``results.json`` (all numbers), ``report.md`` (the
+numbers with their reading), fitted parameter sets and PNG figures. The BRFD
+study also writes the shipped parameter set ``brfd-36lb``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from mfdopt.identification.joint import FitOptions, FitResult, fit
+from mfdopt.identification.labdata import read_lab_csv
+from mfdopt.identification.metrics import fit_metrics
+from mfdopt.identification.synthetic import NoiseModel, write_campaign
+from mfdopt.identification.testsim import simulate_lab_test
+from mfdopt.models.parameters import (
+    PARAMSET_DIR,
+    Provenance,
+    load_parameter_set,
+    save_parameter_set,
+    write_json_atomic,
+)
+from mfdopt.paths import repo_dir
+from mfdopt.report.device_plots import LoopData, plot_hysteresis
+from mfdopt.simulate.device import DeviceSimulator
+
+HERE = Path(__file__).resolve().parent
+
+
+def say(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def files_of(pattern: str, exclude: dict | None = None) -> list[Path]:
+    paths = sorted(repo_dir().glob(pattern))
+    return [p for p in paths if p.name not in (exclude or {})]
+
+
+def estimates_table(res: FitResult, truth: dict | None = None) -> list[dict]:
+    rows = []
+    for n, e in res.estimates.items():
+        if not e.free:
+            continue
+        row = {"name": n, "unit": e.unit, "value": e.value, "stderr": e.stderr,
+               "ci95": list(e.ci95), "identifiable": e.identifiable, "at_bound": e.at_bound}
+        if truth is not None:
+            t = truth[n]
+            row["truth"] = t
+            row["rel_error"] = (e.value - t) / t if t else float("nan")
+            row["covered"] = bool(e.ci95[0] <= t <= e.ci95[1])
+        rows.append(row)
+    return rows
+
+
+def predict(params, paths, sim=None):
+    sim = sim or DeviceSimulator(params.model)
+    rows, loops = [], []
+    for p in paths:
+        test = read_lab_csv(p)
+        resp = simulate_lab_test(params, test, sim)
+        m = fit_metrics(test.force, resp.force)
+        rows.append({"file": p.name, **m.to_dict()})
+        loops.append(LoopData(p.name, test.time, test.displacement, resp.velocity, resp.force,
+                              np.asarray(test.force)))
+    return rows, loops
+
+
+def small_amplitude_rmse(params, paths, fraction):
+    """RMSE [N] where the stroke envelope is below ``fraction`` of its peak (ramps)."""
+    from scipy.ndimage import maximum_filter1d
+
+    sim = DeviceSimulator(params.model)
+    out = {}
+    for p in paths:
+        test = read_lab_csv(p)
+        resp = simulate_lab_test(params, test, sim)
+        x = np.abs(np.asarray(test.displacement))
+        win = max(3, int(round(test.rate_hz * 2.0 / max(1e-3, 1.0))))
+        env = maximum_filter1d(x, size=min(win * 4, x.size))
+        mask = env < fraction * x.max()
+        if mask.sum() < 10:
+            continue
+        e = resp.force[mask] - test.force[mask]
+        out[p.name] = float(np.sqrt(np.mean(e**2)))
+    return out
+
+
+def fmt(v, digits=4):
+    return f"{v:.{digits}g}"
+
+
+# --------------------------------------------------------------------------- synthetic
+def run_synthetic(cfg: dict, out: Path) -> None:
+    truth = load_parameter_set(cfg["truth"])
+    opts = FitOptions(**cfg["options"])
+    fit_paths = files_of(cfg["fit_files"], cfg["exclude"])
+    val_paths = files_of(cfg["validate_files"])
+    results: dict = {"config": cfg}
+    # 1. noise-free recovery
+    with tempfile.TemporaryDirectory() as tmp:
+        say("noise-free campaign")
+        write_campaign(tmp, noise=NoiseModel(0, 0, 0, bits=48))
+        nf_paths = [p for p in sorted(Path(tmp).glob("synthetic_mfd_harmonic_*.csv"))]
+        t0 = time.perf_counter()
+        nf = fit([read_lab_csv(p) for p in nf_paths], cfg["model"], options=opts, progress=say)
+        results["noise_free"] = {"status": nf.status, "message": nf.message,
+                                 "wall_s": time.perf_counter() - t0,
+                                 "estimates": estimates_table(nf, truth.values),
+                                 "tests": nf.tests}
+    # 2. shipped noise
+    say("campaign with the shipped noise")
+    t0 = time.perf_counter()
+    res = fit([read_lab_csv(p) for p in fit_paths], cfg["model"], options=opts, progress=say,
+              name="synthetic-fit")
+    results["noisy"] = {"status": res.status, "message": res.message,
+                        "wall_s": time.perf_counter() - t0,
+                        "estimates": estimates_table(res, truth.values), "tests": res.tests,
+                        "diagnostics": res.diagnostics, "warnings": res.warnings,
+                        "starts": res.starts, "extra": res.extra,
+                        "correlation": {"names": res.free_names,
+                                        "matrix": np.round(res.correlation, 4).tolist()}}
+    save_parameter_set(res.parameters, out / "fitted_mfd3.json")
+    # 3. validation on the earthquake tests (never fitted)
+    rows, loops = predict(res.parameters, val_paths)
+    results["validation"] = rows
+    plot_hysteresis(loops, out / "earthquake_validation.png",
+                    title="Synthetic MFD: earthquake tests predicted by the harmonic fit")
+    rows_fit, loops_fit = predict(res.parameters, fit_paths)
+    for i, psi in enumerate(("500psi", "800psi", "1200psi", "1500psi")):
+        sel = [lp for lp in loops_fit if lp.label.endswith(f"_{psi}.csv")]
+        plot_hysteresis(sel, out / f"harmonic_{psi}.png",
+                        title=f"Synthetic MFD at {psi[:-3]} psi: fit vs data (cf. thesis Fig. "
+                              f"2.{21 + i})")
+    write_json_atomic(results, out / "results.json")
+    write_synthetic_report(results, out)
+
+
+def write_synthetic_report(r: dict, out: Path) -> None:
+    nf, nz = r["noise_free"], r["noisy"]
+    ident = {e["name"]: e["identifiable"] for e in nz["estimates"]}
+    lines = [
+        "# Synthetic MFD campaign: joint identification study",
+        "",
+        "Generated by `python identification/run_study.py synthetic` from `config.json`.",
+        "Truth: the representative set `mfd-prototype` (ours). Data: `data/synthetic_mfd/` "
+        "(synthetic, seeded). Model: 3-stage MFD, pressure laws of thesis Table 2.2 inside the "
+        "model, one joint fit of all harmonic tests.",
+        "",
+        "## 1. Noise-free data: recovery",
+        "",
+        f"Status: **{nf['status']}** ({nf['message']}), {nf['wall_s']:.1f} s.",
+        "",
+        "| parameter | truth | fitted | rel. error | identifiable (noisy fit) |",
+        "|---|---|---|---|---|",
+    ]
+    for e in nf["estimates"]:
+        lines.append(f"| {e['name']} | {fmt(e['truth'])} | {fmt(e['value'])} | "
+                     f"{100 * e['rel_error']:+.3f}% | {'yes' if ident[e['name']] else 'no'} |")
+    worst = max(abs(e["rel_error"]) for e in nf["estimates"] if ident[e["name"]])
+    lines += ["", f"Largest error over the identifiable parameters: **{100 * worst:.3f}%** "
+              "(requirement: within 1%).", "",
+              "## 2. Shipped noise: estimates and 95% intervals", "",
+              f"Status: **{nz['status']}** ({nz['message']}), {nz['wall_s']:.1f} s "
+              f"({len(nz['starts'])} runs incl. refinement).", "",
+              "| parameter | truth | fitted | std. error | 95% interval | covers truth | "
+              "identifiable |", "|---|---|---|---|---|---|---|"]
+    for e in nz["estimates"]:
+        lines.append(f"| {e['name']} | {fmt(e['truth'])} | {fmt(e['value'])} | "
+                     f"{fmt(e['stderr'], 3)} | [{fmt(e['ci95'][0])}, {fmt(e['ci95'][1])}] | "
+                     f"{'yes' if e['covered'] else '**no**'} | "
+                     f"{'yes' if e['identifiable'] else 'no'} |")
+    cov = [e["covered"] for e in nz["estimates"] if e["identifiable"]]
+    lines += ["", f"Coverage: {sum(cov)} of {len(cov)} identifiable parameters.", ""]
+    if nz["warnings"]:
+        lines += ["Warnings of the fit:", ""] + [f"- {w}" for w in nz["warnings"]] + [""]
+    lines += ["Intervals come from the Gauss-Newton sandwich covariance with a white-plus-AR(1) "
+              "model of each test's residuals (the load-cell drift of the noise model is "
+              "correlated over seconds); per-test load-cell offsets and initial gap positions "
+              "are estimated as nuisance parameters.", "",
+              "## 3. Fit quality and where the error sits", "",
+              "| test | RMSE [N] | NRMSE | TRAC | RMS near reversal [N] | RMS sliding [N] | "
+              "share of SSE near reversal |", "|---|---|---|---|---|---|---|"]
+    for t, d in zip(nz["tests"], nz["diagnostics"], strict=True):
+        lines.append(f"| {t['file']} | {t['rmse_N']:.1f} | {t['nrmse']:.4f} | "
+                     f"{t['trac']:.5f} | {d['rms_near_reversal_N']:.1f} | "
+                     f"{d['rms_sliding_N']:.1f} | {d['share_of_sse_near_reversal']:.2f} |")
+    lines += ["", "## 4. Harmonic fit predicting the earthquake tests (not fitted)", "",
+              "| test | RMSE [N] | NRMSE | MAE [N] | TRAC |", "|---|---|---|---|---|"]
+    for t in r["validation"]:
+        lines.append(f"| {t['file']} | {t['rmse_N']:.1f} | {t['nrmse']:.4f} | {t['mae_N']:.1f} |"
+                     f" {t['trac']:.5f} |")
+    lines += ["", "The sensor noise alone is about 18 N RMS, so the earthquake errors are close "
+              "to the noise floor: the harmonic fit transfers to motions with many partial "
+              "reversals.", "", "Figures: `harmonic_*psi.png`, `earthquake_validation.png`.", ""]
+    (out / "report.md").write_text("\n".join(lines), encoding="utf-8")
+
+
+# --------------------------------------------------------------------------- BRFD
+def run_brfd(cfg: dict, out: Path) -> None:
+    opts = FitOptions(**cfg["options"])
+    paths = files_of(cfg["fit_files"])
+    folder = paths[0].parent
+    results: dict = {"config": cfg, "fits": {}, "holdout": {}}
+    fitted = {}
+    for model in cfg["models"]:
+        say(f"fitting {model} on all {len(paths)} harmonic tests")
+        t0 = time.perf_counter()
+        res = fit([read_lab_csv(p) for p in paths], model, options=opts, progress=say,
+                  name=f"brfd-{model}")
+        wall = time.perf_counter() - t0
+        fitted[model] = res
+        results["fits"][model] = {
+            "status": res.status, "message": res.message, "wall_s": wall,
+            "cost": res.cost, "estimates": estimates_table(res), "tests": res.tests,
+            "diagnostics": res.diagnostics, "warnings": res.warnings, "starts": res.starts,
+            "extra": res.extra,
+        }
+        save_parameter_set(res.parameters, out / f"fitted_{model}.json")
+    # shipped parameter set
+    ps = fitted["mfd3"].parameters
+    ps = replace(ps, name=cfg["parameter_set"], provenance=Provenance(
+        source="BRFD harmonic tests 00-12, 36 lb band tension (Coble, Huggins, Cao, Ricles, "
+               "Downey 2022, CC BY-SA 4.0), data/friction_tests/brfd_dataset2",
+        method=ps.provenance.method + "; identification/brfd study",
+        date=ps.provenance.date, representative=False,
+        notes="Fitted at one band tension (36 lb = 160 N): friction levels are constants. "
+              "Derived from CC BY-SA 4.0 data and shared under the same licence."))
+    save_parameter_set(ps, out / f"{cfg['parameter_set']}.json")
+    save_parameter_set(ps, PARAMSET_DIR / f"{cfg['parameter_set']}.json")
+    # plots of the fits
+    for model, res in fitted.items():
+        rows, loops = predict(res.parameters, paths)
+        for i in range(0, len(loops), 5):
+            plot_hysteresis(loops[i:i + 5], out / f"fit_{model}_{i // 5 + 1}.png",
+                            title=f"BRFD: {model} fitted to the 13 harmonic tests")
+    # hold-out: train on two amplitudes, predict the third and the separate 1 Hz test
+    train = [folder / n for n in cfg["holdout"]["train"]]
+    test = [(folder / n).resolve() for n in cfg["holdout"]["test"]]
+    for model in cfg["models"]:
+        say(f"hold-out fit of {model}")
+        res = fit([read_lab_csv(p) for p in train], model, options=opts, progress=say)
+        rows, loops = predict(res.parameters, test)
+        results["holdout"][model] = {"status": res.status, "tests": rows}
+        plot_hysteresis(loops, out / f"holdout_{model}.png",
+                        title=f"BRFD hold-out: {model} trained on 19 and 58 mm tests, "
+                              "predicting 39 mm and the 1 Hz test")
+    # small amplitudes: the ramp-up and ramp-down of every test
+    results["small_amplitude_rmse_N"] = {
+        m: small_amplitude_rmse(fitted[m].parameters, paths, cfg["small_amplitude_fraction"])
+        for m in cfg["models"]}
+    write_json_atomic(results, out / "results.json")
+    write_brfd_report(results, out)
+
+
+def write_brfd_report(r: dict, out: Path) -> None:
+    f3, fl = r["fits"]["mfd3"], r["fits"]["lugre"]
+    lines = [
+        "# BRFD (real data): 3-stage model against pure LuGre",
+        "",
+        "Generated by `python identification/run_study.py brfd` from `config.json`. Data: the "
+        "13 harmonic tests of `data/friction_tests/brfd_dataset2/` (banded rotary friction "
+        "device, 36 lb band tension, 1024 Hz; CC BY-SA 4.0, Coble et al.). Both models are "
+        "fitted jointly to all 13 tests with the same options; the files carry no actuation, so "
+        "the friction levels are fitted as constants. The 3-stage fit is shipped as the "
+        "parameter set `brfd-36lb` (this folder and `src/mfdopt/models/paramsets/`).",
+        "",
+        f"- mfd3: **{f3['status']}** ({f3['message']}), {f3['wall_s']:.1f} s",
+        f"- lugre: **{fl['status']}** ({fl['message']}), {fl['wall_s']:.1f} s",
+        "",
+        "## Per-test errors of the joint fits",
+        "",
+        "| test | mfd3 RMSE [N] | LuGre RMSE [N] | mfd3 NRMSE | LuGre NRMSE | mfd3 RMS near "
+        "reversal / sliding [N] | LuGre RMS near reversal / sliding [N] |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for a, b, da, db in zip(f3["tests"], fl["tests"], f3["diagnostics"], fl["diagnostics"],
+                            strict=True):
+        lines.append(f"| {a['file']} | {a['rmse_N']:.0f} | {b['rmse_N']:.0f} | "
+                     f"{a['nrmse']:.4f} | {b['nrmse']:.4f} | {da['rms_near_reversal_N']:.0f} / "
+                     f"{da['rms_sliding_N']:.0f} | {db['rms_near_reversal_N']:.0f} / "
+                     f"{db['rms_sliding_N']:.0f} |")
+    r3 = np.array([t["rmse_N"] for t in f3["tests"]])
+    rl = np.array([t["rmse_N"] for t in fl["tests"]])
+    better = int(np.sum(r3 < rl))
+    lines += ["", f"The 3-stage model is better on {better} of {r3.size} tests; median RMSE "
+              f"{np.median(r3):.0f} N against {np.median(rl):.0f} N for LuGre "
+              f"({100 * (1 - np.median(r3) / np.median(rl)):.0f}% lower).", "",
+              "## Parameters", "", "| parameter | mfd3 | std. error | LuGre | std. error |",
+              "|---|---|---|---|---|"]
+    el = {e["name"]: e for e in fl["estimates"]}
+    for e in f3["estimates"]:
+        o = el.get(e["name"])
+        ni3 = "" if e["identifiable"] else " (n.i.)"
+        other = "- | -"
+        if o:
+            nil = "" if o["identifiable"] else " (n.i.)"
+            other = f"{fmt(o['value'])} | {fmt(o['stderr'], 2)}{nil}"
+        lines.append(f"| {e['name']} [{e['unit']}] | {fmt(e['value'])} | "
+                     f"{fmt(e['stderr'], 2)}{ni3} | {other} |")
+    lines += ["", "(n.i.: flagged not identifiable by the fit.)", ""]
+    for m in ("mfd3", "lugre"):
+        warns = r["fits"][m]["warnings"]
+        if warns:
+            lines += [f"Warnings of the {m} fit:", ""] + [f"- {w}" for w in warns] + [""]
+    lines += ["## Generalisation", "",
+              "Hold-out: both models trained on the 19 mm and 58 mm tests only, then asked to "
+              "predict the 39 mm tests and the separate 1 in / 1 Hz characterisation test "
+              "(different file, amplitude ramp), none of which they saw.", "",
+              "| test | mfd3 RMSE [N] | LuGre RMSE [N] |", "|---|---|---|"]
+    for a, b in zip(r["holdout"]["mfd3"]["tests"], r["holdout"]["lugre"]["tests"], strict=True):
+        lines.append(f"| {a['file']} | {a['rmse_N']:.0f} | {b['rmse_N']:.0f} |")
+    frac = 100 * r["config"]["small_amplitude_fraction"]
+    lines += ["", "Small amplitudes and partial reversals: RMSE over the parts of every test "
+              f"where the stroke envelope is below {frac:.0f}% "
+              "of its peak (the amplitude ramps at the start and end):", "",
+              "| test | mfd3 [N] | LuGre [N] |", "|---|---|---|"]
+    sa3, sal = r["small_amplitude_rmse_N"]["mfd3"], r["small_amplitude_rmse_N"]["lugre"]
+    for k in sa3:
+        lines.append(f"| {k} | {sa3[k]:.0f} | {sal.get(k, float('nan')):.0f} |")
+    lines += ["", "## Where each model errs", "",
+              "- Pure LuGre has one pre-sliding stiffness: after every reversal it must release "
+              "the friction force and rebuild it in the other direction along a single smooth "
+              "curve, so it cannot show the flat backlash zone followed by a steep rise. Its "
+              "error is large both near reversals and, because the fit compromises the bristle "
+              "stiffness and Stribeck curve to soften that, in sliding.",
+              "- The 3-stage model follows release, gap and anchor-pin rise. Its remaining error "
+              "near reversals comes from the shape of the transitions (one gap width and one "
+              "anchor stiffness for all amplitudes and speeds) and, in the fastest tests "
+              "(03, 04, 12), from the test rig's oscillations (visible as 10-20 Hz ripple of "
+              "several kN on the sliding plateaus), which no friction model reproduces; there "
+              "the sliding error dominates for both models.",
+              "- Test 05 changes friction level in the middle of the test (plateaus at 14, 12 "
+              "and 8 kN), which constant levels cannot follow.",
+              "", "Figures: `fit_mfd3_*.png`, `fit_lugre_*.png`, `holdout_*.png`.", ""]
+    (out / "report.md").write_text("\n".join(lines), encoding="utf-8")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("study", choices=["synthetic", "brfd"])
+    args = ap.parse_args()
+    folder = HERE / args.study
+    cfg = json.loads((folder / "config.json").read_text())
+    {"synthetic": run_synthetic, "brfd": run_brfd}[args.study](cfg, folder)
+    say(f"wrote {folder}")
+
+
+if __name__ == "__main__":
+    main()
