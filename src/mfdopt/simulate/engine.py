@@ -28,17 +28,28 @@ Time step ``h`` [s] (the *sub-step*); ``N`` sub-steps make one control period
    zero crossing and latches there) from the stroke and stroke velocity at
    ``k`` and the predicted ones at ``k+1``; *correct* the building with the
    trapezoid of ``F[k]`` and the new force. ``correctors`` > 1 repeats E and
-   C. The device state and force of the last evaluation are kept.
+   C; ``final_eval`` adds one more evaluation at the corrected state (PECE).
+   The device state and force of the last evaluation are kept. Only the
+   strokes enter the device step, so the predictor and corrector work on
+   the ``m`` strokes through precomputed ``m x m`` matrices, not on the
+   whole state.
 3. **Stiff device dynamics.** The bristle equation (rates of 10^3-10^5 1/s)
    is integrated inside the device step with the exponential step of
    :mod:`mfdopt.simulate.device`, exact for constant velocity and stable for
-   any step; the stiff stage-2/3 springs and the anchor-pin blends are
-   algebraic in the stroke. What remains explicit is the coupling of the
-   device's tangent stiffness to the building; it is stable while
-   ``h * omega_dev`` stays below about 1, with ``omega_dev`` from
-   :meth:`Structure.device_stiffness_rate` (about 45 rad/s for the tall
-   building, so 10 ms steps are fine). Neither the bristle nor the building
-   modes ever force a small step.
+   any step; the stage-2/3 springs and the anchor-pin blends are algebraic
+   in the stroke; the building is exact. None of them limits the step. What
+   the step must resolve is the vibration the stiff device branches cause in
+   the building (stick, stage 3 on the anchor pin): a frequency of the order
+   of ``omega_dev`` (:meth:`Structure.device_stiffness_rate`, 52 rad/s for
+   the tall building, 119 rad/s for the laboratory model of the tests). The
+   coupling stays bounded even at ``h * omega_dev`` = 3 (the friction caps
+   the force), but the acceleration history is only right for
+   ``h * omega_dev`` of about 0.1, the default
+   (:data:`ACCURACY_STEP`): peak drift and peak acceleration then match the
+   Radau reference within 0.4% (tests/test_engine.py; 10 ms steps on the
+   tall building keep the peak drift within 2% but not the acceleration
+   history). The default step therefore follows the devices, not the
+   bristle and not the building.
 4. **Commands.** Each sub-step clips the held command to
    ``[0, actuation_max]`` and moves the applied actuation towards it by at
    most ``rate_limit * h`` [Pa/s * s]; the device step uses the actuation at
@@ -58,7 +69,8 @@ Time step ``h`` [s] (the *sub-step*); ``N`` sub-steps make one control period
 6. **Compilation.** Large configurations are compiled to C once and cached
    on disk (``$MFDOPT_CACHE`` or ``~/.cache/mfdopt``) when a C compiler is
    found (``EngineOptions.jit``); otherwise CasADi's virtual machine runs the
-   same Functions.
+   same Functions. Chunks are called through CasADi ``FunctionBuffer``s on
+   the engine's own numpy arrays (no element-wise conversion).
 
 Divergence: after each chunk the recorded states are checked; a non-finite
 value or a story drift ratio above ``EngineOptions.drift_ratio_limit`` stops
@@ -210,15 +222,19 @@ class EngineOptions:
     Parameters
     ----------
     dt : float [s], optional
-        Integration sub-step. Default: the smallest of 10 ms, ``T1 / 50``,
-        ``0.5 / omega_dev`` (device coupling, see the module docstring) and
-        the excitation's sample interval, rounded down so that a whole number
-        of sub-steps fits the control period.
+        Integration sub-step. Default: the smallest of 10 ms, ``T1 / 50`` and
+        ``ACCURACY_STEP / omega_dev`` (see the module docstring), rounded down
+        so that a whole number of sub-steps fills the control period. Loads
+        sampled finer than the step are integrated exactly over their samples.
     dt_control : float [s], optional
         Controller period, a whole multiple of ``dt`` (rounded to the nearest).
         Default: 10 ms, or ``dt`` if that is larger.
     correctors : int
         Corrector passes of the device coupling (1 = P-E-C).
+    final_eval : bool
+        Evaluate the devices once more at the corrected state (PECE): about
+        4 times smaller acceleration-history error at the same step, for twice
+        the device work (P-E-C at half the step costs the same).
     rate_limit : float [Pa/s]
         Largest rate of change of the applied actuation; ``inf`` for none.
     drift_ratio_limit : float [-]
@@ -228,7 +244,7 @@ class EngineOptions:
         large runs when a compiler is found.
     chunk : int, optional
         Control periods per compiled call (progress and divergence checks
-        happen between calls). Default: about 1/20 of the run.
+        happen between calls). Default: blocks of 100, the rest by 10 and 1.
     progress : bool
         Print a percent line on stderr.
     """
@@ -298,6 +314,8 @@ class SimulationResult:
         Controller name.
     compiled_loop : bool
         True when the controller law was compiled into the loop.
+    compiled_c : bool
+        True when the sub-step ran as compiled C (else the CasADi VM).
     wall_s : float [s]
         Wall time of the run (building the Functions included).
     status, message : str
@@ -323,6 +341,7 @@ class SimulationResult:
     dt_control: float = 0.0
     controller: str = ""
     compiled_loop: bool = False
+    compiled_c: bool = False
     wall_s: float = 0.0
     status: str = "ok"
     message: str = ""
@@ -401,7 +420,7 @@ def _compiler() -> str | None:
     return shutil.which(os.environ.get("CC", "gcc")) or shutil.which("cc")
 
 
-def compile_function(f: ca.Function, flags: tuple[str, ...] = ("-O2",)) -> ca.Function:
+def compile_function(f: ca.Function, flags: tuple[str, ...] = ("-O1",)) -> ca.Function:
     """C-compiled copy of a CasADi Function, cached on disk by content.
 
     Parameters
@@ -409,7 +428,8 @@ def compile_function(f: ca.Function, flags: tuple[str, ...] = ("-O2",)) -> ca.Fu
     f : casadi.Function
         Any codegen-able Function.
     flags : tuple of str
-        Compiler flags.
+        Compiler flags (-O1: as fast as -O2/-O3 on these straight-line
+        Functions, and several times quicker to compile).
 
     Returns
     -------
@@ -639,9 +659,78 @@ def _law_chunk(cfg: _Config, law: ca.Function, nc: int, n_periods: int) -> ca.Fu
         [X, y, c, E, p_end, ag_end, noise, drop],
         [X1, y1, c1, rec, cmd],
     )
-    f = step.mapaccum("mfdopt_ctrl_chunk", n_periods, 3)
+    acc = step.mapaccum("mfdopt_ctrl_acc", n_periods, 3)
+    Ej = ca.MX.sym("E", n2, cfg.n_sub * n_periods)
+    Pj = ca.MX.sym("P", n2 // 2, n_periods)
+    Aj = ca.MX.sym("AG", 1, n_periods)
+    Nj = ca.MX.sym("N", ny, n_periods)
+    Dj = ca.MX.sym("D", ny, n_periods)
+    Xs, ys, cs, R, U = acc(X, y, c, Ej, Pj, Aj, Nj, Dj)
+    # only the final state leaves the Function: converting every period's state to
+    # numpy would cost more than computing it
+    f = ca.Function(
+        "mfdopt_ctrl_chunk",
+        [X, y, c, Ej, Pj, Aj, Nj, Dj],
+        [Xs[:, -1], ys, cs[:, -1], R, U],
+    )
     _CACHE[key] = f
     return f
+
+
+_BUFFERS: dict[int, tuple] = {}
+
+
+def _flat(a: np.ndarray) -> np.ndarray:
+    """1-D column-major view (or copy) of an array, as CasADi buffers read it."""
+    return np.asarray(a, dtype=float).reshape(-1, order="F")
+
+
+def _call(f: ca.Function, ins: list, outs: list) -> None:
+    """Evaluate ``f`` on caller-owned arrays through a reusable FunctionBuffer.
+
+    Numpy <-> DM conversion costs about 50 ns per double, more than the
+    compiled step itself for long chunks; the buffer reads and writes the
+    arrays in place. ``outs`` must be 1-D views into the destination arrays.
+    """
+    key = id(f)
+    if key not in _BUFFERS:
+        dense = all(f.nnz_in(i) == f.numel_in(i) for i in range(f.n_in())) and all(
+            f.nnz_out(i) == f.numel_out(i) for i in range(f.n_out())
+        )
+        _BUFFERS[key] = (f, *f.buffer()) if dense else (f, None, None)
+    _, fb, ev = _BUFFERS[key]
+    if fb is None:
+        res = f(*[np.reshape(a, f.size_in(i), order="F") for i, a in enumerate(ins)])
+        res = res if isinstance(res, (list, tuple)) else [res]
+        for o, r in zip(outs, res, strict=True):
+            o[:] = _flat(np.asarray(ca.densify(r)))
+        return
+    for i, a in enumerate(ins):
+        if a.size:
+            fb.set_arg(i, memoryview(a))
+    for i, a in enumerate(outs):
+        if a.size:
+            fb.set_res(i, memoryview(a))
+    ev()
+    if fb.ret() != 0:
+        raise SolverError(f"evaluation of {f.name()} failed (return code {fb.ret()})")
+
+
+def _chunk_sizes(n_ctrl: int, chunk: int | None) -> list[int]:
+    """Control periods per compiled call: blocks of 100, the rest by 10 and by 1.
+
+    Fixed sizes mean the chunk Functions are reused across run lengths; powers
+    of ten match the base-10 tower CasADi builds for ``mapaccum`` (a block of
+    512 evaluates about 1.5 times slower than one of 100).
+    """
+    if chunk is not None:
+        sizes = [chunk] * (n_ctrl // chunk)
+        if n_ctrl % chunk:
+            sizes.append(n_ctrl % chunk)
+        return sizes
+    sizes = [100] * (n_ctrl // 100)
+    rest = n_ctrl % 100
+    return sizes + [10] * (rest // 10) + [1] * (rest % 10)
 
 
 # ---------------------------------------------------------------------------
@@ -803,7 +892,8 @@ class Engine:
         y = np.asarray(
             cfg.measure0(X, p[0], ag[0], np.zeros(ny), noise[:, 0], drop[:, 0])
         ).ravel()
-        rec = np.empty((cfg.n_rec, K))
+        rec = np.empty((cfg.n_rec, K), order="F")
+        E = np.asfortranarray(E)
         cmds = np.zeros((n_ctrl, mm))
         meas = np.zeros((n_ctrl, ny))
         umax = st.actuation_max
@@ -822,22 +912,22 @@ class Engine:
         if symbolic:
             law, c0 = controller.build_law(mm, ny, dtc)
             c = np.asarray(c0, dtype=float).ravel()
-            chunk = o.chunk or max(1, int(math.ceil(n_ctrl / 20)))
             j = 0
-            while j < n_ctrl:
-                J = min(chunk, n_ctrl - j)
+            for J in _chunk_sizes(n_ctrl, o.chunk):
                 f = _law_chunk(cfg, law, c.size, J)
                 k0, k1 = j * n_sub, (j + J) * n_sub
                 idx_end = np.arange(j + 1, j + J + 1) * n_sub
-                out = f(X, y, c, E[:, k0:k1], p[idx_end].T, ag[idx_end][None, :],
-                        noise[:, j + 1 : j + J + 1], drop[:, j + 1 : j + J + 1])
-                Xs, ys, cs, R, U = (np.asarray(v) for v in out)
+                X1, c1 = np.empty(X.size), np.empty(c.size)
+                ys, U = np.empty((ny, J), order="F"), np.empty((mm, J), order="F")
+                _call(f, [X, y, c, _flat(E[:, k0:k1]), _flat(p[idx_end].T), ag[idx_end].copy(),
+                          _flat(noise[:, j + 1 : j + J + 1]), _flat(drop[:, j + 1 : j + J + 1])],
+                      [X1, _flat(ys), c1, _flat(rec[:, k0:k1]), _flat(U)])
+                X, c = X1, c1
                 meas[j] = y
                 if J > 1:
                     meas[j + 1 : j + J] = ys[:, :-1].T
-                rec[:, k0:k1] = R
                 cmds[j : j + J] = U.T
-                X, y, c = Xs[:, -1], ys[:, -1], cs[:, -1]
+                y = ys[:, -1]
                 check(k0, k1)
                 j += J
                 progress.update(j)
@@ -861,11 +951,11 @@ class Engine:
                 meas[j] = y
                 cmds[j] = cmd
                 k0, k1 = j * n_sub, (j + 1) * n_sub
-                X, y, R = period(X, E[:, k0:k1], cmd, p[k1], ag[k1], y, noise[:, j + 1],
-                                 drop[:, j + 1])
-                X = np.asarray(X).ravel()
-                y = np.asarray(y).ravel()
-                rec[:, k0:k1] = np.asarray(R)
+                X1, y1 = np.empty(X.size), np.empty(ny)
+                _call(period, [X, _flat(E[:, k0:k1]), cmd, p[k1].copy(), np.array([ag[k1]]),
+                               y, noise[:, j + 1].copy(), drop[:, j + 1].copy()],
+                      [X1, y1, _flat(rec[:, k0:k1])])
+                X, y = X1, y1
                 if (j + 1) % max(1, n_ctrl // 20) == 0 or j == n_ctrl - 1:
                     check(max(0, k1 - max(1, n_ctrl // 20) * n_sub), k1)
                     progress.update(j + 1)
@@ -907,6 +997,7 @@ class Engine:
             dt_control=dtc,
             controller=str(name),
             compiled_loop=symbolic,
+            compiled_c=cfg.jit,
             wall_s=_time.perf_counter() - t_wall,
             status="ok",
             message=f"{K} steps of {h:.4g} s, {n_ctrl} control periods",
