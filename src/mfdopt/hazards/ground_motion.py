@@ -33,6 +33,7 @@ from scipy.fft import irfft, next_fast_len, rfft, rfftfreq
 from scipy.interpolate import CubicSpline
 
 from mfdopt.errors import InputError
+from mfdopt.paths import data_dir
 from mfdopt.units import ACCELERATION, G0, TIME
 
 #: names of the records shipped in ``data/ground_motions/`` (see its README)
@@ -320,18 +321,13 @@ def read_record(
 
 
 def shipped_dir() -> Path:
-    """Folder of the shipped records.
-
-    ``$MFDOPT_DATA_DIR/ground_motions`` if that variable is set, else
-    ``data/ground_motions`` of the source checkout.
+    """Folder of the shipped records: ``ground_motions`` in :func:`mfdopt.paths.data_dir`.
 
     Returns
     -------
     Path
     """
-    root = os.environ.get("MFDOPT_DATA_DIR")
-    base = Path(root) if root else Path(__file__).resolve().parents[3] / "data"
-    return base / "ground_motions"
+    return data_dir() / "ground_motions"
 
 
 def list_shipped() -> list[str]:
@@ -379,7 +375,7 @@ def load_shipped(name: str) -> GroundMotion:
     path = folder / f"{name}.csv"
     if not path.is_file():
         raise InputError(
-            f"{path}: shipped record missing; set MFDOPT_DATA_DIR to the folder holding "
+            f"{path}: shipped record missing; set MFDOPT_DATA to the folder holding "
             "ground_motions/"
         )
     gm = read_record(path, name=name)

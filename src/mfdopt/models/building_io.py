@@ -75,6 +75,7 @@ from mfdopt.models.building import (
     shear_building,
 )
 from mfdopt.models.layout import BRACES, DamperPlacement, Layout
+from mfdopt.paths import data_dir as _data_dir
 
 __all__ = [
     "building_summary",
@@ -121,31 +122,8 @@ _DAMPER_KEYS = {
 
 
 def data_dir() -> Path:
-    """The data directory: ``$MFDOPT_DATA`` or the repository's ``data/``.
-
-    Returns
-    -------
-    Path
-
-    Raises
-    ------
-    InputError
-        ``$MFDOPT_DATA`` names a missing directory, or no data directory is
-        found next to the package.
-    """
-    env = os.environ.get("MFDOPT_DATA")
-    if env:
-        p = Path(env).expanduser()
-        if not p.is_dir():
-            raise InputError(f"MFDOPT_DATA={env}: no such directory; set it to the data folder")
-        return p
-    # src layout: <repo>/src/mfdopt/models/building_io.py -> <repo>/data
-    p = Path(__file__).resolve().parents[3] / "data"
-    if not p.is_dir():
-        raise InputError(
-            f"{p}: data directory not found; set MFDOPT_DATA to the folder holding buildings/"
-        )
-    return p
+    """The data directory (see :func:`mfdopt.paths.data_dir`)."""
+    return _data_dir()
 
 
 def buildings_dir() -> Path:
