@@ -112,7 +112,8 @@ def run_synthetic(cfg: dict, out: Path) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         say("noise-free campaign")
         write_campaign(tmp, noise=NoiseModel(0, 0, 0, bits=48))
-        nf_paths = [p for p in sorted(Path(tmp).glob("synthetic_mfd_harmonic_*.csv"))]
+        nf_paths = [p for p in sorted(Path(tmp).glob("synthetic_mfd_harmonic_*.csv"))
+                    if p.name not in cfg["exclude"]]
         t0 = time.perf_counter()
         nf = fit([read_lab_csv(p) for p in nf_paths], cfg["model"], options=opts, progress=say)
         results["noise_free"] = {"status": nf.status, "message": nf.message,

@@ -81,4 +81,6 @@ def test_demo_quick(tmp_path):
     assert all(row["rmse_N"] < 60 for row in summary["synthetic"]["harmonic"])
     assert (tmp_path / "summary.txt").exists()
     assert Path(tmp_path / "synthetic_harmonic.png").stat().st_size > 10_000
-    assert "1/4" in r.stdout and "4/4" in r.stdout
+    assert "1/5" in r.stdout and "5/5" in r.stdout
+    assert summary["fit"]["status"] == "converged"
+    assert all(row["rmse_N"] < 80 for row in summary["fit"]["earthquake_prediction"])

@@ -45,6 +45,10 @@ def build_parser() -> argparse.ArgumentParser:
     from mfdopt.report import commands_ident
 
     commands_ident.add_parsers(sub)
+
+    from mfdopt.report import commands_sim
+
+    commands_sim.add_parsers(sub)
     return p
 
 

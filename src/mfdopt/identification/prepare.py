@@ -105,8 +105,12 @@ def check_consistent(tests: list[LabTest]) -> None:
             f"inconsistent actuation across files ({desc}); fit tests of one kind together, "
             "or add the missing pressure_psi header"
         )
-    for what, arrays in (("displacement", [t.displacement for t in tests]),
-                         ("force", [t.force for t in tests])):
+    checks = [("displacement", [t.displacement for t in tests])]
+    if kinds == {None}:
+        # at one constant actuation the force levels must be alike; with
+        # actuation they legitimately span orders of magnitude (0 psi tests)
+        checks.append(("force", [t.force for t in tests]))
+    for what, arrays in checks:
         peaks = np.array([float(np.max(np.abs(a))) for a in arrays])
         med = float(np.median(peaks))
         for t, p in zip(tests, peaks, strict=True):
