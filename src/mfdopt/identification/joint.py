@@ -33,7 +33,8 @@ Formulation [OURS; see the identification study for the comparison]:
   ``initial_gap="centre"`` it is assumed centred instead and the samples
   before the first reversal are left out of the cost (wash-out).
 * **Multi-start**: the data-driven guess plus ``n_starts - 1`` log-normal
-  perturbations of it (fixed seed); the best converged result is kept.
+  perturbations of it (fixed seed). Each start is screened for a few
+  iterations; the best one is continued to convergence.
 """
 
 from __future__ import annotations
@@ -94,6 +95,9 @@ class FitOptions:
         Resampling: largest stroke increment per step.
     min_rate_hz : float [Hz]
         Resampling: lowest rate.
+    screen_iter : int
+        Multi-start screening: every start runs this many evaluations, then only
+        the best one goes on to convergence (0: run every start to the end).
     reweight : bool
         After the multi-start, weight each test by the RMS of its own residual
         (where that exceeds its sensor noise) and solve once more from the best
@@ -126,6 +130,7 @@ class FitOptions:
     offsets: str = "auto"
     reweight: bool = True
     initial_gap: str = "fit"
+    screen_iter: int = 15
 
 
 @dataclass
@@ -624,18 +629,28 @@ def fit(
         starts.append(np.clip(cand, lo + 1e-9 * np.abs(lo), hi - 1e-9 * np.abs(hi)))
     runs = []
     best = None
+    screen = opts.screen_iter if (opts.n_starts > 1 and opts.screen_iter > 0) else 0
     for k, x0 in enumerate(starts):
         label = f"start {k + 1}/{len(starts)}"
         if progress:
             progress(f"{label}: cost {problem.cost(x0):.6g}")
-        xs, c, ok, msg, nfev = _run_start(problem, x0, lo, hi, opts, progress, label)
+        run_opts = replace(opts, max_iter=screen) if screen else opts
+        xs, c, ok, msg, nfev = _run_start(problem, x0, lo, hi, run_opts, progress, label)
         runs.append({"start": k + 1, "cost": c, "converged": bool(ok), "message": str(msg),
-                     "evaluations": nfev})
+                     "evaluations": nfev, "screening": bool(screen)})
         if progress:
-            progress(f"{label}: {'converged' if ok else 'NOT converged'}, cost {c:.6g} "
-                     f"({nfev} evaluations)")
-        if best is None or (ok, -c) > (best[2], -best[1]):
+            state = "converged" if ok else ("screened" if screen else "NOT converged")
+            progress(f"{label}: {state}, cost {c:.6g} ({nfev} evaluations)")
+        if best is None or c < best[1]:
             best = (xs, c, ok, msg)
+    if screen and not best[2]:
+        # continue the most promising start to convergence
+        if progress:
+            progress(f"continuing the best start (cost {best[1]:.6g})")
+        xs, c, ok, msg, nfev = _run_start(problem, best[0], lo, hi, opts, progress, "best")
+        runs.append({"start": "best", "cost": c, "converged": bool(ok), "message": str(msg),
+                     "evaluations": nfev, "screening": False})
+        best = (xs, c, ok, msg)
     xs, c, ok, msg = best
     if opts.reweight:
         off = problem.offset_values(xs)
