@@ -354,8 +354,9 @@ def _ar1_filter(J: np.ndarray, rho: float) -> np.ndarray:
 
 
 def _autocov(r: np.ndarray, lag: int) -> float:
-    rr = r - r.mean()
-    return float(rr[:-lag] @ rr[lag:]) / r.size if 0 < lag < r.size else float(rr @ rr) / r.size
+    # not demeaned: the noise has zero mean by model, and its mean over a test
+    # (slow drift) is part of what the intervals must reflect
+    return float(r[:-lag] @ r[lag:]) / r.size if 0 < lag < r.size else float(r @ r) / r.size
 
 
 def _correlated_meat(r: np.ndarray, J: np.ndarray, segments: list[int], dts: list[float],
@@ -410,7 +411,16 @@ def _uncertainty(problem: JointProblem, xi: np.ndarray, lo, hi):
     inv_s = np.where(s > tol, 1.0 / np.where(s > tol, s, 1.0), 0.0)
     bread = (Vt.T * inv_s**2) @ Vt  # (J^T J)^+
     dts = [float(np.median(np.diff(td.drive.time))) for td in problem.tests]
-    meat, lags = _correlated_meat(r, J, segs, dts)
+    # the noise model describes the sensor noise itself: add back the part the
+    # fitted load-cell offsets absorbed (the mean of the drift in each test), or
+    # its low-frequency power, and with it the intervals, would be underestimated;
+    # the offset columns of J account for what the offsets do absorb
+    noise = r.copy()
+    start = 0
+    for td, n, o in zip(problem.tests, segs, problem.offset_values(xi), strict=True):
+        noise[start:start + n] -= td.weight * o
+        start += n
+    meat, lags = _correlated_meat(noise, J, segs, dts)
     cov_xi = bread @ meat @ bread * (r.size / dof)
     D = np.diag(np.concatenate([problem.scale, problem.offset_scale, np.ones(problem.n_gap)]))
     cov = D @ cov_xi @ D
