@@ -635,9 +635,10 @@ def _config(st: Structure, h: float, n_sub: int, opts: EngineOptions, sensors: S
     return cfg
 
 
-def _law_chunk(cfg: _Config, law: ca.Function, nc: int, n_periods: int) -> ca.Function:
+def _law_chunk(cfg: _Config, law: ca.Function, law_key: str, nc: int,
+               n_periods: int) -> ca.Function:
     """``n_periods`` control periods with the symbolic law in the loop, one Function."""
-    key = ("chunk", id(cfg), hashlib.sha1(law.serialize().encode()).hexdigest(), n_periods)
+    key = ("chunk", id(cfg), law_key, n_periods)
     if key in _CACHE:
         return _CACHE[key]
     nx, ny, mm = cfg.n_x, cfg.ny, cfg.n_nl
@@ -899,22 +900,30 @@ class Engine:
         umax = st.actuation_max
         progress = _Progress(o.progress, n_ctrl)
 
+        inv_h = 1.0 / st.building.heights
+
         def check(k0: int, k1: int) -> None:
-            seg = rec[: 2 * n, k0:k1]
-            bad = ~np.all(np.isfinite(rec[:, k0:k1]), axis=0)
-            dr = np.abs(st.drift_matrix @ seg[:n]) / st.building.heights[:, None]
-            over = np.any(dr > o.drift_ratio_limit, axis=0)
-            hit = bad | over
-            if np.any(hit):
-                k = k0 + int(np.argmax(hit))
-                self._diverged(float((k + 1) * h), bool(bad[k - k0]), h, controller)
+            # cheap screen first (a sum is NaN/inf if any entry is); locate only on a hit
+            seg = rec[:, k0:k1]
+            x = seg[:n]
+            finite = bool(np.isfinite(np.sum(seg)))
+            dr = np.abs(np.diff(x, axis=0, prepend=0.0)) * inv_h[:, None] if finite else None
+            if finite and float(dr.max(initial=0.0)) <= o.drift_ratio_limit:
+                return
+            bad = ~np.all(np.isfinite(seg), axis=0)
+            if dr is None:
+                dr = np.abs(np.diff(np.nan_to_num(x), axis=0, prepend=0.0)) * inv_h[:, None]
+            hit = bad | np.any(dr > o.drift_ratio_limit, axis=0)
+            k = k0 + int(np.argmax(hit))
+            self._diverged(float((k + 1) * h), bool(bad[k - k0]), h, controller)
 
         if symbolic:
             law, c0 = controller.build_law(mm, ny, dtc)
+            law_key = hashlib.sha1(law.serialize().encode()).hexdigest()
             c = np.asarray(c0, dtype=float).ravel()
             j = 0
             for J in _chunk_sizes(n_ctrl, o.chunk):
-                f = _law_chunk(cfg, law, c.size, J)
+                f = _law_chunk(cfg, law, law_key, c.size, J)
                 k0, k1 = j * n_sub, (j + J) * n_sub
                 idx_end = np.arange(j + 1, j + J + 1) * n_sub
                 X1, c1 = np.empty(X.size), np.empty(c.size)
@@ -956,6 +965,9 @@ class Engine:
                                y, noise[:, j + 1].copy(), drop[:, j + 1].copy()],
                       [X1, y1, _flat(rec[:, k0:k1])])
                 X, y = X1, y1
+                if not np.all(np.isfinite(X)):
+                    # name the divergence before the controller sees a NaN measurement
+                    check(k0, k1)
                 if (j + 1) % max(1, n_ctrl // 20) == 0 or j == n_ctrl - 1:
                     check(max(0, k1 - max(1, n_ctrl // 20) * n_sub), k1)
                     progress.update(j + 1)
