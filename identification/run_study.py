@@ -189,7 +189,17 @@ def write_synthetic_report(r: dict, out: Path) -> None:
     lines += ["Intervals come from the Gauss-Newton sandwich covariance with a white-plus-AR(1) "
               "model of each test's residuals (the load-cell drift of the noise model is "
               "correlated over seconds); per-test load-cell offsets and initial gap positions "
-              "are estimated as nuisance parameters.", "",
+              "are estimated as nuisance parameters.", ""]
+    calib = out / "interval_calibration.json"
+    if calib.exists():
+        c = json.loads(calib.read_text())
+        lines += [f"Calibration (`identification/calibrate_intervals.py`, {len(c['seeds'])} other "
+                  f"noise seeds, {c['n']} z-scores `(fitted - truth) / stderr`): standard "
+                  f"deviation {c['std_of_z']:.2f} (1 if calibrated), "
+                  f"{100 * c['fraction_beyond_1.96']:.1f}% beyond 1.96 (5% expected). The "
+                  "intervals are therefore somewhat too narrow, by about "
+                  f"{c['std_of_z']:.2f}x; read them as approximate 90% intervals.", ""]
+    lines += [
               "## 3. Fit quality and where the error sits", "",
               "| test | RMSE [N] | NRMSE | TRAC | RMS near reversal [N] | RMS sliding [N] | "
               "share of SSE near reversal |", "|---|---|---|---|---|---|---|"]
@@ -351,10 +361,17 @@ def write_brfd_report(r: dict, out: Path) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("study", choices=["synthetic", "brfd"])
+    ap.add_argument("--report-only", action="store_true",
+                    help="rewrite report.md from the stored results.json")
     args = ap.parse_args()
     folder = HERE / args.study
     cfg = json.loads((folder / "config.json").read_text())
-    {"synthetic": run_synthetic, "brfd": run_brfd}[args.study](cfg, folder)
+    if args.report_only:
+        results = json.loads((folder / "results.json").read_text())
+        {"synthetic": write_synthetic_report, "brfd": write_brfd_report}[args.study](
+            results, folder)
+    else:
+        {"synthetic": run_synthetic, "brfd": run_brfd}[args.study](cfg, folder)
     say(f"wrote {folder}")
 
 
