@@ -424,3 +424,21 @@ def test_configuration_is_built_once(dyke_structure):
     for _ in range(3):
         Engine(dyke_structure, EngineOptions(jit=False)).run(exc, PassiveController(0.0))
     assert len(eng_mod._CACHE) == n
+
+
+def test_compiled_step_matches_the_virtual_machine(dyke_structure, tmp_path, monkeypatch):
+    from mfdopt.simulate import engine as eng_mod
+
+    if eng_mod._compiler() is None:
+        pytest.skip("no C compiler")
+    monkeypatch.setenv("MFDOPT_CACHE", str(tmp_path))
+    ag = _harmonic(2.0, 4.0)
+    t = np.arange(0, 0.5 + 1e-9, 0.001)
+    exc = Excitation(t, ground_accel=ag(t))
+    ctrl = PassiveController(dyke_structure.actuation_max)
+    vm = Engine(dyke_structure, EngineOptions(jit=False)).run(exc, ctrl)
+    cc = Engine(dyke_structure, EngineOptions(jit=True)).run(exc, ctrl)
+    assert cc.compiled_c and not vm.compiled_c
+    assert list(tmp_path.rglob("*.so"))  # cached on disk for the next process
+    np.testing.assert_allclose(cc.displacement, vm.displacement, rtol=1e-10, atol=1e-15)
+    np.testing.assert_allclose(cc.device_force, vm.device_force, rtol=1e-9, atol=1e-9)

@@ -409,6 +409,9 @@ _CACHE: dict[tuple, object] = {}
 #: accelerations within about 0.5% of the scipy reference (tests/test_engine.py)
 ACCURACY_STEP = 0.1
 
+#: jit="auto" compiles a configuration when instructions x steps exceed this (~1 s of VM)
+JIT_THRESHOLD = 3e8
+
 
 def _cache_dir() -> Path:
     base = os.environ.get("MFDOPT_CACHE")
@@ -598,12 +601,19 @@ def _config(st: Structure, h: float, n_sub: int, opts: EngineOptions, sensors: S
     key = ("config", st.key, round(h, 15), n_sub, opts.correctors, opts.final_eval,
            opts.rate_limit,
            sensors.channels, bool(opts.jit) if opts.jit != "auto" else "auto")
-    if key in _CACHE:
-        return _CACHE[key]
+    cached = _CACHE.get(key)
+    if cached is not None:
+        # "auto": a configuration first run briefly in the VM is compiled when a long run
+        # comes (the VM costs about 3 ns per instruction and step)
+        if cached.jit or opts.jit != "auto" or _compiler() is None:
+            return cached
+        if cached.substep.n_instructions() * n_steps <= JIT_THRESHOLD:
+            return cached
     sub, Phi, G0, G1, nd = _substep_function(st, h, opts.correctors, opts.rate_limit,
                                              opts.final_eval)
     use_jit = opts.jit is True or (
-        opts.jit == "auto" and sub.n_instructions() * n_steps > 3e8 and _compiler() is not None
+        opts.jit == "auto" and sub.n_instructions() * n_steps > JIT_THRESHOLD
+        and _compiler() is not None
     )
     if use_jit:
         sub = compile_function(sub)
