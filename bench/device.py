@@ -71,7 +71,8 @@ def main() -> None:
     for m, r in results.items():
         print(f"{m:8s} {r['samples']:8d} {r['first_call_s']:10.3f}s {r['median_s']:8.4f}s "
               f"{r['python_loop_s']:8.3f}s {r['speedup_vs_python_loop']:7.0f}x")
-    print(f"goal: 200 s at 100 Hz well under 1 s -> mfd3 median {results['mfd3']['median_s']:.4f} s")
+    med = results["mfd3"]["median_s"]
+    print(f"goal: 200 s at 100 Hz well under 1 s -> mfd3 median {med:.4f} s")
     if args.json:
         print(json.dumps({"repeat": args.repeat, **results}))
 
