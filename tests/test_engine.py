@@ -442,3 +442,19 @@ def test_compiled_step_matches_the_virtual_machine(dyke_structure, tmp_path, mon
     assert list(tmp_path.rglob("*.so"))  # cached on disk for the next process
     np.testing.assert_allclose(cc.displacement, vm.displacement, rtol=1e-10, atol=1e-15)
     np.testing.assert_allclose(cc.device_force, vm.device_force, rtol=1e-9, atol=1e-9)
+
+
+def test_buffer_call_accepts_strided_arrays():
+    """Chunked runs pass strided slices; the buffer path must copy them, not fail."""
+    import casadi as ca
+
+    from mfdopt.simulate.engine import _call
+
+    x = ca.SX.sym("x", 3)
+    f = ca.Function("twice", [x], [2 * x])
+    src = np.arange(6.0)[::2]  # strided input
+    dst = np.zeros(6)
+    out = dst[::2]  # strided output view
+    _call(f, [src], [out])
+    np.testing.assert_allclose(dst[::2], [0.0, 4.0, 8.0])
+    np.testing.assert_allclose(dst[1::2], 0.0)

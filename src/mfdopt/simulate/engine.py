@@ -716,13 +716,24 @@ def _call(f: ca.Function, ins: list, outs: list) -> None:
         for o, r in zip(outs, res, strict=True):
             o[:] = _flat(np.asarray(ca.densify(r)))
         return
+    # CasADi buffers need contiguous memory: copy strided inputs, and write
+    # strided outputs through a contiguous scratch array copied back after
+    keep = []
     for i, a in enumerate(ins):
         if a.size:
-            fb.set_arg(i, memoryview(a))
+            c = np.ascontiguousarray(a, dtype=float)
+            keep.append(c)
+            fb.set_arg(i, memoryview(c))
+    back = []
     for i, a in enumerate(outs):
         if a.size:
-            fb.set_res(i, memoryview(a))
+            c = a if a.flags.c_contiguous else np.empty(a.shape)
+            if c is not a:
+                back.append((a, c))
+            fb.set_res(i, memoryview(c))
     ev()
+    for a, c in back:
+        a[...] = c
     if fb.ret() != 0:
         raise SolverError(f"evaluation of {f.name()} failed (return code {fb.ret()})")
 
