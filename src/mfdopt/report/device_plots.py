@@ -8,16 +8,16 @@ the force history added. Measured data are drawn in grey, the model in colour.
 from __future__ import annotations
 
 import os
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+
+from mfdopt.report.figures import save_png  # noqa: E402
 
 
 @dataclass(frozen=True)
@@ -40,22 +40,6 @@ class LoopData:
     velocity: np.ndarray
     model_force: np.ndarray
     measured_force: np.ndarray | None = None
-
-
-def save_figure(fig, path: str | os.PathLike) -> None:
-    """Save a figure as PNG through a temporary file and a rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".png")
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=110, bbox_inches="tight")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    finally:
-        plt.close(fig)
 
 
 def plot_hysteresis(
@@ -96,4 +80,4 @@ def plot_hysteresis(
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    save_figure(fig, path)
+    save_png(fig, path, dpi=110)

@@ -13,7 +13,6 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from mfdopt.errors import InputError
@@ -26,24 +25,14 @@ from mfdopt.hazards.spectra import (
     scale_to_spectrum,
 )
 from mfdopt.hazards.wind import WindLoad
+from mfdopt.report.figures import save_png
 from mfdopt.units import G0
 
 _DPI = 150
 
 
 def _save(fig: Figure, path: str | os.PathLike) -> Path:
-    out = Path(path)
-    if not out.parent.is_dir():
-        raise InputError(f"{out}: folder {out.parent} does not exist; create it first")
-    FigureCanvasAgg(fig)
-    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
-    try:
-        fig.savefig(tmp, format="png", dpi=_DPI)
-        os.replace(tmp, out)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    return out
+    return save_png(fig, path, dpi=_DPI, make_dirs=False)
 
 
 def _pick_floors(n: int, floors: Sequence[int] | None) -> list[int]:

@@ -11,10 +11,10 @@ import os
 from pathlib import Path
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from mfdopt.errors import InputError
+from mfdopt.report.figures import save_png
 from mfdopt.units import G0
 
 __all__ = ["plot_hysteresis", "plot_peak_profiles", "plot_time_histories", "write_all"]
@@ -23,18 +23,7 @@ _DPI = 130
 
 
 def _save(fig: Figure, path: str | os.PathLike) -> Path:
-    out = Path(path)
-    if not out.parent.is_dir():
-        raise InputError(f"{out}: folder {out.parent} does not exist; create it first")
-    FigureCanvasAgg(fig)
-    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
-    try:
-        fig.savefig(tmp, format="png", dpi=_DPI)
-        os.replace(tmp, out)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    return out
+    return save_png(fig, path, dpi=_DPI, make_dirs=False)
 
 
 def plot_time_histories(result, path, reference=None, *, title: str | None = None) -> Path:
