@@ -88,7 +88,10 @@ class FitOptions:
     max_iter : int
         Iteration limit per start.
     ftol, xtol, gtol : float
-        Convergence tolerances of ``least_squares``.
+        Convergence tolerances. ``ftol`` (relative cost decrease of an accepted
+        step) is 1e-6: the cost itself is uncertain by about ``sqrt(2/N)``
+        (0.6% for 55,000 residuals), so smaller decreases change nothing a
+        user can see, while a flat valley would keep the solver crawling.
     jit : bool
         JIT-compile the simulation steps.
     max_step_travel : float [m]
@@ -121,7 +124,7 @@ class FitOptions:
     seed: int = 0
     start_spread: float = 0.4
     max_iter: int = 200
-    ftol: float = 1e-8
+    ftol: float = 1e-6
     xtol: float = 1e-8
     gtol: float = 1e-8
     jit: bool = True
