@@ -330,8 +330,18 @@ def write_brfd_report(r: dict, out: Path) -> None:
               "predict the 39 mm tests and the separate 1 in / 1 Hz characterisation test "
               "(different file, amplitude ramp), none of which they saw.", "",
               "| test | mfd3 RMSE [N] | LuGre RMSE [N] |", "|---|---|---|"]
+    worse = []
     for a, b in zip(r["holdout"]["mfd3"]["tests"], r["holdout"]["lugre"]["tests"], strict=True):
         lines.append(f"| {a['file']} | {a['rmse_N']:.0f} | {b['rmse_N']:.0f} |")
+        if a["rmse_N"] > b["rmse_N"]:
+            worse.append(f"{a['file']} ({a['rmse_N']:.0f} N against {b['rmse_N']:.0f} N)")
+    if worse:
+        lines += ["", "The 3-stage model predicts worse than LuGre on " + ", ".join(worse) + ". "
+                  "In the separate characterisation file the backlash zone is narrower and "
+                  "placed differently than in data set 2 (see `holdout_mfd3.png`), so a gap "
+                  "width fitted on one data set does not carry over to the device as it was "
+                  "on the other day; a prediction also has to assume where the shoes start in "
+                  "the gap (centred), which shapes the first excursion."]
     frac = 100 * r["config"]["small_amplitude_fraction"]
     lines += ["", "Small amplitudes and partial reversals: RMSE over the parts of every test "
               f"where the stroke envelope is below {frac:.0f}% "
