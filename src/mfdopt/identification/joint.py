@@ -763,10 +763,9 @@ def fit(
 def reversal_zone_length(values: dict[str, float], model: str, level: float) -> float:
     """Travel after a reversal [m] over which the force is not yet sliding friction."""
     sigma0 = max(values.get("sigma0_0", 0.0), 1.0)
-    rel = 2.0 * level / sigma0
     if model == "mfd3":
         return level / sigma0 + values["d2"] + values["d3"] + 3.0 / values["gamma1"]
-    return rel
+    return 2.0 * level / sigma0
 
 
 def evaluate_tests(problem: JointProblem, theta: np.ndarray, values: dict[str, float],

@@ -191,22 +191,6 @@ def smoothing_window(time: np.ndarray, window_s: float = 0.1) -> int:
     return max(7, int(round(window_s / dt)) | 1)
 
 
-def velocity_from_displacement(
-    time: np.ndarray, displacement: np.ndarray, window_s: float = 0.1
-) -> np.ndarray:
-    """Stroke velocity [m/s] from a sampled displacement [m].
-
-    A cubic Savitzky-Golay derivative over ``window_s`` (0.1 s: about 12 Hz
-    bandwidth) keeps sensor noise from flipping the sign of the velocity
-    between reversals.
-    """
-    win = smoothing_window(time, window_s)
-    if displacement.size <= win:
-        return np.gradient(displacement, time)
-    dt = float(np.median(np.diff(time)))
-    return savgol_filter(displacement, win, 3, deriv=1, delta=dt)
-
-
 def reversal_threshold(raw: np.ndarray, smoothed: np.ndarray) -> float:
     """Travel hysteresis [m] for turning points of a measured stroke.
 
