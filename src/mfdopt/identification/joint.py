@@ -93,7 +93,7 @@ class FitOptions:
         (0.6% for 55,000 residuals), so smaller decreases change nothing a
         user can see, while a flat valley would keep the solver crawling.
     jit : bool
-        JIT-compile the simulation steps.
+        Compile the simulation steps to native code (cached on disk).
     max_step_travel : float [m]
         Resampling: largest stroke increment per step.
     min_rate_hz : float [Hz]
@@ -342,8 +342,9 @@ def _bounds(names, values, base: ParameterSet | None):
         b = base.bound(n) if base is not None else (SPECS[n].lower, SPECS[n].upper)
         v = abs(values[n])
         ref = v if v > 0 else SPECS[n].scale
-        lo.append(max(b[0], 0.0 if b[0] >= 0 else b[0]))
-        hi.append(min(b[1], _FIT_SPAN * ref) if np.isinf(b[1]) else b[1])
+        lo.append(b[0])
+        # an unbounded parameter gets a finite upper bound for scaling
+        hi.append(_FIT_SPAN * ref if np.isinf(b[1]) else b[1])
     return np.array(lo), np.array(hi)
 
 
