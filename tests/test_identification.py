@@ -104,6 +104,28 @@ def test_levenberg_marquardt_matches_scipy_on_bounded_problem():
     assert res.x[2] == pytest.approx(0.6)
 
 
+def _rosenbrock(a):
+    def fj(x):
+        r = np.array([a * (x[1] - x[0] ** 2), 1 - x[0]])
+        return r, np.array([[-2 * a * x[0], a], [-1.0, 0.0]])
+    return fj
+
+
+@pytest.mark.parametrize("x0", [(-1.2, 1.0), (-3.0, 8.0), (4.0, -3.0)])
+def test_levenberg_marquardt_small_damped_step_is_not_convergence(x0):
+    # in a curved valley heavily damped steps decrease the cost by little; with a
+    # loose ftol that alone used to be reported as convergence far from (1, 1)
+    lo, hi = np.array([-5.0, -5.0]), np.array([5.0, 30.0])
+    res = levenberg_marquardt(_rosenbrock(100.0), np.array(x0), lo, hi, ftol=1e-2,
+                              max_iter=2000)
+    assert res.success, res.message
+    np.testing.assert_allclose(res.x, [1.0, 1.0], atol=1e-6)
+    # a valley too narrow for the budget is reported as not converged
+    res = levenberg_marquardt(_rosenbrock(1e4), np.array(x0), lo, hi, ftol=1e-2, max_iter=200)
+    assert not res.success and res.status == 0
+    assert np.linalg.norm(res.x - 1.0) > 1e-3
+
+
 def _test(x, f, name="t.csv"):
     t = np.arange(x.size) * 0.01
     return LabTest(path=name, time=t, displacement=x, force=f)
@@ -173,3 +195,46 @@ def test_interrupted_fit_leaves_no_output(tmp_path):
     assert "Traceback" not in err
     assert not out.exists()
     assert not list(tmp_path.glob(".*tmp"))
+
+
+def test_noisy_first_sample_does_not_enter_the_initial_state(noise_free):
+    # a spike on the first force sample of every test: the held force at the start
+    # is estimated, so the parameters come back as from clean data
+    from dataclasses import replace
+
+    spiked = []
+    for t in noise_free:
+        f = np.array(t.force, float)
+        f[0] += 300.0
+        spiked.append(replace(t, force=f))
+    res = fit(spiked, "mfd3", options=FitOptions(n_starts=1))
+    assert res.success, res.message
+    for name, e in res.estimates.items():
+        if e.free and name != "sigma1":
+            assert e.value == pytest.approx(TRUTH.values[name], rel=0.01), name
+    for t, f0 in zip(noise_free, res.extra["initial_force_N"].values(), strict=True):
+        assert abs(f0 - t.force[0]) < 30.0
+    # taking the spiked sample as the held force is measurably worse
+    raw = fit(spiked, "mfd3", options=FitOptions(n_starts=1, initial_force="measured"))
+    assert max(r["rmse_N"] for r in raw.tests) > max(r["rmse_N"] for r in res.tests)
+
+
+def test_channel_lag_is_found_and_removed(tmp_path):
+    from mfdopt.identification.align import estimate_channel_lag, shift_displacement
+    from mfdopt.identification.labdata import write_lab_csv
+
+    test = read_lab_csv(SYNTH / "synthetic_mfd_harmonic_0.5Hz_800psi.csv")
+    late = shift_displacement(test, -0.025)  # displacement recorded 25 ms late
+    est = estimate_channel_lag(TRUTH, late, max_lag_s=0.08)
+    assert est.lag_s == pytest.approx(0.025, abs=1e-3)
+    assert not est.at_limit
+    assert est.rmse_N < 30.0 < 0.25 * est.rmse_unaligned_N
+    path = tmp_path / "late.csv"
+    write_lab_csv(late, path, header={"pressure_psi": "800"})
+    r = subprocess.run([sys.executable, "-m", "mfdopt", "predict", "--params", "mfd-prototype",
+                        str(path), "--align-lag", "0.08", "--json"],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    row = json.loads(r.stdout.strip().splitlines()[-1])["tests"][0]
+    assert row["lag_s"] == pytest.approx(0.025, abs=1e-3)
+    assert row["rmse_N"] < 30.0 < row["rmse_unaligned_N"]

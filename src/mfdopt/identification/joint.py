@@ -111,6 +111,12 @@ class FitOptions:
         mfd3 only: estimate where the shoes sit in the gap at the start of each
         test (a nuisance per test, in [0, 1] of ``d2``), or assume them centred.
         The first excursion of a test crosses an unknown part of the gap.
+    initial_force : {"fit", "measured"}
+        Estimate the force each test holds at its start (a nuisance per test,
+        for models whose state depends on it), or take the first measured
+        sample as it is. Fitting it keeps the noise of one sample out of the
+        initial state; with the sample as it is, the 95% intervals of the
+        synthetic campaign missed the truth about twice as often as they should.
     offsets : {"auto", "on", "off"}
         One force offset (load-cell zero) per test as extra unknowns. "auto"
         turns them on when the tests carry an actuation: the proportional laws
@@ -133,6 +139,7 @@ class FitOptions:
     offsets: str = "auto"
     reweight: bool = True
     initial_gap: str = "fit"
+    initial_force: str = "fit"
     screen_iter: int = 15
 
 
@@ -219,12 +226,19 @@ class JointProblem:
     gaps : bool
         Add the initial position of the shoes in the gap of each test (as a
         fraction of ``d2``, in [0, 1]) as extra unknowns, after the offsets.
+    initial_forces : bool
+        Add the force the device holds at the start of each test as extra
+        unknowns, after the gaps (scaled by each test's noise, relative to the
+        first measured sample). Taking the first sample as it is puts its noise
+        into the initial state, and the start of a test (slow first motion) is
+        where the low-velocity friction is seen: one noisy sample then moves the
+        Stribeck parameters by standard errors.
     """
 
     def __init__(self, model: str, tests: list[TestData], values0: dict[str, float],
                  free: list[str], scale: np.ndarray, *, jit: bool = True,
                  simulator: SensitivitySimulator | None = None, offsets: bool = False,
-                 gaps: bool = False) -> None:
+                 gaps: bool = False, initial_forces: bool = False) -> None:
         self.model = model
         self.names = MODEL_PARAMS[model]
         self.tests = tests
@@ -246,8 +260,26 @@ class JointProblem:
         self.offsets = offsets
         self.offset_scale = np.array([td.noise for td in tests]) if offsets else np.zeros(0)
         self.n_gap = len(tests) if gaps else 0
-        self.n_free = self.idx.size + self.offset_scale.size + self.n_gap
+        self.n_f0 = len(tests) if (initial_forces and self.sim.depends_on_f0) else 0
+        k = self.idx.size
+        n_off = self.offset_scale.size
+        # layout of xi: model parameters, offsets, gap fractions, initial forces
+        self.sl_off = slice(k, k + n_off)
+        self.sl_gap = slice(k + n_off, k + n_off + self.n_gap)
+        self.sl_f0 = slice(k + n_off + self.n_gap, k + n_off + self.n_gap + self.n_f0)
+        self.f0_scale = np.array([td.noise for td in tests]) if self.n_f0 else np.zeros(0)
+        self.n_free = k + n_off + self.n_gap + self.n_f0
         self._cache: tuple | None = None
+
+    def nuisance_names(self) -> list[str]:
+        """Names of the nuisance unknowns, in their order in ``xi``."""
+        return ([f"offset[{td.name}]" for td in self.tests][: self.offset_scale.size]
+                + [f"gap0[{td.name}]" for td in self.tests][: self.n_gap]
+                + [f"f0[{td.name}]" for td in self.tests][: self.n_f0])
+
+    def nuisance_scale(self) -> np.ndarray:
+        """Physical size of one unit of each nuisance unknown ([N] or [1])."""
+        return np.concatenate([self.offset_scale, np.ones(self.n_gap), self.f0_scale])
 
     def theta(self, xi: np.ndarray) -> np.ndarray:
         """Full parameter vector [SI] from scaled free variables."""
@@ -259,27 +291,38 @@ class JointProblem:
         """Force offset of each test [N] (zeros without offsets)."""
         if not self.offsets:
             return np.zeros(len(self.tests))
-        k = self.idx.size
-        return self.offset_scale * np.asarray(xi, float)[k:k + self.offset_scale.size]
+        return self.offset_scale * np.asarray(xi, float)[self.sl_off]
 
     def gap_values(self, xi: np.ndarray) -> np.ndarray:
         """Initial gap fraction of each test (0.5, centred, when not estimated)."""
         if not self.n_gap:
             return np.full(len(self.tests), 0.5)
-        return np.asarray(xi, float)[self.n_free - self.n_gap:]
+        return np.asarray(xi, float)[self.sl_gap]
 
-    def forces(self, theta: np.ndarray, gaps: np.ndarray | None = None) -> list[np.ndarray]:
+    def initial_force_values(self, xi: np.ndarray) -> np.ndarray:
+        """Force held at the start of each test [N] (the first sample when not estimated)."""
+        first = np.array([float(td.measured[0]) for td in self.tests])
+        if not self.n_f0:
+            return first
+        return first + self.f0_scale * np.asarray(xi, float)[self.sl_f0]
+
+    def forces(self, theta: np.ndarray, gaps: np.ndarray | None = None,
+               f0s: np.ndarray | None = None) -> list[np.ndarray]:
         """Model force [N] of each test at its resampled instants (first sample excluded)."""
         gaps = np.full(len(self.tests), 0.5) if gaps is None else gaps
-        return [self.sim.force(theta, td.drive, float(td.measured[0]), float(g))
-                for td, g in zip(self.tests, gaps, strict=True)]
+        f0s = [float(td.measured[0]) for td in self.tests] if f0s is None else f0s
+        return [self.sim.force(theta, td.drive, float(f0), float(g))
+                for td, g, f0 in zip(self.tests, gaps, f0s, strict=True)]
+
+    def forces_at(self, xi: np.ndarray) -> list[np.ndarray]:
+        """Model force [N] of each test at the scaled point ``xi`` (nuisances included)."""
+        return self.forces(self.theta(xi), self.gap_values(xi), self.initial_force_values(xi))
 
     def residual(self, xi: np.ndarray) -> np.ndarray:
         """Weighted residuals of all tests."""
-        th = self.theta(xi)
         off = self.offset_values(xi)
         out = []
-        forces = self.forces(th, self.gap_values(xi))
+        forces = self.forces_at(xi)
         for td, m, f, o in zip(self.tests, self.masks, forces, off, strict=True):
             out.append(td.weight * (f - td.measured[1:] + o)[m])
         r = np.concatenate(out)
@@ -295,21 +338,20 @@ class JointProblem:
         th = self.theta(xi)
         off = self.offset_values(xi)
         gaps = self.gap_values(xi)
+        f0s = self.initial_force_values(xi)
         rs, js = [], []
-        n_off = self.offset_scale.size
+        npar = len(self.names)
         for i, (td, m) in enumerate(zip(self.tests, self.masks, strict=True)):
-            f, J = self.sim.force_and_jacobian(th, td.drive, float(td.measured[0]),
-                                               float(gaps[i]))
+            f, J = self.sim.force_and_jacobian(th, td.drive, float(f0s[i]), float(gaps[i]))
             rs.append(td.weight * (f - td.measured[1:] + off[i])[m])
-            Ji = td.weight * J[m][:, self.idx] * self.scale
-            if n_off:
-                Jo = np.zeros((Ji.shape[0], n_off))
-                Jo[:, i] = td.weight * self.offset_scale[i]
-                Ji = np.hstack([Ji, Jo])
+            Ji = np.zeros((int(m.sum()), self.n_free))
+            Ji[:, : self.idx.size] = td.weight * J[m][:, self.idx] * self.scale
+            if self.offsets:
+                Ji[:, self.sl_off.start + i] = td.weight * self.offset_scale[i]
             if self.n_gap:
-                Jg = np.zeros((Ji.shape[0], self.n_gap))
-                Jg[:, i] = td.weight * J[m][:, -1]
-                Ji = np.hstack([Ji, Jg])
+                Ji[:, self.sl_gap.start + i] = td.weight * J[m][:, npar]
+            if self.n_f0:
+                Ji[:, self.sl_f0.start + i] = td.weight * J[m][:, npar + 1] * self.f0_scale[i]
             js.append(Ji)
         r, J = np.concatenate(rs), np.vstack(js)
         if not (np.all(np.isfinite(r)) and np.all(np.isfinite(J))):
@@ -426,10 +468,9 @@ def _uncertainty(problem: JointProblem, xi: np.ndarray, lo, hi):
         start += n
     meat, lags = _correlated_meat(noise, J, segs, dts)
     cov_xi = bread @ meat @ bread * (r.size / dof)
-    D = np.diag(np.concatenate([problem.scale, problem.offset_scale, np.ones(problem.n_gap)]))
+    D = np.diag(np.concatenate([problem.scale, problem.nuisance_scale()]))
     cov = D @ cov_xi @ D
-    n_off = problem.offset_scale.size
-    names = problem.free + [f"offset[{td.name}]" for td in problem.tests][:n_off]
+    names = problem.free + problem.nuisance_names()
     null = [names[j] for j in range(J.shape[1])
             if np.any(np.abs(Vt[s <= tol][:, j]) > 0.3)] if np.any(s <= tol) else []
     return cov, null, lags
@@ -626,15 +667,22 @@ def fit(
     if opts.initial_gap not in ("fit", "centre"):
         raise InputError(f"initial_gap={opts.initial_gap!r}: use fit or centre")
     use_gap = model == "mfd3" and opts.initial_gap == "fit"
+    if opts.initial_force not in ("fit", "measured"):
+        raise InputError(f"initial_force={opts.initial_force!r}: use fit or measured")
     problem = JointProblem(model, data, values0, free, scale, jit=opts.jit, offsets=use_off,
-                           gaps=use_gap)
+                           gaps=use_gap, initial_forces=opts.initial_force == "fit")
     n_off = len(data) if use_off else 0
     n_gap = len(data) if use_gap else 0
-    lo = np.concatenate([lo_all / scale, np.full(n_off, -1e3), np.zeros(n_gap)])
-    hi = np.concatenate([hi_all / scale, np.full(n_off, 1e3), np.ones(n_gap)])
+    n_f0 = problem.n_f0
+    # the held force at the start may lie anywhere within a few thousand noise levels
+    # of the first sample (a load cell does not jump)
+    lo = np.concatenate([lo_all / scale, np.full(n_off, -1e3), np.zeros(n_gap),
+                         np.full(n_f0, -1e3)])
+    hi = np.concatenate([hi_all / scale, np.full(n_off, 1e3), np.ones(n_gap),
+                         np.full(n_f0, 1e3)])
     rng = np.random.default_rng(opts.seed)
     xi0 = np.concatenate([np.array([values0[n] for n in free]) / scale, np.zeros(n_off),
-                          np.full(n_gap, 0.5)])
+                          np.full(n_gap, 0.5), np.zeros(n_f0)])
     starts = [xi0]
     nf = len(free)
     for _ in range(opts.n_starts - 1):
@@ -668,14 +716,15 @@ def fit(
     xs, c, ok, msg = best
     if opts.reweight:
         off = problem.offset_values(xs)
-        fs = problem.forces(problem.theta(xs), problem.gap_values(xs))
+        fs = problem.forces_at(xs)
         rms = [float(np.sqrt(np.mean((f - td.measured[1:] + o)[m] ** 2)))
                for td, m, f, o in zip(data, problem.masks, fs, off, strict=True)]
         new_w = [1.0 / max(r_, td.noise) for r_, td in zip(rms, data, strict=True)]
         if max(abs(w * td.noise - 1.0) for w, td in zip(new_w, data, strict=True)) > 0.5:
             data = [replace(td, weight=w) for td, w in zip(data, new_w, strict=True)]
             problem = JointProblem(model, data, values0, free, scale, offsets=use_off,
-                                   gaps=use_gap, simulator=problem.sim)
+                                   gaps=use_gap, initial_forces=opts.initial_force == "fit",
+                                   simulator=problem.sim)
             if progress:
                 progress("reweighting each test by its own residual level and refining")
             xs, c, ok, msg, nfev = _run_start(problem, xs, lo, hi, opts, progress, "refine")
@@ -731,7 +780,8 @@ def fit(
         uncertainty={n: {"stderr": estimates[n].stderr, "ci95": list(estimates[n].ci95)}
                      for n in free},
     )
-    per_test, diags = evaluate_tests(problem, theta, values, offsets, gaps)
+    f0s = problem.initial_force_values(xs)
+    per_test, diags = evaluate_tests(problem, theta, values, offsets, gaps, f0s)
     if not ok:
         warn.insert(0, f"the fit did not converge: {msg}")
     return FitResult(
@@ -757,6 +807,7 @@ def fit(
                                               strict=False)} if n_off else {},
             "initial_gap_fraction": {td.name: float(g) for td, g in zip(data, gaps,
                                                                         strict=True)},
+            "initial_force_N": {td.name: float(f) for td, f in zip(data, f0s, strict=True)},
         },
     )
 
@@ -770,7 +821,8 @@ def reversal_zone_length(values: dict[str, float], model: str, level: float) -> 
 
 
 def evaluate_tests(problem: JointProblem, theta: np.ndarray, values: dict[str, float],
-                   offsets: np.ndarray | None = None, gaps: np.ndarray | None = None):
+                   offsets: np.ndarray | None = None, gaps: np.ndarray | None = None,
+                   f0s: np.ndarray | None = None):
     """Per-test metrics at ``theta`` and where in the cycle the residual sits.
 
     Metrics compare the model with the measured force corrected by the fitted
@@ -778,7 +830,7 @@ def evaluate_tests(problem: JointProblem, theta: np.ndarray, values: dict[str, f
     """
     rows, diags = [], []
     offsets = np.zeros(len(problem.tests)) if offsets is None else offsets
-    for td, f, o in zip(problem.tests, problem.forces(theta, gaps), offsets, strict=True):
+    for td, f, o in zip(problem.tests, problem.forces(theta, gaps, f0s), offsets, strict=True):
         meas = td.measured[1:] - o
         m = fit_metrics(meas, f)
         rows.append({"file": td.name, **m.to_dict(), "samples": int(meas.size),

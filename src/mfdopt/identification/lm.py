@@ -9,7 +9,9 @@ projection onto the bounds, so one iteration costs one residual-and-Jacobian
 evaluation plus a few p x p solves.
 
 Convergence (any of): relative cost decrease below ``ftol`` on an accepted
-step, relative step below ``xtol``, projected scaled gradient below ``gtol``,
+step *and* a Gauss-Newton decrement (the decrease the linearised model still
+promises from an undamped step, ``g^T (J^T J)^+ g / 2``) below ``ftol`` too,
+relative step below ``xtol``, projected scaled gradient below ``gtol``,
 or a relative cost decrease below ``stall_tol`` over the last ``stall_window``
 accepted steps (a flat valley, where the cost no longer changes at the
 precision that matters although the step test is not met; the parameters
@@ -102,7 +104,8 @@ def levenberg_marquardt(
     status, message = 0, "iteration limit reached before convergence"
     score = fun if fun is not None else (lambda z: fun_jac(z)[0])
     history = [cost]
-    while nfev < max_iter:
+    small_decrease = False
+    while nfev < max_iter or small_decrease:
         g = J.T @ r
         A = J.T @ J
         dscale = np.maximum(dscale, np.sqrt(np.diag(A)))
@@ -115,6 +118,15 @@ def levenberg_marquardt(
         accepted = False
         Aa = A[np.ix_(act, act)]
         ga = g[act]
+        if small_decrease:
+            # a small decrease alone is no proof: a heavily damped step is small
+            # too, far from the minimum; ask the undamped linear model as well
+            As = Aa / np.outer(ds[act], ds[act])
+            gn = np.linalg.lstsq(As, ga / ds[act], rcond=1e-12)[0]
+            if 0.5 * float(ga / ds[act] @ gn) < ftol * max(cost, 1e-300):
+                status, message = 1, "relative cost decrease below ftol"
+                break
+            small_decrease = False
         while lam < 1e16 and nfev < max_iter:
             step = np.zeros(x.size)
             try:
@@ -136,8 +148,9 @@ def levenberg_marquardt(
                 lam = max(lam / 3.0, 1e-12)
                 accepted = True
                 history.append(cost)
-                if rel_df < ftol:
-                    status, message = 1, "relative cost decrease below ftol"
+                small_decrease = rel_df < ftol
+                if small_decrease:
+                    pass  # confirmed (or not) by the decrement at the top of the loop
                 elif rel_dx < xtol:
                     status, message = 2, "relative step below xtol"
                 elif (len(history) > stall_window

@@ -30,7 +30,8 @@ def parse_fix(items: list[str] | None) -> dict[str, float]:
     return out
 
 
-def _predict_rows(params, files, plot_dir=None):
+def _predict_rows(params, files, plot_dir=None, align_lag=None):
+    from mfdopt.identification.align import estimate_channel_lag, shift_displacement
     from mfdopt.identification.labdata import read_lab_csv
     from mfdopt.identification.metrics import fit_metrics
     from mfdopt.identification.testsim import simulate_lab_test
@@ -41,10 +42,16 @@ def _predict_rows(params, files, plot_dir=None):
     rows, loops = [], []
     for f in files:
         test = read_lab_csv(f)
+        extra = {}
+        if align_lag is not None:
+            est = estimate_channel_lag(params, test, max_lag_s=align_lag, simulator=sim)
+            test = shift_displacement(test, est.lag_s)
+            extra = {"lag_s": est.lag_s, "rmse_unaligned_N": est.rmse_unaligned_N,
+                     "lag_at_limit": est.at_limit}
         resp = simulate_lab_test(params, test, sim)
         m = fit_metrics(test.force, resp.force)
         rows.append({"file": str(f), "rmse_N": m.rmse_N, "nrmse": m.nrmse, "mae_N": m.mae_N,
-                     "trac": m.trac})
+                     "trac": m.trac, **extra})
         if plot_dir:
             loops.append(LoopData(Path(f).name, test.time, test.displacement, resp.velocity,
                                   resp.force, np.asarray(test.force)))
@@ -60,14 +67,21 @@ def cmd_predict(args: argparse.Namespace) -> int:
     from mfdopt.models.parameters import load_parameter_set
 
     params = load_parameter_set(args.params)
-    rows = _predict_rows(params, args.files, args.plot)
+    rows = _predict_rows(params, args.files, args.plot, args.align_lag)
     if args.json:
         print(json.dumps({"tests": rows}))
     else:
-        print(f"{'file':50s} {'RMSE [N]':>10s} {'NRMSE':>8s} {'MAE [N]':>10s} {'TRAC':>7s}")
+        lag = args.align_lag is not None
+        print(f"{'file':50s} {'RMSE [N]':>10s} {'NRMSE':>8s} {'MAE [N]':>10s} {'TRAC':>7s}"
+              + (f" {'lag [ms]':>9s} {'unaligned RMSE [N]':>19s}" if lag else ""))
         for r in rows:
             print(f"{Path(r['file']).name:50s} {r['rmse_N']:10.1f} {r['nrmse']:8.4f} "
-                  f"{r['mae_N']:10.1f} {r['trac']:7.4f}")
+                  f"{r['mae_N']:10.1f} {r['trac']:7.4f}"
+                  + (f" {1e3 * r['lag_s']:9.1f} {r['rmse_unaligned_N']:19.1f}" if lag else ""))
+        for r in rows:
+            if r.get("lag_at_limit"):
+                print(f"warning: {Path(r['file']).name}: the best lag is at the edge of the "
+                      f"search range; rerun with a larger --align-lag", file=sys.stderr)
     return 0
 
 
@@ -160,4 +174,8 @@ def add_parsers(sub) -> None:
     p.add_argument("--params", required=True, help="parameter set (name or JSON)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", help="folder for measured-vs-predicted figures")
+    p.add_argument("--align-lag", type=float, nargs="?", const=0.1, metavar="MAX_S",
+                   help="first estimate and remove a time lag of the displacement channel "
+                        "behind the force, searched within +/-MAX_S s (default 0.1); the "
+                        "parameters are not changed (reports lag_s and rmse_unaligned_N)")
     p.set_defaults(func=cmd_predict)

@@ -41,16 +41,16 @@ class SensitivitySimulator:
         ns, npar = model.nz + model.nlatch, model.np
         step = build_step(model, "flags")
         s = ca.SX.sym("s", ns)
-        # one extra column: the sensitivity to the initial gap position, which
-        # only enters through the initial state
-        S = ca.SX.sym("S", ns, npar + 1)
+        # two extra columns: the sensitivities to the initial gap position and to
+        # the initial held force, which only enter through the initial state
+        S = ca.SX.sym("S", ns, npar + 2)
         inp = ca.SX.sym("inp", step.size1_in(1))
         th = ca.SX.sym("theta", npar)
         s_next, out = step(s, inp, th)
         f = out[0]
-        B = ca.horzcat(ca.jacobian(s_next, th), ca.SX(ns, 1))
+        B = ca.horzcat(ca.jacobian(s_next, th), ca.SX(ns, 2))
         s_next_S = ca.jacobian(s_next, s) @ S + B
-        df = ca.jacobian(f, s) @ S + ca.horzcat(ca.jacobian(f, th), ca.SX(1, 1))
+        df = ca.jacobian(f, s) @ S + ca.horzcat(ca.jacobian(f, th), ca.SX(1, 2))
         fwd = ca.Function(f"{model.name}_fwd", [s, inp, th], [s_next, ca.vertcat(f, out[1])])
         sens = ca.Function(
             f"{model.name}_sens",
@@ -67,7 +67,9 @@ class SensitivitySimulator:
         st0 = ca.vertcat(model.initial_z(f0, th, u0),
                          model.initial_latch(x0, f0, d0, th, q0))
         self.init = ca.Function("init_sens", [x0, f0, d0, u0, th, q0],
-                                [st0, ca.vec(ca.jacobian(st0, ca.vertcat(th, q0)))])
+                                [st0, ca.vec(ca.jacobian(st0, ca.vertcat(th, q0, f0)))])
+        # whether the initial held force matters at all (not for Coulomb)
+        self.depends_on_f0 = not ca.jacobian(st0, f0).is_zero()
         self.ns, self.np = ns, npar
         self._fwd: dict[int, ca.Function] = {}
         self._sens: dict[int, ca.Function] = {}
@@ -93,9 +95,10 @@ class SensitivitySimulator:
     def force_and_jacobian(
         self, theta: np.ndarray, drive: DriveInput, f0: float, gap_fraction: float = 0.5
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Model force [N] (n-1) and its Jacobian ((n-1) x (np+1)).
+        """Model force [N] (n-1) and its Jacobian ((n-1) x (np+2)).
 
-        The last column is the derivative with respect to the initial gap fraction.
+        The last two columns are the derivatives with respect to the initial gap
+        fraction [1/1] and the initial held force ``f0`` [N/N].
         """
         st0, S0 = self.init(drive.displacement[0], f0, drive.initial_direction,
                             drive.actuation[0], theta, gap_fraction)
