@@ -5,7 +5,8 @@ Cases: the synthetic MFD harmonic campaign (data/synthetic_mfd, without the
 tests (data/friction_tests/brfd_dataset2). For each case both methods fit the
 3-stage model from the same data-driven guess with the same number of starts,
 on the same prepared data, the same compiled simulator and the same
-objective (noise-weighted sum of squares, no offsets, no reweighting), then:
+objective (noise-weighted sum of squares, no offsets, no reweighting, no
+initial-state nuisances), then:
 
 * ``speedup`` = baseline wall time / joint wall time (goal >= 30);
 * ``cost_ratio`` = joint final cost / baseline final cost (goal <= 1).
@@ -21,6 +22,9 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from dataclasses import replace
+
+import numpy as np
 
 from mfdopt.identification.baseline import fit_nelder_mead_per_test
 from mfdopt.identification.joint import FitOptions, fit
@@ -44,9 +48,14 @@ def main() -> None:
     ap.add_argument("--starts", type=int, default=2, help="starts per method (same for both)")
     ap.add_argument("--max-fev", type=int, default=3000, help="Nelder-Mead evaluations/start")
     ap.add_argument("--quick", action="store_true", help="three tests per case")
+    ap.add_argument("--full-repeats", type=int, default=3,
+                    help="runs of the full BRFD fit (the median is reported)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
-    same = FitOptions(n_starts=args.starts, offsets="off", reweight=False)
+    # exactly the baseline's objective: no offsets, no reweighting, shoes centred with the
+    # part before the first reversal washed out, first sample as the initial force
+    same = FitOptions(n_starts=args.starts, offsets="off", reweight=False,
+                      initial_gap="centre", initial_force="measured")
     out: dict = {"starts": args.starts}
     for case, files in cases(args.quick).items():
         tests = [read_lab_csv(f) for f in files]
@@ -75,19 +84,22 @@ def main() -> None:
               f"{ours.cost / nm.cost:.3f}", flush=True)
     # one full default fit of the real data set
     tests = [read_lab_csv(f) for f in cases(args.quick)["brfd"]]
-    t0 = time.perf_counter()
-    full = fit(tests, "mfd3", options=FitOptions())
-    out["brfd_full_fit_wall_s"] = time.perf_counter() - t0
+    walls = []
+    for _ in range(args.full_repeats):
+        t0 = time.perf_counter()
+        full = fit(tests, "mfd3", options=FitOptions())
+        walls.append(time.perf_counter() - t0)
+    out["brfd_full_fit_wall_s"] = float(np.median(walls))
+    out["brfd_full_fit_wall_s_runs"] = walls
     out["brfd_full_fit_converged"] = full.success
-    print(f"full default fit of the BRFD set: {out['brfd_full_fit_wall_s']:.1f} s "
-          f"({full.status})", flush=True)
+    print(f"full default fit of the BRFD set: median {out['brfd_full_fit_wall_s']:.1f} s of "
+          f"{len(walls)} runs ({full.status})", flush=True)
     # formulations on the synthetic case, one start each
     tests = [read_lab_csv(f) for f in cases(args.quick)["synthetic"]]
     forms = {}
     for method in ("gauss-newton", "trf", "ipopt"):
         t0 = time.perf_counter()
-        r = fit(tests, "mfd3", options=FitOptions(method=method, n_starts=1, offsets="off",
-                                                 reweight=False))
+        r = fit(tests, "mfd3", options=replace(same, method=method, n_starts=1))
         forms[method] = {"wall_s": time.perf_counter() - t0, "cost": r.cost,
                          "converged": r.success}
         print(f"formulation {method:13s}: {forms[method]['wall_s']:.1f} s cost {r.cost:.6g} "

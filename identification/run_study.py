@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mfdopt.identification.align import estimate_channel_lag, shift_displacement
 from mfdopt.identification.joint import FitOptions, FitResult, fit
 from mfdopt.identification.labdata import read_lab_csv
 from mfdopt.identification.metrics import fit_metrics
@@ -64,14 +65,20 @@ def estimates_table(res: FitResult, truth: dict | None = None) -> list[dict]:
     return rows
 
 
-def predict(params, paths, sim=None):
+def predict(params, paths, sim=None, align_lag_s=None):
+    """Per-file metrics (and loops); with ``align_lag_s`` after removing a channel lag."""
     sim = sim or DeviceSimulator(params.model)
     rows, loops = [], []
     for p in paths:
         test = read_lab_csv(p)
+        extra = {}
+        if align_lag_s:
+            est = estimate_channel_lag(params, test, max_lag_s=align_lag_s, simulator=sim)
+            test = shift_displacement(test, est.lag_s)
+            extra = {"lag_s": est.lag_s, "rmse_unaligned_N": est.rmse_unaligned_N}
         resp = simulate_lab_test(params, test, sim)
         m = fit_metrics(test.force, resp.force)
-        rows.append({"file": p.name, **m.to_dict()})
+        rows.append({"file": p.name, **m.to_dict(), **extra})
         loops.append(LoopData(p.name, test.time, test.displacement, resp.velocity, resp.force,
                               np.asarray(test.force)))
     return rows, loops
@@ -183,22 +190,55 @@ def write_synthetic_report(r: dict, out: Path) -> None:
                      f"{'yes' if e['covered'] else '**no**'} | "
                      f"{'yes' if e['identifiable'] else 'no'} |")
     cov = [e["covered"] for e in nz["estimates"] if e["identifiable"]]
-    lines += ["", f"Coverage: {sum(cov)} of {len(cov)} identifiable parameters.", ""]
+    lines += ["", f"Coverage: {sum(cov)} of {len(cov)} identifiable parameters (calibrated 95% "
+              f"intervals miss {0.05 * len(cov):.1f} of {len(cov)} on average)"
+              + "".join(f"; {e['name']} lies {(e['value'] - e['truth']) / e['stderr']:+.1f} "
+                        "standard errors from the truth"
+                        for e in nz["estimates"] if e["identifiable"] and not e["covered"])
+              + ".", ""]
     if nz["warnings"]:
         lines += ["Warnings of the fit:", ""] + [f"- {w}" for w in nz["warnings"]] + [""]
-    lines += ["Intervals come from the Gauss-Newton sandwich covariance with a white-plus-AR(1) "
-              "model of each test's residuals (the load-cell drift of the noise model is "
-              "correlated over seconds); per-test load-cell offsets and initial gap positions "
-              "are estimated as nuisance parameters.", ""]
+    lines += ["Intervals come from the Gauss-Newton sandwich covariance. Its middle term has "
+              "three parts: white force noise and a first-order (AR(1)) drift per test (the "
+              "correlation time pooled over the tests), and the noise of the recorded stroke "
+              "propagated through the fitted model by Monte Carlo (the stroke drives the "
+              "model, so its noise reaches the force where the force is stiff in the stroke: "
+              "release, gap and anchor rise). Per-test load-cell offsets, initial gap "
+              "positions and initial held forces are estimated as nuisance parameters.", ""]
     calib = out / "interval_calibration.json"
     if calib.exists():
         c = json.loads(calib.read_text())
-        lines += [f"Calibration (`identification/calibrate_intervals.py`, {len(c['seeds'])} other "
-                  f"noise seeds, {c['n']} z-scores `(fitted - truth) / stderr`): standard "
-                  f"deviation {c['std_of_z']:.2f} (1 if calibrated), "
-                  f"{100 * c['fraction_beyond_1.96']:.1f}% beyond 1.96 (5% expected). The "
-                  "intervals are therefore somewhat too narrow, by about "
-                  f"{c['std_of_z']:.2f}x; read them as approximate 90% intervals.", ""]
+        labels = {
+            "white_force_only": "white force noise only",
+            "white_force_and_drift": "white force noise and drift",
+            "white_force_and_stroke": "white force noise and stroke noise",
+            "full": "full sensor model (as shipped)",
+            "white_force_and_stroke_no_input_mc":
+                "ablation: stroke noise, stroke treated as exact in the covariance",
+            "white_force_only_first_sample_f0":
+                "ablation: white noise, first force sample taken as the initial held force",
+        }
+        lines += ["Calibration (`identification/calibrate_intervals.py`: the harmonic "
+                  "campaign regenerated with other noise seeds and refitted; z-scores "
+                  "`(fitted - truth) / stderr` of the identifiable parameters, which scatter "
+                  "with standard deviation 1 and 5% beyond 1.96 when the intervals are "
+                  "right):", "", "| case | seeds | z-scores | std of z | beyond 1.96 |",
+                  "|---|---|---|---|---|"]
+        for k, label in labels.items():
+            if k in c:
+                b = c[k]
+                lines.append(f"| {label} | {len(b['seeds'])} | {b['n']} | {b['std_of_z']:.2f} | "
+                             f"{100 * b['fraction_beyond_1.96']:.1f}% |")
+        n = c["full"]["n"] if "full" in c else 100
+        lines += ["", f"Sampling alone, at {n} z-scores, moves the standard deviation by about "
+                  f"{2 / np.sqrt(2 * n):.2f} and the share beyond 1.96 by about "
+                  f"{200 * np.sqrt(0.05 * 0.95 / n):.0f} points (two standard errors, and "
+                  "more since the z-scores of one seed are correlated). The two ablations show "
+                  "what the method needs to get there: without the Monte Carlo term the "
+                  "stroke noise, which least squares takes as exact input, makes the "
+                  "intervals of the stiff-stage parameters too narrow; with the first "
+                  "measured sample as the initial state its noise enters the slow start of "
+                  "each test, where the low-velocity friction is seen.", ""]
     lines += [
               "## 3. Fit quality and where the error sits", "",
               "| test | RMSE [N] | NRMSE | TRAC | RMS near reversal [N] | RMS sliding [N] | "
@@ -259,14 +299,24 @@ def run_brfd(cfg: dict, out: Path) -> None:
     # hold-out: train on two amplitudes, predict the third and the separate 1 Hz test
     train = [folder / n for n in cfg["holdout"]["train"]]
     test = [(folder / n).resolve() for n in cfg["holdout"]["test"]]
+    lag = cfg.get("align_lag_s")
     for model in cfg["models"]:
         say(f"hold-out fit of {model}")
         res = fit([read_lab_csv(p) for p in train], model, options=opts, progress=say)
-        rows, loops = predict(res.parameters, test)
+        rows, loops = predict(res.parameters, test, align_lag_s=lag)
         results["holdout"][model] = {"status": res.status, "tests": rows}
         plot_hysteresis(loops, out / f"holdout_{model}.png",
                         title=f"BRFD hold-out: {model} trained on 19 and 58 mm tests, "
-                              "predicting 39 mm and the 1 Hz test")
+                              "predicting 39 mm and the 1 Hz test (channel lag removed)")
+    # hold-out in speed: train on the slow tests, predict the fast ones
+    hf = cfg["holdout_speed"]
+    results["holdout_speed"] = {}
+    for model in cfg["models"]:
+        say(f"speed hold-out fit of {model}")
+        res = fit([read_lab_csv(folder / n) for n in hf["train"]], model, options=opts,
+                  progress=say)
+        rows, _ = predict(res.parameters, [folder / n for n in hf["test"]])
+        results["holdout_speed"][model] = {"status": res.status, "tests": rows}
     # small amplitudes: the ramp-up and ramp-down of every test
     results["small_amplitude_rmse_N"] = {
         m: small_amplitude_rmse(fitted[m].parameters, paths, cfg["small_amplitude_fraction"])
@@ -326,24 +376,64 @@ def write_brfd_report(r: dict, out: Path) -> None:
         if warns:
             lines += [f"Warnings of the {m} fit:", ""] + [f"- {w}" for w in warns] + [""]
     lines += ["## Generalisation", "",
-              "Hold-out: both models trained on the 19 mm and 58 mm tests only, then asked to "
-              "predict the 39 mm tests and the separate 1 in / 1 Hz characterisation test "
-              "(different file, amplitude ramp), none of which they saw.", "",
-              "| test | mfd3 RMSE [N] | LuGre RMSE [N] |", "|---|---|---|"]
+              "The real data hold harmonic tests only (no earthquake-like records), so the "
+              "models are judged on motions they were not fitted on in three ways: other "
+              "amplitudes, other speeds, and a file from another session; and on the small "
+              "amplitude parts of every test.", "",
+              "### Hold-out in amplitude and session", "",
+              "Both models trained on the 19 mm and 58 mm tests only, then asked to predict the "
+              "39 mm tests and the separate 1 in / 1 Hz characterisation test (another file of "
+              "the data set's repository, amplitude ramp), none of which they saw. Before "
+              "scoring, a time lag of the displacement channel behind the force is estimated "
+              "per file and model and removed (`mfdopt predict --align-lag`; parameters "
+              "unchanged); the unaligned errors are given too.", "",
+              "| test | lag mfd3 / LuGre [ms] | mfd3 RMSE [N] | LuGre RMSE [N] | unaligned mfd3 / "
+              "LuGre [N] |", "|---|---|---|---|---|"]
     worse = []
     for a, b in zip(r["holdout"]["mfd3"]["tests"], r["holdout"]["lugre"]["tests"], strict=True):
-        lines.append(f"| {a['file']} | {a['rmse_N']:.0f} | {b['rmse_N']:.0f} |")
+        lines.append(f"| {a['file']} | {1e3 * a['lag_s']:.1f} / {1e3 * b['lag_s']:.1f} | "
+                     f"{a['rmse_N']:.0f} | {b['rmse_N']:.0f} | {a['rmse_unaligned_N']:.0f} / "
+                     f"{b['rmse_unaligned_N']:.0f} |")
         if a["rmse_N"] > b["rmse_N"]:
             worse.append(f"{a['file']} ({a['rmse_N']:.0f} N against {b['rmse_N']:.0f} N)")
+    h3, hl = r["holdout"]["mfd3"]["tests"], r["holdout"]["lugre"]["tests"]
+    char = [(a, b) for a, b in zip(h3, hl, strict=True) if "char" in a["file"]]
+    ds2 = [abs(1e3 * a["lag_s"]) for a in h3 if "char" not in a["file"]]
+    ds2l = [abs(1e3 * b["lag_s"]) for b in hl if "char" not in b["file"]]
+    gain = max(100 * (1 - a["rmse_N"] / a["rmse_unaligned_N"]) for a in h3
+               if "char" not in a["file"])
+    if char:
+        a, b = char[0]
+        lines += ["", f"For the 3-stage model the tests of data set 2 need no alignment (lags "
+                  f"of at most {max(ds2):.0f} ms, lowering the RMSE by {gain:.1f}% at most). "
+                  "LuGre's best "
+                  f"lags there reach {max(ds2l):.0f} ms: a model that cannot follow the loop "
+                  "shape uses a time shift to hide part of its error, so its lags are not a "
+                  "measurement of the rig. The characterisation file is different: with the "
+                  f"3-stage model its displacement channel runs {1e3 * a['lag_s']:.0f} ms "
+                  f"behind its force ({1e3 * b['lag_s']:.0f} ms with LuGre), which at its "
+                  "speeds moves the loops by millimetres and, unaligned, makes the backlash "
+                  "zone look narrower and shifted. With the lag removed the 3-stage model "
+                  f"predicts it with {a['rmse_N']:.0f} N against {a['rmse_unaligned_N']:.0f} N "
+                  f"unaligned (LuGre {b['rmse_N']:.0f} N against {b['rmse_unaligned_N']:.0f} N)."]
     if worse:
-        lines += ["", "The 3-stage model predicts worse than LuGre on " + ", ".join(worse) + ". "
-                  "In the separate characterisation file the backlash zone is narrower and "
-                  "placed differently than in data set 2 (see `holdout_mfd3.png`), so a gap "
-                  "width fitted on one data set does not carry over to the device as it was "
-                  "on the other day; a prediction also has to assume where the shoes start in "
-                  "the gap (centred), which shapes the first excursion."]
+        lines += ["", "The 3-stage model predicts worse than LuGre on " + ", ".join(worse) + "."]
+    hs3, hsl = r["holdout_speed"]["mfd3"]["tests"], r["holdout_speed"]["lugre"]["tests"]
+    lines += ["", "### Hold-out in speed", "",
+              "Both models trained on the six slow tests (70 s and 28 s records) and asked "
+              "to predict the seven fast ones (14, 7 and 3.5 s records: 2x to 20x the "
+              "training speeds).", "",
+              "| test | mfd3 RMSE [N] | LuGre RMSE [N] |", "|---|---|---|"]
+    for a, b in zip(hs3, hsl, strict=True):
+        lines.append(f"| {a['file']} | {a['rmse_N']:.0f} | {b['rmse_N']:.0f} |")
+    nb = sum(a["rmse_N"] < b["rmse_N"] for a, b in zip(hs3, hsl, strict=True))
+    lost = [f"{a['file']} ({a['rmse_N']:.0f} N against {b['rmse_N']:.0f} N)"
+            for a, b in zip(hs3, hsl, strict=True) if a["rmse_N"] >= b["rmse_N"]]
+    lines += ["", f"The 3-stage model predicts {nb} of {len(hs3)} faster tests better than "
+              "LuGre" + (f"; it loses on {', '.join(lost)}." if lost else ".")]
     frac = 100 * r["config"]["small_amplitude_fraction"]
-    lines += ["", "Small amplitudes and partial reversals: RMSE over the parts of every test "
+    lines += ["", "### Small amplitudes", "",
+              "Small amplitudes and partial reversals: RMSE over the parts of every test "
               f"where the stroke envelope is below {frac:.0f}% "
               "of its peak (the amplitude ramps at the start and end):", "",
               "| test | mfd3 [N] | LuGre [N] |", "|---|---|---|"]

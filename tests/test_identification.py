@@ -56,6 +56,10 @@ def test_shipped_noise_intervals_and_identifiability():
                for n, e in res.estimates.items() if e.free and e.identifiable
                for lo, hi in [e.ci95]]
     assert np.mean(covered) >= 0.85
+    # no estimate is far outside its interval
+    z = [abs(e.value - TRUTH.values[n]) / e.stderr
+         for n, e in res.estimates.items() if e.free and e.identifiable]
+    assert max(z) < 3.5
     # residuals are at the sensor noise (about 18 N) on every test
     assert all(15 < t["rmse_N"] < 25 for t in res.tests)
     # correlation matrix is a correlation matrix
@@ -238,3 +242,22 @@ def test_channel_lag_is_found_and_removed(tmp_path):
     row = json.loads(r.stdout.strip().splitlines()[-1])["tests"][0]
     assert row["lag_s"] == pytest.approx(0.025, abs=1e-3)
     assert row["rmse_N"] < 30.0 < row["rmse_unaligned_N"]
+
+
+def test_stroke_noise_is_propagated_into_the_covariance(tmp_path):
+    # only the stroke is noisy: the residual left by the fit is then the stroke noise
+    # seen through the model, and the Monte Carlo replicas must predict its size
+    noise = NoiseModel(displacement_rms=10e-6, force_rms=1.0, force_drift_rms=0.0, bits=48)
+    write_campaign(tmp_path, seed=7, noise=noise, harmonic_hz=(0.5,), harmonic_psi=(800, 1500),
+                   earthquakes={}, cycles=3)
+    tests = [read_lab_csv(p) for p in sorted(tmp_path.glob("*.csv"))]
+    with_mc = fit(tests, "mfd3", options=FitOptions(n_starts=1, reweight=False))
+    assert with_mc.success, with_mc.message
+    for m in with_mc.extra["residual_noise"]:
+        total = m["white_var"] + m["ar1_var"] + m["input_var"]
+        assert 0.5 < m["input_var"] / total <= 0.95
+    # and the intervals of the stiff-stage parameters widen accordingly
+    exact = fit(tests, "mfd3", options=FitOptions(n_starts=1, reweight=False,
+                                                  input_noise_draws=0))
+    for name in ("k3", "d2", "sigma0_0"):
+        assert with_mc.estimates[name].stderr > 1.2 * exact.estimates[name].stderr, name

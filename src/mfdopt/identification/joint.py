@@ -31,7 +31,16 @@ Formulation [OURS; see the identification study for the comparison]:
 * **Initial state**: where the shoes sit in the gap at the start of a test is
   unknown; it is estimated per test (a nuisance in [0, 1] of ``d2``). With
   ``initial_gap="centre"`` it is assumed centred instead and the samples
-  before the first reversal are left out of the cost (wash-out).
+  before the first reversal are left out of the cost (wash-out). The force
+  held at the start is estimated per test too (``initial_force="fit"``):
+  the first measured sample carries the sensor noise, and the slow start of a
+  test is where the low-velocity friction shows, so one noisy sample taken as
+  the initial state moved the Stribeck parameters by standard errors.
+* **Uncertainty**: Gauss-Newton sandwich covariance ``B M B`` with
+  ``B = (J^T J)^+``; the middle term ``M`` holds white force noise and an AR(1)
+  drift per test (correlation time pooled over the tests), plus the noise of
+  the recorded stroke propagated through the fitted model by Monte Carlo
+  (:func:`_input_noise_meat`), since the measured stroke is the model's input.
 * **Multi-start**: the data-driven guess plus ``n_starts - 1`` log-normal
   perturbations of it (fixed seed). Each start is screened for a few
   iterations; the best one is continued to convergence.
@@ -117,6 +126,10 @@ class FitOptions:
         sample as it is. Fitting it keeps the noise of one sample out of the
         initial state; with the sample as it is, the 95% intervals of the
         synthetic campaign missed the truth about twice as often as they should.
+    input_noise_draws : int
+        Monte Carlo replicas of the stroke noise propagated through the fitted
+        model for the covariance (0: treat the stroke as exact). Seeded by
+        ``seed``.
     offsets : {"auto", "on", "off"}
         One force offset (load-cell zero) per test as extra unknowns. "auto"
         turns them on when the tests carry an actuation: the proportional laws
@@ -140,6 +153,7 @@ class FitOptions:
     reweight: bool = True
     initial_gap: str = "fit"
     initial_force: str = "fit"
+    input_noise_draws: int = 64
     screen_iter: int = 15
 
 
@@ -406,7 +420,7 @@ def _autocov(r: np.ndarray, lag: int) -> float:
 
 
 def _correlated_meat(r: np.ndarray, J: np.ndarray, segments: list[int], dts: list[float],
-                     lag_s: float = 0.5):
+                     lag_s: float = 0.5, input_var: list[float] | None = None):
     """``J^T Sigma J`` with a white-plus-AR(1) residual covariance per test.
 
     Slow sensor drift and systematic model error make the residuals of a test
@@ -416,6 +430,9 @@ def _correlated_meat(r: np.ndarray, J: np.ndarray, segments: list[int], dts: lis
     tests (one instrument) and estimated from the pooled autocovariances at
     ``lag_s`` and ``2 lag_s`` (``c(2L)/c(L) = exp(-L/tau)``); the two variances
     are estimated per test (``c(0) = sw2 + sd2``, ``c(L) = sd2 exp(-L/tau)``).
+    ``input_var`` is the part of each test's residual variance that the noise of
+    the recorded stroke causes (see :func:`_input_noise_meat`, which accounts for
+    it where it sits); it is taken out of the white variance here.
     """
     p = J.shape[1]
     parts, start = [], 0
@@ -432,22 +449,87 @@ def _correlated_meat(r: np.ndarray, J: np.ndarray, segments: list[int], dts: lis
     tau = -lag_s / np.log(c2 / c1) if (c1 > 0 and 0 < c2 < c1) else 0.0
     meat = np.zeros((p, p))
     models = []
-    for (rr, JJ), dt, c1i in zip(parts, dts, c1s, strict=True):
+    input_var = input_var or [0.0] * len(parts)
+    for (rr, JJ), dt, c1i, vin in zip(parts, dts, c1s, input_var, strict=True):
         c0 = _autocov(rr, 0)
         if tau > 0 and c1i > 0:
             rho = float(np.exp(-dt / tau))
             sd2 = min(c1i * float(np.exp(lag_s / tau)), c0)
         else:
             rho, sd2 = 0.0, 0.0
-        sw2 = c0 - sd2
+        # what the stroke noise explains is not sensor noise of the force (kept >= 10%)
+        sw2 = max(c0 - sd2 - vin, 0.1 * (c0 - sd2))
         meat += sw2 * (JJ.T @ JJ)
         if sd2 > 0:
             meat += sd2 * (JJ.T @ _ar1_filter(JJ, rho))
-        models.append({"white_var": sw2, "ar1_var": sd2, "ar1_rho": rho, "tau_s": tau})
+        models.append({"white_var": sw2, "ar1_var": sd2, "ar1_rho": rho, "tau_s": tau,
+                       "input_var": vin})
     return 0.5 * (meat + meat.T), models
 
 
-def _uncertainty(problem: JointProblem, xi: np.ndarray, lo, hi):
+def _input_noise_meat(problem: JointProblem, xi: np.ndarray, J: np.ndarray, draws: int,
+                      seed: int) -> tuple[np.ndarray, list[float]]:
+    """Covariance of the score ``J^T r`` caused by the noise of the recorded stroke.
+
+    The model is driven by the measured stroke, so the stroke's noise (what the
+    smoothing leaves of it) reaches the force through the model: strongly where
+    the force is stiff in the stroke (release, anchor rise; through the latched
+    reversal positions too), not at all in sliding. Least squares treats the
+    input as exact, and a residual model with one variance per test spreads this
+    error evenly, so the intervals of the parameters whose information sits
+    exactly there come out too narrow. Here it is propagated by Monte Carlo:
+    ``draws`` replicas of the noise (white at the file's noise level, smoothed
+    with the same Savitzky-Golay window, decimated like the data; a recorded
+    velocity gets its own white noise) drive the fitted model, and the spread of
+    the resulting scores is added to the meat of the sandwich. Returns that
+    meat and, per test, the mean residual variance it explains.
+    """
+    from scipy.signal import savgol_filter
+
+    p = J.shape[1]
+    if draws <= 1 or not any(td.stroke_noise > 0 for td in problem.tests):
+        return np.zeros((p, p)), [0.0] * len(problem.tests)
+    rng = np.random.default_rng(seed)
+    theta = problem.theta(xi)
+    gaps = problem.gap_values(xi)
+    f0s = problem.initial_force_values(xi)
+    scores = np.zeros((draws, p))
+    var = np.zeros(len(problem.tests))
+    start = 0
+    for i, (td, m) in enumerate(zip(problem.tests, problem.masks, strict=True)):
+        nrow = int(m.sum())
+        Ji = J[start:start + nrow]
+        start += nrow
+        if td.stroke_noise <= 0:
+            continue
+        d = td.drive
+        f = problem.sim.force(theta, d, float(f0s[i]), float(gaps[i]))
+        win, stride = td.smooth_window, td.stride
+        n_full = (d.n - 1) * stride + 1
+        pad = max(win, 1)
+        dr = np.empty((draws, nrow))
+        for j in range(draws):
+            e = rng.normal(0.0, td.stroke_noise, n_full + 2 * pad)
+            ex = savgol_filter(e, win, 3) if win else e
+            dx = ex[pad:pad + n_full:stride][: d.n]
+            if td.velocity_noise is None:
+                ev = (savgol_filter(e, win, 3, deriv=1, delta=td.dt_original) if win
+                      else np.gradient(e, td.dt_original))
+                dv = ev[pad:pad + n_full:stride][: d.n]
+            else:
+                dv = rng.normal(0.0, td.velocity_noise, d.n)
+            pert = replace(d, displacement=d.displacement + dx, velocity=d.velocity + dv)
+            fp = problem.sim.force(theta, pert, float(f0s[i]), float(gaps[i]))
+            dr[j] = td.weight * (fp - f)[m]
+        # centred: the mean shift is a bias of the input noise, not a spread
+        dr -= dr.mean(axis=0)
+        var[i] = float(np.mean(dr**2)) * draws / (draws - 1)
+        scores += dr @ Ji
+    meat = scores.T @ scores / (draws - 1)
+    return 0.5 * (meat + meat.T), var.tolist()
+
+
+def _uncertainty(problem: JointProblem, xi: np.ndarray, lo, hi, draws: int = 0, seed: int = 0):
     """Sandwich covariance of the free parameters [SI], and flags."""
     r, J = problem.residual_and_jacobian(xi)
     segs = [int(m.sum()) for m in problem.masks]
@@ -466,7 +548,9 @@ def _uncertainty(problem: JointProblem, xi: np.ndarray, lo, hi):
     for td, n, o in zip(problem.tests, segs, problem.offset_values(xi), strict=True):
         noise[start:start + n] -= td.weight * o
         start += n
-    meat, lags = _correlated_meat(noise, J, segs, dts)
+    meat_in, input_var = _input_noise_meat(problem, xi, J, draws, seed)
+    meat, lags = _correlated_meat(noise, J, segs, dts, input_var=input_var)
+    meat = meat + meat_in
     cov_xi = bread @ meat @ bread * (r.size / dof)
     D = np.diag(np.concatenate([problem.scale, problem.nuisance_scale()]))
     cov = D @ cov_xi @ D
@@ -705,35 +789,49 @@ def fit(
             progress(f"{label}: {state}, cost {c:.6g} ({nfev} evaluations)")
         if best is None or c < best[1]:
             best = (xs, c, ok, msg)
-    if screen and not best[2]:
-        # continue the most promising start to convergence
+    def reweighted(problem, data, xs, tol):
+        # feasible weighted least squares: each test by its own residual level
+        # (never below its sensor noise); rebuilt only if a weight moves by > tol
+        off = problem.offset_values(xs)
+        fs = problem.forces_at(xs)
+        rms = [float(np.sqrt(np.mean((f - td.measured[1:] + o)[m] ** 2)))
+               for td, m, f, o in zip(data, problem.masks, fs, off, strict=True)]
+        new_w = [1.0 / max(r_, td.noise) for r_, td in zip(rms, data, strict=True)]
+        if max(abs(w / td.weight - 1.0) for w, td in zip(new_w, data, strict=True)) <= tol:
+            return problem, data, False
+        data = [replace(td, weight=w) for td, w in zip(data, new_w, strict=True)]
+        problem = JointProblem(model, data, values0, free, scale, offsets=use_off,
+                               gaps=use_gap, initial_forces=opts.initial_force == "fit",
+                               simulator=problem.sim)
         if progress:
-            progress(f"continuing the best start (cost {best[1]:.6g})")
+            progress("reweighting each test by its own residual level")
+        return problem, data, True
+
+    if screen and not best[2]:
+        # continue the most promising start to convergence; with reweighting, in the
+        # reweighted problem already: converging the noise-weighted cost first is
+        # wasted when model error, not noise, sets the residual (real data)
+        if opts.reweight:
+            problem, data, _ = reweighted(problem, data, best[0], 0.5)
+        if progress:
+            progress("continuing the best start")
         xs, c, ok, msg, nfev = _run_start(problem, best[0], lo, hi, opts, progress, "best")
         runs.append({"start": "best", "cost": c, "converged": bool(ok), "message": str(msg),
                      "evaluations": nfev, "screening": False})
         best = (xs, c, ok, msg)
     xs, c, ok, msg = best
     if opts.reweight:
-        off = problem.offset_values(xs)
-        fs = problem.forces_at(xs)
-        rms = [float(np.sqrt(np.mean((f - td.measured[1:] + o)[m] ** 2)))
-               for td, m, f, o in zip(data, problem.masks, fs, off, strict=True)]
-        new_w = [1.0 / max(r_, td.noise) for r_, td in zip(rms, data, strict=True)]
-        if max(abs(w * td.noise - 1.0) for w, td in zip(new_w, data, strict=True)) > 0.5:
-            data = [replace(td, weight=w) for td, w in zip(data, new_w, strict=True)]
-            problem = JointProblem(model, data, values0, free, scale, offsets=use_off,
-                                   gaps=use_gap, initial_forces=opts.initial_force == "fit",
-                                   simulator=problem.sim)
+        problem, data, changed = reweighted(problem, data, xs, 0.2 if screen else 0.5)
+        if changed:
             if progress:
-                progress("reweighting each test by its own residual level and refining")
+                progress("refining with the new weights")
             xs, c, ok, msg, nfev = _run_start(problem, xs, lo, hi, opts, progress, "refine")
             runs.append({"start": "refine", "cost": c, "converged": bool(ok),
                          "message": str(msg), "evaluations": nfev})
     theta = problem.theta(xs)
     values = {n: float(v) for n, v in zip(problem.names, theta, strict=True)}
     # covariance, identifiability
-    cov, null, lags = _uncertainty(problem, xs, lo, hi)
+    cov, null, lags = _uncertainty(problem, xs, lo, hi, opts.input_noise_draws, opts.seed)
     estimates, warn = {}, []
     se_all = np.sqrt(np.clip(np.diag(cov), 0, None))
     se = se_all[:nf]

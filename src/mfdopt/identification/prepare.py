@@ -30,7 +30,13 @@ import numpy as np
 
 from mfdopt.errors import InputError
 from mfdopt.identification.labdata import LabTest
-from mfdopt.simulate.device import DriveInput, drive_from_samples, reversal_threshold
+from mfdopt.simulate.device import (
+    DriveInput,
+    adaptive_window,
+    drive_from_samples,
+    noise_level,
+    reversal_threshold,
+)
 
 
 @dataclass(frozen=True)
@@ -52,6 +58,17 @@ class TestData:
     stride : int
         Decimation factor applied.
     actuation_kind : str or None
+    stroke_noise : float [m]
+        RMS noise of the recorded stroke at the original rate (from second
+        differences), 0 when it cannot be told from the signal.
+    smooth_window : int
+        Savitzky-Golay window [samples, original rate] the stroke was smoothed
+        with (0: not smoothed).
+    velocity_noise : float [m/s] or None
+        RMS noise of a recorded velocity channel, or None when the velocity is
+        derived from the smoothed stroke.
+    dt_original : float [s]
+        Sampling interval of the file.
     """
 
     name: str
@@ -61,6 +78,10 @@ class TestData:
     weight: float
     stride: int
     actuation_kind: str | None
+    stroke_noise: float = 0.0
+    smooth_window: int = 0
+    velocity_noise: float | None = None
+    dt_original: float = 0.0
 
 
 def force_noise_level(force: np.ndarray) -> float:
@@ -164,8 +185,12 @@ def prepare_test(
     else:
         drive = full
     measured = _decimate_force(test.force, stride)[: drive.n]
+    raw_x = np.asarray(test.displacement, float)
+    v_noise = None if test.velocity is None else noise_level(np.asarray(test.velocity, float))
     return TestData(Path(test.path).name, drive, measured, noise, 1.0 / noise, stride,
-                    test.actuation_kind)
+                    test.actuation_kind, stroke_noise=noise_level(raw_x),
+                    smooth_window=adaptive_window(np.asarray(test.time, float), raw_x),
+                    velocity_noise=v_noise, dt_original=1.0 / rate)
 
 
 def prepare_tests(tests: list[LabTest], actuations: list[np.ndarray], **kw) -> list[TestData]:
