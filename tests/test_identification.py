@@ -261,3 +261,20 @@ def test_stroke_noise_is_propagated_into_the_covariance(tmp_path):
                                                   input_noise_draws=0))
     for name in ("k3", "d2", "sigma0_0"):
         assert with_mc.estimates[name].stderr > 1.2 * exact.estimates[name].stderr, name
+
+
+def test_gauss_newton_decrement_is_the_cost_left_on_a_linear_problem():
+    from mfdopt.identification.lm import gauss_newton_decrement
+
+    rng = np.random.default_rng(3)
+    A, b = rng.normal(size=(40, 3)), rng.normal(size=40)
+    x_star = np.linalg.lstsq(A, b, rcond=None)[0]
+    lo, hi = np.full(3, -1e9), np.full(3, 1e9)
+
+    def cost(x):
+        return 0.5 * float((A @ x - b) @ (A @ x - b))
+
+    x = x_star + np.array([0.3, -0.2, 0.5])
+    dec = gauss_newton_decrement(A @ x - b, A, x, lo, hi)
+    assert dec == pytest.approx(cost(x) - cost(x_star), rel=1e-9)
+    assert gauss_newton_decrement(A @ x_star - b, A, x_star, lo, hi) < 1e-20

@@ -41,8 +41,11 @@ def test_jacobian_matches_central_differences(case):
         scale = np.max(np.abs(fd)) + 1e-12
         assert np.max(np.abs(J[:, j] - fd)) < 1e-4 * scale, name
     # initial gap fraction and initial held force: the last two columns
-    fd_gap = (sim.force(theta, drive, f0, gap + 1e-6) - sim.force(theta, drive, f0, gap - 1e-6)) / 2e-6
-    fd_f0 = (sim.force(theta, drive, f0 + 1e-3, gap) - sim.force(theta, drive, f0 - 1e-3, gap)) / 2e-3
+    def force(f0_, gap_):
+        return sim.force(theta, drive, f0_, gap_)
+
+    fd_gap = (force(f0, gap + 1e-6) - force(f0, gap - 1e-6)) / 2e-6
+    fd_f0 = (force(f0 + 1e-3, gap) - force(f0 - 1e-3, gap)) / 2e-3
     assert np.max(np.abs(J[:, -2] - fd_gap)) < 1e-4 * np.max(np.abs(fd_gap))
     assert np.max(np.abs(J[:, -1] - fd_f0)) < 1e-4 * max(np.max(np.abs(fd_f0)), 1e-9)
     # the held force matters at the start only, and is forgotten after the first reversal

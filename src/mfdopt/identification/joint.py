@@ -59,7 +59,7 @@ from scipy.optimize import least_squares
 from mfdopt.errors import InputError, SolverError
 from mfdopt.identification.initial import initial_guess
 from mfdopt.identification.labdata import LabTest
-from mfdopt.identification.lm import levenberg_marquardt
+from mfdopt.identification.lm import gauss_newton_decrement, levenberg_marquardt
 from mfdopt.identification.metrics import fit_metrics
 from mfdopt.identification.prepare import TestData, prepare_tests
 from mfdopt.models.friction import DeviceModel
@@ -468,7 +468,8 @@ def _correlated_meat(r: np.ndarray, J: np.ndarray, segments: list[int], dts: lis
 
 
 def _input_noise_meat(problem: JointProblem, xi: np.ndarray, J: np.ndarray, draws: int,
-                      seed: int) -> tuple[np.ndarray, list[float]]:
+                      seed: int, resid_var: list[float] | None = None,
+                      pilot: int = 8) -> tuple[np.ndarray, list[float]]:
     """Covariance of the score ``J^T r`` caused by the noise of the recorded stroke.
 
     The model is driven by the measured stroke, so the stroke's noise (what the
@@ -483,16 +484,34 @@ def _input_noise_meat(problem: JointProblem, xi: np.ndarray, J: np.ndarray, draw
     velocity gets its own white noise) drive the fitted model, and the spread of
     the resulting scores is added to the meat of the sandwich. Returns that
     meat and, per test, the mean residual variance it explains.
+
+    A pilot of ``pilot`` replicas comes first: where the stroke noise explains
+    under 1% of every test's residual variance ``resid_var`` (real data, whose
+    residual is model error), the pilot's estimate is kept, being negligible
+    anyway, and the remaining replicas are skipped.
     """
-    from scipy.signal import savgol_filter
 
     p = J.shape[1]
     if draws <= 1 or not any(td.stroke_noise > 0 for td in problem.tests):
         return np.zeros((p, p)), [0.0] * len(problem.tests)
-    rng = np.random.default_rng(seed)
     theta = problem.theta(xi)
     gaps = problem.gap_values(xi)
     f0s = problem.initial_force_values(xi)
+    base = [problem.sim.force(theta, td.drive, float(f0), float(g))
+            for td, f0, g in zip(problem.tests, f0s, gaps, strict=True)]
+    if resid_var is not None and 1 < pilot < draws:
+        meat, var = _propagate(problem, J, theta, gaps, f0s, base, pilot, seed)
+        if all(v < 0.01 * rv for v, rv in zip(var, resid_var, strict=True)):
+            return meat, var
+    return _propagate(problem, J, theta, gaps, f0s, base, draws, seed)
+
+
+def _propagate(problem: JointProblem, J, theta, gaps, f0s, base, draws: int, seed: int):
+    """Monte Carlo core of :func:`_input_noise_meat`."""
+    from scipy.signal import savgol_filter
+
+    p = J.shape[1]
+    rng = np.random.default_rng(seed)
     scores = np.zeros((draws, p))
     var = np.zeros(len(problem.tests))
     start = 0
@@ -503,7 +522,7 @@ def _input_noise_meat(problem: JointProblem, xi: np.ndarray, J: np.ndarray, draw
         if td.stroke_noise <= 0:
             continue
         d = td.drive
-        f = problem.sim.force(theta, d, float(f0s[i]), float(gaps[i]))
+        f = base[i]
         win, stride = td.smooth_window, td.stride
         n_full = (d.n - 1) * stride + 1
         pad = max(win, 1)
@@ -548,7 +567,9 @@ def _uncertainty(problem: JointProblem, xi: np.ndarray, lo, hi, draws: int = 0, 
     for td, n, o in zip(problem.tests, segs, problem.offset_values(xi), strict=True):
         noise[start:start + n] -= td.weight * o
         start += n
-    meat_in, input_var = _input_noise_meat(problem, xi, J, draws, seed)
+    resid_var = [float(np.mean(noise[a:a + n] ** 2))
+                 for a, n in zip(np.cumsum([0] + segs[:-1]), segs, strict=True)]
+    meat_in, input_var = _input_noise_meat(problem, xi, J, draws, seed, resid_var)
     meat, lags = _correlated_meat(noise, J, segs, dts, input_var=input_var)
     meat = meat + meat_in
     cov_xi = bread @ meat @ bread * (r.size / dof)
@@ -593,10 +614,24 @@ def _run_start(problem: JointProblem, xi0, lo, hi, opts: FitOptions,
             x_scale="jac", ftol=opts.ftol, xtol=opts.xtol, gtol=opts.gtol,
             max_nfev=opts.max_iter,
         )
-        return res.x, 0.5 * float(res.fun @ res.fun), res.status > 0, res.message, int(res.nfev)
-    if opts.method == "ipopt":
-        return _run_ipopt(problem, xi0, lo, hi, opts)
-    raise InputError(f"unknown fit method {opts.method!r}; use gauss-newton, trf or ipopt")
+        out = (res.x, 0.5 * float(res.fun @ res.fun), res.status > 0, res.message,
+               int(res.nfev))
+    elif opts.method == "ipopt":
+        out = _run_ipopt(problem, xi0, lo, hi, opts)
+    else:
+        raise InputError(f"unknown fit method {opts.method!r}; use gauss-newton, trf or ipopt")
+    xs, cost, ok, msg, nfev = out
+    if ok:
+        # the same test of optimality for every solver: a claim of convergence
+        # with much left to gain (IPOPT stopping on its scaled tolerances far
+        # from the least-squares minimum) is not convergence
+        r, J = problem.residual_and_jacobian(xs)
+        dec = gauss_newton_decrement(r, J, xs, lo, hi)
+        if dec > 10 * opts.ftol * max(cost, 1e-300):
+            ok = False
+            msg = (f"{msg}; but a Gauss-Newton step would still lower the cost by "
+                   f"{100 * dec / cost:.3g}%: not at the least-squares minimum")
+    return xs, cost, ok, msg, nfev
 
 
 def _run_ipopt(problem: JointProblem, xi0, lo, hi, opts: FitOptions):

@@ -54,6 +54,32 @@ class LMResult:
     nfev: int
 
 
+def _decrement(A: np.ndarray, g: np.ndarray, ds: np.ndarray) -> float:
+    """``g^T A^+ g / 2`` on the diagonally scaled system (``A = J^T J``, ``g = J^T r``)."""
+    As = A / np.outer(ds, ds)
+    step = np.linalg.lstsq(As, g / ds, rcond=1e-12)[0]
+    return 0.5 * float((g / ds) @ step)
+
+
+def gauss_newton_decrement(r: np.ndarray, J: np.ndarray, x: np.ndarray, lower: np.ndarray,
+                           upper: np.ndarray) -> float:
+    """Decrease of ``0.5 |r|^2`` that an undamped Gauss-Newton step promises at ``x``.
+
+    Variables at a bound with the gradient pushing outwards are held. Near a
+    minimum this is about the distance to it, in cost; any solver's claim of
+    convergence can be checked against it.
+    """
+    g = J.T @ r
+    held = ((x <= lower) & (g > 0)) | ((x >= upper) & (g < 0))
+    act = ~held
+    if not act.any():
+        return 0.0
+    A = (J.T @ J)[np.ix_(act, act)]
+    ds = np.sqrt(np.diag(A))
+    ds = np.where(ds > 0, ds, 1.0)
+    return _decrement(A, g[act], ds)
+
+
 def levenberg_marquardt(
     fun_jac: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
     x0: np.ndarray,
@@ -121,9 +147,7 @@ def levenberg_marquardt(
         if small_decrease:
             # a small decrease alone is no proof: a heavily damped step is small
             # too, far from the minimum; ask the undamped linear model as well
-            As = Aa / np.outer(ds[act], ds[act])
-            gn = np.linalg.lstsq(As, ga / ds[act], rcond=1e-12)[0]
-            if 0.5 * float(ga / ds[act] @ gn) < ftol * max(cost, 1e-300):
+            if _decrement(Aa, ga, ds[act]) < ftol * max(cost, 1e-300):
                 status, message = 1, "relative cost decrease below ftol"
                 break
             small_decrease = False
