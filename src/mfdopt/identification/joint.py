@@ -124,8 +124,8 @@ class FitOptions:
         Estimate the force each test holds at its start (a nuisance per test,
         for models whose state depends on it), or take the first measured
         sample as it is. Fitting it keeps the noise of one sample out of the
-        initial state; with the sample as it is, the 95% intervals of the
-        synthetic campaign missed the truth about twice as often as they should.
+        initial state; with the sample as it is, 17.5% of the z-scores of the
+        synthetic calibration (white noise) fell beyond 1.96 instead of 4.4%.
     input_noise_draws : int
         Monte Carlo replicas of the stroke noise propagated through the fitted
         model for the covariance (0: treat the stroke as exact). Seeded by
@@ -824,6 +824,7 @@ def fit(
             progress(f"{label}: {state}, cost {c:.6g} ({nfev} evaluations)")
         if best is None or c < best[1]:
             best = (xs, c, ok, msg)
+
     def reweighted(problem, data, xs, tol):
         # feasible weighted least squares: each test by its own residual level
         # (never below its sensor noise); rebuilt only if a weight moves by > tol
