@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mfdopt.identification.align import estimate_channel_lag, shift_displacement
+from mfdopt.identification.align import simulate_aligned
 from mfdopt.identification.joint import FitOptions, FitResult, fit
 from mfdopt.identification.labdata import read_lab_csv
 from mfdopt.identification.metrics import fit_metrics
@@ -70,13 +70,8 @@ def predict(params, paths, sim=None, align_lag_s=None):
     sim = sim or DeviceSimulator(params.model)
     rows, loops = [], []
     for p in paths:
-        test = read_lab_csv(p)
-        extra = {}
-        if align_lag_s:
-            est = estimate_channel_lag(params, test, max_lag_s=align_lag_s, simulator=sim)
-            test = shift_displacement(test, est.lag_s)
-            extra = {"lag_s": est.lag_s, "rmse_unaligned_N": est.rmse_unaligned_N}
-        resp = simulate_lab_test(params, test, sim)
+        test, resp, extra = simulate_aligned(params, read_lab_csv(p), sim, align_lag_s)
+        extra.pop("lag_at_limit", None)
         m = fit_metrics(test.force, resp.force)
         rows.append({"file": p.name, **m.to_dict(), **extra})
         loops.append(LoopData(p.name, test.time, test.displacement, resp.velocity, resp.force,

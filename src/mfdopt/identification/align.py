@@ -32,7 +32,7 @@ from mfdopt.errors import InputError
 from mfdopt.identification.labdata import LabTest
 from mfdopt.identification.testsim import simulate_lab_test
 from mfdopt.models.parameters import ParameterSet
-from mfdopt.simulate.device import DeviceSimulator
+from mfdopt.simulate.device import DeviceResponse, DeviceSimulator
 
 
 @dataclass(frozen=True)
@@ -121,4 +121,30 @@ def estimate_channel_lag(
     return LagEstimate(lag, best, _rmse(params, test, sim, 0.0), at_limit)
 
 
-__all__ = ["LagEstimate", "estimate_channel_lag", "shift_displacement"]
+def simulate_aligned(
+    params: ParameterSet,
+    test: LabTest,
+    simulator: DeviceSimulator,
+    max_lag_s: float | None = None,
+) -> tuple[LabTest, DeviceResponse, dict]:
+    """Simulate ``test``, first removing its channel lag when ``max_lag_s`` is given.
+
+    Returns
+    -------
+    test : LabTest
+        The test as simulated (displacement shifted when aligned).
+    response : DeviceResponse
+        Model response at its samples (force [N], velocity [m/s], ...).
+    extra : dict
+        ``lag_s``, ``rmse_unaligned_N`` and ``lag_at_limit`` when aligned, else empty.
+    """
+    extra: dict = {}
+    if max_lag_s is not None:
+        est = estimate_channel_lag(params, test, max_lag_s=max_lag_s, simulator=simulator)
+        test = shift_displacement(test, est.lag_s)
+        extra = {"lag_s": est.lag_s, "rmse_unaligned_N": est.rmse_unaligned_N,
+                 "lag_at_limit": est.at_limit}
+    return test, simulate_lab_test(params, test, simulator), extra
+
+
+__all__ = ["LagEstimate", "estimate_channel_lag", "shift_displacement", "simulate_aligned"]

@@ -31,24 +31,16 @@ def parse_fix(items: list[str] | None) -> dict[str, float]:
 
 
 def _predict_rows(params, files, plot_dir=None, align_lag=None):
-    from mfdopt.identification.align import estimate_channel_lag, shift_displacement
+    from mfdopt.identification.align import simulate_aligned
     from mfdopt.identification.labdata import read_lab_csv
     from mfdopt.identification.metrics import fit_metrics
-    from mfdopt.identification.testsim import simulate_lab_test
     from mfdopt.report.device_plots import LoopData, plot_hysteresis
     from mfdopt.simulate.device import DeviceSimulator
 
     sim = DeviceSimulator(params.model)
     rows, loops = [], []
     for f in files:
-        test = read_lab_csv(f)
-        extra = {}
-        if align_lag is not None:
-            est = estimate_channel_lag(params, test, max_lag_s=align_lag, simulator=sim)
-            test = shift_displacement(test, est.lag_s)
-            extra = {"lag_s": est.lag_s, "rmse_unaligned_N": est.rmse_unaligned_N,
-                     "lag_at_limit": est.at_limit}
-        resp = simulate_lab_test(params, test, sim)
+        test, resp, extra = simulate_aligned(params, read_lab_csv(f), sim, align_lag)
         m = fit_metrics(test.force, resp.force)
         rows.append({"file": str(f), "rmse_N": m.rmse_N, "nrmse": m.nrmse, "mae_N": m.mae_N,
                      "trac": m.trac, **extra})
