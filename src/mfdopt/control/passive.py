@@ -1,19 +1,11 @@
-"""Passive control cases: uncontrolled, passive-off, passive-on and the viscous damper.
+"""Passive control cases as controllers: constant commands on the closed-loop engine.
 
-=============  ===========================================================
-case           what runs
-=============  ===========================================================
-uncontrolled   the bare building: no devices at all
-passive-off    every device held at zero actuation (minimum pressure)
-passive-on     every device held at its maximum actuation
-viscous        every device replaced by its equivalent linear dashpot
-               ``c_eq = 4 F / (pi omega1 X)`` (see
-               :func:`mfdopt.simulate.structure.equivalent_viscous_coefficients`)
-=============  ===========================================================
-
-The constant commands are a :class:`PassiveController`, a symbolic law, so the
-engine compiles the whole loop. The viscous case is a structure (dashpots in
-the damping matrix) run on the same engine with no controller.
+The cases themselves (uncontrolled, passive-off, passive-on, viscous) and the
+structure each one runs are defined once, in
+:mod:`mfdopt.simulate.scenarios` (:func:`~mfdopt.simulate.scenarios.passive_case_structure`).
+This module turns their constant commands into a :class:`PassiveController`, a
+symbolic law, so the engine compiles the whole loop; the uncontrolled and
+viscous cases run with no controller.
 """
 
 from __future__ import annotations
@@ -23,12 +15,13 @@ import numpy as np
 
 from mfdopt.control.base import SymbolicController
 from mfdopt.errors import InputError
-from mfdopt.simulate.structure import Structure, build_structure, viscous_structure
+from mfdopt.simulate.scenarios import PASSIVE_CASES, passive_case_structure
+from mfdopt.simulate.structure import Structure
 
 __all__ = ["CASES", "PassiveController", "passive_case"]
 
-#: names of the passive control cases
-CASES = ("uncontrolled", "passive-off", "passive-on", "viscous")
+#: names of the passive control cases (:data:`mfdopt.simulate.scenarios.PASSIVE_CASES`)
+CASES = PASSIVE_CASES
 
 
 class PassiveController(SymbolicController):
@@ -73,6 +66,9 @@ def passive_case(
 ) -> tuple[Structure, PassiveController | None]:
     """Structure and controller of one passive case.
 
+    A thin wrapper of :func:`mfdopt.simulate.scenarios.passive_case_structure`
+    that wraps its constant command in a :class:`PassiveController`.
+
     Parameters
     ----------
     case : {"uncontrolled", "passive-off", "passive-on", "viscous"}
@@ -88,16 +84,5 @@ def passive_case(
         The structure to simulate (bare building, the same, or with dashpots).
     controller : PassiveController or None
     """
-    if case == "uncontrolled":
-        return build_structure(structure.building, None), None
-    if structure.m == 0:
-        raise InputError(f"control case {case!r} needs dampers; the building has no layout")
-    if case == "passive-off":
-        return structure, PassiveController(np.zeros(structure.n_nonlinear), "passive-off")
-    if case == "passive-on":
-        return structure, PassiveController(structure.actuation_max, "passive-on")
-    if case == "viscous":
-        if stroke_amplitude is None:
-            raise InputError("the viscous case needs a design stroke amplitude [m]")
-        return viscous_structure(structure, stroke_amplitude), None
-    raise InputError(f"unknown control case {case!r}; use one of {', '.join(CASES)}")
+    st, actuation = passive_case_structure(case, structure, stroke_amplitude)
+    return st, None if actuation is None else PassiveController(actuation, case)

@@ -29,7 +29,7 @@ import numpy as np
 
 from mfdopt import units
 from mfdopt.errors import InputError
-from mfdopt.simulate.reversals import find_reversals
+from mfdopt.identification.signals import find_reversals
 
 __all__ = [
     "LabTest",

@@ -16,9 +16,11 @@ sharp corners of the loops, and aliased white noise stays white. The
 displacement is the Savitzky-Golay smoothed stroke.
 
 Weights: each test's residuals are divided by its own noise level, estimated
-from the force signal itself (robust scale of its first differences over
-sqrt(2), at the original rate), so that a clean test and a noisy test count
-by their information, not their units.
+from the force signal itself at the original rate with the one lab-signal
+noise estimator, :func:`mfdopt.identification.signals.noise_level` (robust
+scale of the third differences), so that a clean test and a noisy test count
+by their information, not their units. The stroke noise and the smoothing
+window recorded with each test come from the same module.
 """
 
 from __future__ import annotations
@@ -30,13 +32,14 @@ import numpy as np
 
 from mfdopt.errors import InputError
 from mfdopt.identification.labdata import LabTest
-from mfdopt.simulate.device import (
-    DriveInput,
+from mfdopt.identification.signals import (
     adaptive_window,
     drive_from_samples,
+    find_reversals,
     noise_level,
     reversal_threshold,
 )
+from mfdopt.simulate.device import DriveInput
 
 
 @dataclass(frozen=True)
@@ -59,8 +62,9 @@ class TestData:
         Decimation factor applied.
     actuation_kind : str or None
     stroke_noise : float [m]
-        RMS noise of the recorded stroke at the original rate (from second
-        differences), 0 when it cannot be told from the signal.
+        RMS noise of the recorded stroke at the original rate
+        (:func:`~mfdopt.identification.signals.noise_level`), 0 when it cannot
+        be told from the signal.
     smooth_window : int
         Savitzky-Golay window [samples, original rate] the stroke was smoothed
         with (0: not smoothed).
@@ -85,10 +89,13 @@ class TestData:
 
 
 def force_noise_level(force: np.ndarray) -> float:
-    """Robust RMS noise [N] of a sampled force: MAD of first differences / sqrt(2)."""
-    d = np.diff(np.asarray(force, float))
-    mad = float(np.median(np.abs(d - np.median(d))))
-    return max(1.4826 * mad / np.sqrt(2.0), 1e-6 * float(np.ptp(force)) + 1e-9)
+    """Noise RMS [N] of a sampled force, for weighting: :func:`noise_level` with a floor.
+
+    The floor, ``1e-6`` of the force range plus 1 nN, keeps the weight finite
+    for a noise-free (e.g. simulated) force.
+    """
+    f = np.asarray(force, float)
+    return max(noise_level(f), 1e-6 * float(np.ptp(f)) + 1e-9)
 
 
 def check_fittable(test: LabTest) -> None:
@@ -107,8 +114,6 @@ def check_fittable(test: LabTest) -> None:
             f"{noise:.3g} N); it carries no friction loop to fit, drop the file or check "
             "the force column"
         )
-    from mfdopt.simulate.reversals import find_reversals
-
     thr = max(0.02 * float(np.ptp(x)), 1e-5)
     if find_reversals(x, thr).count == 0:
         raise InputError(
@@ -177,7 +182,7 @@ def prepare_test(
     stride = max(1, int(np.floor(rate / need)))
     noise = force_noise_level(test.force)
     if stride > 1:
-        thr = reversal_threshold(np.asarray(test.displacement, float), full.displacement)
+        thr = reversal_threshold(np.asarray(test.displacement, float))
         drive = drive_from_samples(
             full.time[::stride], full.displacement[::stride], full.velocity[::stride],
             full.actuation[::stride], threshold=thr, smooth=False,

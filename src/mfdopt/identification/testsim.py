@@ -6,8 +6,9 @@ import numpy as np
 
 from mfdopt.errors import InputError
 from mfdopt.identification.labdata import LabTest
+from mfdopt.identification.signals import drive_from_samples
 from mfdopt.models.parameters import ParameterSet
-from mfdopt.simulate.device import DeviceResponse, DeviceSimulator, DriveInput, drive_from_samples
+from mfdopt.simulate.device import DeviceResponse, DeviceSimulator, DriveInput
 
 
 def actuation_for_test(test: LabTest, params: ParameterSet) -> np.ndarray:

@@ -4,7 +4,7 @@ Every model here is written once, as CasADi expressions, and serves two uses:
 
 (a) **displacement-driven** (identification, lab-test simulation): the stroke
     ``x(t)`` and velocity ``v(t)`` are inputs and the turning points come from
-    the measured displacement (:mod:`mfdopt.simulate.reversals`);
+    the measured displacement (:mod:`mfdopt.identification.signals`);
 (b) **device block** in a building: the same expressions, driven by the device
     stroke and velocity computed by the building model, with the actuation
     command (pressure [Pa] or tension [N]) as an input, and turning points

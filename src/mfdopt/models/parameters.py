@@ -23,11 +23,11 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from mfdopt.errors import InputError
+from mfdopt.fileio import write_json_atomic  # also the old import path of the writer
 
 
 @dataclass(frozen=True)
@@ -302,21 +302,6 @@ def load_parameter_set(name_or_path: str | os.PathLike) -> ParameterSet:
     if not isinstance(d, dict):
         raise InputError(f"{p}: a parameter file must hold one JSON object")
     return ParameterSet.from_dict(d, origin=str(p))
-
-
-def write_json_atomic(obj: object, path: str | os.PathLike) -> None:
-    """Write JSON to ``path`` through a temporary file and a rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            json.dump(obj, f, indent=2)
-            f.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def save_parameter_set(ps: ParameterSet, path: str | os.PathLike) -> None:

@@ -6,34 +6,29 @@ import argparse
 import json
 import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
 from mfdopt.errors import InputError
+from mfdopt.fileio import atomic_write
 
 
 def _progress(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
-def write_csv_atomic(path: str | os.PathLike, columns: dict[str, np.ndarray]) -> None:
-    """Write named columns as CSV through a temporary file and a rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+def write_csv_atomic(path: str | os.PathLike, columns: dict[str, np.ndarray]) -> Path:
+    """Write named columns as CSV (``%.10g``) atomically (:func:`mfdopt.fileio.atomic_write`)."""
     names = list(columns)
     data = np.column_stack([np.asarray(columns[n], float) for n in names])
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
-            f.write(",".join(names) + "\n")
-            np.savetxt(f, data, delimiter=",", fmt="%.10g")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+
+    def write(f) -> None:
+        f.write(",".join(names) + "\n")
+        np.savetxt(f, data, delimiter=",", fmt="%.10g")
+
+    return atomic_write(path, write, binary=False)
 
 
 # --------------------------------------------------------------------------- data synth

@@ -2,40 +2,12 @@
 
 Register them with :func:`add_parsers` (called from :mod:`mfdopt.cli`).
 
-Hazard specs (``--hazard``)
----------------------------
-``wind``
-    Multi-point wind (:func:`mfdopt.hazards.wind.wind_floor_forces`) with the
-    site preset of the building (``tall``: :func:`boston_tall`, ``short``:
-    :func:`shizuoka_short`, any other building: ``WindParams()`` defaults),
-    600 s at 10 Hz unless ``--duration`` is given, seed ``--seed``.
-``blast``
-    The Oklahoma City scenario (:func:`mfdopt.hazards.blast.oklahoma_city`)
-    on the building's facade; the run lasts ``max(1 s, 5 T1)`` unless
-    ``--duration`` is given.
-``eq:NAME_OR_PATH``
-    A shipped record (:data:`mfdopt.hazards.ground_motion.SHIPPED`) or a
-    record file (:func:`mfdopt.hazards.ground_motion.read_record`);
-    ``--scale design`` scales it to the ASCE 7 design spectrum of the
-    building's site over 0.2-1.5 T1 (:func:`scale_to_spectrum`).
-
-Site data [OURS]
-----------------
-Building files carry no site data yet, so the sites are kept here, per
-building name (:data:`SITES`): ASCE 7-16 mapped values ``Ss``, ``S1`` [g],
-the site class and the facade width [m] that wind and blast load.
-
-* ``tall`` (Boston, MA): Ss = 0.217 g, S1 = 0.069 g (ASCE 7-16 values for
-  Boston, as read from the ASCE 7 Hazard Tool for downtown; check for a real
-  design), site class D; facade 40 m (the 40 m x 35 m plate of the building
-  file);
-* ``short`` (Shizuoka City, Japan): ASCE 7 does not map Japan; Ss = 1.5 g,
-  S1 = 0.6 g, site class D stand in for a high-seismicity site; facade 30 m;
-* ``dyke3`` (laboratory model): the defaults, facade 0.3 m.
-
-Defaults for any other building: Ss = 1.5 g, S1 = 0.6 g, site class D (a
-high-seismicity site), facade width ``sqrt(mean floor mass / 1000 kg/m^2)``
-(a square plate at 1 t/m^2, the rule used for the shipped buildings).
+Hazard specs (``--hazard``), the sites of the buildings and the passive
+control cases are defined in :mod:`mfdopt.simulate.scenarios`; this module
+only parses arguments, runs the engine and writes the outputs.
+``--duration`` and ``--seed`` go to
+:func:`mfdopt.simulate.scenarios.hazard_scenario`; ``--scale design`` scales
+an earthquake record to the site's design spectrum.
 
 Outputs
 -------
@@ -56,156 +28,29 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
-import tempfile
 import time
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from mfdopt.errors import InputError
+from mfdopt.fileio import atomic_write
+from mfdopt.simulate.scenarios import (
+    PASSIVE_CASES,
+    SITES,
+    Site,
+    earthquake_record,
+    hazard_excitation,
+    hazard_scenario,
+    site_of,
+)
 
+# SITES, Site, hazard_excitation and site_of keep their old import path here
 __all__ = ["SITES", "Site", "add_parsers", "hazard_excitation", "site_of"]
 
-
-@dataclass(frozen=True)
-class Site:
-    """Seismic site and facade of a building [OURS, see the module docstring].
-
-    Attributes
-    ----------
-    Ss, S1 : float [g]
-        ASCE 7 mapped MCE_R spectral accelerations.
-    site_class : str
-        ASCE 7 site class.
-    facade_width : float or None [m]
-        Width loaded by wind and blast; None: from the floor mass.
-    wind : str
-        Wind preset: "boston_tall", "shizuoka_short" or "generic".
-    """
-
-    Ss: float = 1.5
-    S1: float = 0.6
-    site_class: str = "D"
-    facade_width: float | None = None
-    wind: str = "generic"
-
-
-#: sites of the shipped buildings
-SITES = {
-    "tall": Site(Ss=0.217, S1=0.069, site_class="D", facade_width=40.0, wind="boston_tall"),
-    "short": Site(Ss=1.5, S1=0.6, site_class="D", facade_width=30.0, wind="shizuoka_short"),
-    "dyke3": Site(facade_width=0.3),
-}
-
-CONTROL_CASES = ("uncontrolled", "passive-off", "passive-on", "viscous")
-
-
-def site_of(building) -> Site:
-    """Site of a building: :data:`SITES` by name, else the defaults."""
-    return SITES.get(building.name, Site())
-
-
-def _facade_width(building, site: Site) -> float:
-    if site.facade_width is not None:
-        return float(site.facade_width)
-    return float(np.sqrt(np.mean(building.masses) / 1000.0))
-
-
-def _eq_record(spec: str):
-    from mfdopt.hazards.ground_motion import SHIPPED, load_shipped, read_record
-
-    if spec in SHIPPED:
-        return load_shipped(spec)
-    p = Path(spec).expanduser()
-    if not p.is_file():
-        raise InputError(
-            f"--hazard eq:{spec}: no shipped record of that name and no such file; use one of "
-            f"{', '.join(SHIPPED)} or a record file"
-        )
-    return read_record(p)
-
-
-def hazard_excitation(spec: str, building, *, duration: float | None = None, seed: int = 0,
-                      scale: str | None = None):
-    """Excitation of a hazard spec for a building.
-
-    Parameters
-    ----------
-    spec : str
-        ``wind``, ``blast`` or ``eq:NAME_OR_PATH``.
-    building : ShearBuilding
-    duration : float [s], optional
-        Length of the run (and of a generated wind series).
-    seed : int
-        Seed of the wind phases.
-    scale : {None, "design"}
-        Scale a record to the site's design spectrum.
-
-    Returns
-    -------
-    excitation : Excitation
-    duration : float [s]
-        Length of the run.
-    info : dict
-        What was generated (for reports and file metadata).
-    load : WindLoad or BlastLoad or GroundMotion
-        The hazard object itself (for plots).
-    """
-    from mfdopt.hazards import (
-        WindParams,
-        blast_floor_forces,
-        boston_tall,
-        oklahoma_city,
-        scale_to_spectrum,
-        shizuoka_short,
-        tributary_areas,
-        wind_floor_forces,
-    )
-    from mfdopt.models.building import modal_analysis
-    from mfdopt.simulate.engine import Excitation
-
-    site = site_of(building)
-    z = building.floor_elevations
-    T1 = float(modal_analysis(building).periods[0])
-    if duration is not None and not (np.isfinite(duration) and duration > 0):
-        raise InputError(f"--duration {duration!r}: give a positive number of seconds")
-    if scale not in (None, "design"):
-        raise InputError(f"--scale {scale!r}: only 'design' is supported")
-    if spec == "wind":
-        presets = {"boston_tall": boston_tall, "shizuoka_short": shizuoka_short}
-        params = presets.get(site.wind, lambda **kw: WindParams(**kw))()
-        if duration is not None:
-            params = replace(params, duration=float(duration))
-        width = _facade_width(building, site)
-        load = wind_floor_forces(z, tributary_areas(z, width), params, seed=seed)
-        exc = Excitation(load.time, floor_forces=load.force, name=f"wind {params.name}")
-        info = {"hazard": "wind", "preset": params.name, "seed": seed, "facade_width_m": width,
-                "dt_s": params.dt}
-        return exc, float(load.time[-1]), info, load
-    if spec == "blast":
-        width = _facade_width(building, site)
-        T = float(duration) if duration is not None else max(1.0, 5.0 * T1)
-        params = oklahoma_city(facade_width=width)
-        load = blast_floor_forces(z, None, params, duration=min(T, 1.0))
-        exc = Excitation(load.time - load.time[0], floor_forces=load.force,
-                         name=f"blast {params.name}")
-        info = {"hazard": "blast", "preset": params.name, "facade_width_m": width}
-        return exc, T, info, load
-    if spec.startswith("eq:"):
-        rec = _eq_record(spec[3:])
-        factor = 1.0
-        if scale == "design":
-            factor, _ = scale_to_spectrum(rec, (site.Ss, site.S1, site.site_class), T1)
-            rec = rec.scaled(factor)
-        exc = Excitation(rec.time - rec.time[0], ground_accel=rec.accel, name=rec.name)
-        T = float(duration) if duration is not None else float(rec.time[-1] - rec.time[0])
-        info = {"hazard": "earthquake", "record": rec.name, "scale_factor": factor,
-                "Ss_g": site.Ss, "S1_g": site.S1, "site_class": site.site_class}
-        return exc, T, info, rec
-    raise InputError(f"unknown hazard {spec!r}; use wind, blast or eq:NAME_OR_PATH")
+CONTROL_CASES = PASSIVE_CASES
 
 
 # ---------------------------------------------------------------------------
@@ -217,17 +62,9 @@ def _write_parquet(path: Path, columns: dict[str, np.ndarray], meta: dict) -> No
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    path.parent.mkdir(parents=True, exist_ok=True)
     table = pa.table({k: np.asarray(v, dtype=float) for k, v in columns.items()})
     table = table.replace_schema_metadata({"mfdopt": json.dumps(meta)})
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        pq.write_table(table, tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write(path, lambda f: pq.write_table(table, f))
 
 
 def _run(structure, excitation, controller, duration, label, progress):
@@ -261,9 +98,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             f"building {building.name!r} has no damper layout; add [[damper]] tables or use "
             "--control uncontrolled"
         )
-    exc, duration, info, _ = hazard_excitation(
+    scenario = hazard_scenario(
         args.hazard, building, duration=args.duration, seed=args.seed, scale=args.scale
     )
+    exc, duration, info = scenario.excitation, scenario.duration, scenario.info
     out = Path(args.out)
     if out.suffix != ".parquet":
         raise InputError(f"--out {out}: give a .parquet file name")
@@ -350,18 +188,17 @@ def cmd_hazard_show(args: argparse.Namespace) -> int:
     name = args.building or ("tall" if args.hazard in ("wind", "blast") else None)
     building = load_building(name)[0] if name else None
     if args.hazard in ("wind", "blast"):
-        _, _, _, load = hazard_excitation(args.hazard, building, duration=args.duration,
-                                          seed=args.seed)
+        load = hazard_scenario(args.hazard, building, duration=args.duration,
+                               seed=args.seed).load
         if args.hazard == "wind":
             hazard_plots.plot_wind(load, out)
         else:
             hazard_plots.plot_blast(load, out)
     elif args.hazard.startswith("eq:"):
-        rec = _eq_record(args.hazard[3:])
+        rec = earthquake_record(args.hazard[3:])
         if building is not None:
-            site = site_of(building)
             T1 = float(modal_analysis(building).periods[0])
-            hazard_plots.plot_ground_motion(rec, out, (site.Ss, site.S1, site.site_class), T1)
+            hazard_plots.plot_ground_motion(rec, out, site_of(building).spectrum, T1)
         else:
             hazard_plots.plot_ground_motion(rec, out)
     else:

@@ -55,12 +55,12 @@ def _run_set(files, params, sim, label, out_png, max_rows=6):
 
 def cmd_demo(args: argparse.Namespace) -> int:
     """Run the demo; see the module docstring."""
+    from mfdopt.fileio import write_json_atomic, write_text_atomic
     from mfdopt.identification.labdata import check_files
     from mfdopt.models.parameters import (
         available_parameter_sets,
         load_parameter_set,
         save_parameter_set,
-        write_json_atomic,
     )
     from mfdopt.paths import data_dir
     from mfdopt.simulate.device import DeviceSimulator
@@ -149,9 +149,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         lines += [f"  {r['file']:45s} RMSE {r['rmse_N']:8.1f} N  NRMSE {r['nrmse']:.4f}"
                   for r in result["brfd"]["tests"]]
     lines.append(f"wall time {result['wall_s']:.1f} s")
-    tmp = out / ".summary.txt.tmp"
-    tmp.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    tmp.replace(out / "summary.txt")
+    write_text_atomic("\n".join(lines) + "\n", out / "summary.txt")
     _say(f"done in {result['wall_s']:.1f} s: figures and summary in {out}")
     print(json.dumps({"out": str(out), "wall_s": result["wall_s"]}), file=sys.stderr)
     return 0

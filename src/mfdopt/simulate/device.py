@@ -21,10 +21,24 @@ step and the whole history is one ``mapaccum``.
 
 Two drivers use the same step:
 
-* ``detect="flags"``: reversal flags, fractions and directions are inputs,
-  computed beforehand from the displacement (use (a): lab tests).
+* ``detect="flags"``: reversal flags, fractions and directions are inputs of
+  every step, carried by a :class:`DriveInput` (use (a): displacement-driven
+  tests).
 * ``detect="velocity"``: the step detects a reversal itself from the sign of
-  the stroke velocity against the latched direction (use (b): device block).
+  the stroke velocity against the latched direction (use (b): device block
+  of the closed-loop engine).
+
+Where the reversal flags come from [decision]: this module does no signal
+processing. For an analytic input, :func:`drive_from_function` takes the
+exact sign changes of the given velocity. For sampled, noisy lab data the
+turning points are found and refined in
+:mod:`mfdopt.identification.signals` (smoothing, noise level, travel
+hysteresis, zero crossing of the velocity) and handed over through
+:func:`drive_from_reversals`; simulate never imports identification.
+
+The initial state (force held, shoes at a fraction of the gap) is defined
+once, by :func:`initial_state_expression`; :func:`build_initial_state`, the
+engine, the sensitivity simulator and the scipy reference all use it.
 """
 
 from __future__ import annotations
@@ -33,12 +47,10 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
-from scipy.signal import savgol_filter
 
 from mfdopt.errors import InputError, SolverError
 from mfdopt.models.friction import DeviceModel, Smoothing
 from mfdopt.models.parameters import ParameterSet
-from mfdopt.simulate.reversals import find_reversals
 
 #: number of scalar inputs of one step: x0, x1, v0, v1, u, flag, frac, new_dir, h
 N_STEP_INPUTS = 9
@@ -124,12 +136,52 @@ def build_step(model: DeviceModel, detect: str = "flags") -> ca.Function:
     )
 
 
+def initial_state_expression(model: DeviceModel, displacement0, force0, direction0,
+                             actuation0, theta, gap_fraction=0.5):
+    """Symbolic initial state ``[z; latch]`` of a device at rest.
+
+    The force ``force0`` is held (carried by the bristles and latched), the
+    motion starts in ``direction0`` and the shoes sit at ``gap_fraction`` of
+    the gap (0.5: centred).
+
+    Parameters
+    ----------
+    model : DeviceModel
+    displacement0 : SX or float [m]
+        Stroke at the start.
+    force0 : SX or float [N]
+        Force held at the start.
+    direction0 : SX or float, -1 or +1
+        Direction of the first motion.
+    actuation0 : SX or float [Pa or N]
+        Actuation at the start.
+    theta : SX (np,)
+        Parameters in model order [SI].
+    gap_fraction : SX or float
+        Position of the shoes in the gap (0..1).
+
+    Returns
+    -------
+    casadi.SX (nz + nlatch,)
+    """
+    return ca.vertcat(
+        model.initial_z(force0, theta, actuation0),
+        model.initial_latch(displacement0, force0, direction0, theta, gap_fraction),
+    )
+
+
 def build_initial_state(model: DeviceModel) -> ca.Function:
-    """``init(x0, f0, dir0, u0, theta) -> state``: force ``f0`` held, shoes centred."""
+    """``init(x0, f0, dir0, u0, theta) -> state``: force ``f0`` [N] held, shoes centred.
+
+    The Function of :func:`initial_state_expression` with ``gap_fraction = 0.5``;
+    inputs are the stroke [m], the held force [N], the first direction (+-1),
+    the actuation [Pa or N] and the parameters [SI].
+    """
     x0, f0, d0, u0 = (ca.SX.sym(n) for n in ("x0", "f0", "dir0", "u0"))
     theta = ca.SX.sym("theta", model.np)
-    st = ca.vertcat(model.initial_z(f0, theta, u0), model.initial_latch(x0, f0, d0, theta))
-    return ca.Function(f"{model.name}_init", [x0, f0, d0, u0, theta], [st])
+    st = initial_state_expression(model, x0, f0, d0, u0, theta)
+    return ca.Function(f"{model.name}_init", [x0, f0, d0, u0, theta], [st],
+                       ["x0", "f0", "dir0", "u0", "theta"], ["state"])
 
 
 @dataclass(frozen=True)
@@ -185,138 +237,63 @@ class DriveInput:
         )
 
 
-def smoothing_window(time: np.ndarray, window_s: float = 0.1) -> int:
-    """Odd Savitzky-Golay window length [samples] for ``window_s`` [s], at least 7."""
-    dt = float(np.median(np.diff(time)))
-    return max(7, int(round(window_s / dt)) | 1)
+def _actuation_per_sample(actuation: float | np.ndarray, t: np.ndarray) -> np.ndarray:
+    u = np.asarray(actuation, dtype=float)
+    if u.size != 1 and u.shape != t.shape:
+        raise InputError(f"actuation has {u.size} samples for {t.size} time samples; give "
+                         "one value or one per sample")
+    return np.broadcast_to(u.reshape(()) if u.size == 1 else u, t.shape).astype(float)
 
 
-def reversal_threshold(raw: np.ndarray, smoothed: np.ndarray) -> float:
-    """Travel hysteresis [m] for turning points of a measured stroke.
-
-    Six times the robust noise level of the raw signal around its smoothed
-    version (median absolute deviation), at least 5 micrometres: small enough
-    to keep the partial reversals of an earthquake test, large enough that
-    noise makes no false ones.
-    """
-    r = np.asarray(raw, float) - np.asarray(smoothed, float)
-    sigma = 1.4826 * float(np.median(np.abs(r - np.median(r))))
-    return max(6.0 * sigma, 5e-6)
-
-
-def _refine_reversals(rev_index, rev_dir, v):
-    """Move each turning point to the nearest sign change of the velocity.
-
-    Returns the sample after each crossing and where in the step (0..1) it lies.
-    """
-    steps, fracs = [], []
-    n = v.size
-    for i, d in zip(rev_index, rev_dir, strict=True):
-        # a crossing into direction d: v[k-1] * d <= 0 < v[k] * d
-        lo, hi = max(1, i - 200), min(n - 1, i + 200)
-        k = np.arange(lo, hi + 1)
-        ok = (v[k - 1] * d <= 0) & (v[k] * d > 0)
-        if not ok.any():
-            steps.append(max(i, 1))
-            fracs.append(1.0)
-            continue
-        kk = k[ok][np.argmin(np.abs(k[ok] - i))]
-        den = v[kk - 1] - v[kk]
-        steps.append(int(kk))
-        fracs.append(float(np.clip(v[kk - 1] / den, 0.0, 1.0)) if den != 0 else 1.0)
-    return np.asarray(steps, int), np.asarray(fracs)
-
-
-def noise_level(x: np.ndarray) -> float:
-    """Robust RMS of white noise on a smooth signal, from its second differences."""
-    d2 = np.diff(np.asarray(x, float), 2)
-    return 1.4826 * float(np.median(np.abs(d2 - np.median(d2)))) / np.sqrt(6.0)
-
-
-#: candidate smoothing windows [s], from light to heavy
-SMOOTHING_WINDOWS = (0.05, 0.1, 0.2, 0.4)
-
-
-def adaptive_window(time: np.ndarray, x: np.ndarray) -> int:
-    """Savitzky-Golay window [samples] adapted to the noise of ``x``.
-
-    The heaviest candidate of :data:`SMOOTHING_WINDOWS` whose removed part is
-    still consistent with noise alone (RMS below 1.2 times the noise level
-    from second differences): it smooths as much as the signal allows, so the
-    noise left in the stroke, which biases the friction levels through the
-    nonlinear model, is as small as possible without cutting real motion.
-    """
-    sigma = noise_level(x)
-    best = smoothing_window(time, SMOOTHING_WINDOWS[0])
-    if sigma <= 0:
-        return best
-    for w_s in SMOOTHING_WINDOWS:
-        win = smoothing_window(time, w_s)
-        if x.size <= 2 * win:
-            break
-        removed = x - savgol_filter(x, win, 3)
-        if float(np.sqrt(np.mean(removed**2))) > 1.2 * sigma:
-            break
-        best = win
-    return best
-
-
-def drive_from_samples(
+def drive_from_reversals(
     time: np.ndarray,
     displacement: np.ndarray,
-    velocity: np.ndarray | None = None,
-    actuation: float | np.ndarray = 0.0,
-    *,
-    threshold: float | None = None,
-    smooth: bool = True,
+    velocity: np.ndarray,
+    actuation: float | np.ndarray,
+    reversal_steps: np.ndarray,
+    reversal_fractions: np.ndarray,
+    reversal_directions: np.ndarray,
+    initial_direction: int,
 ) -> DriveInput:
-    """Build a :class:`DriveInput` from a measured displacement history.
+    """Build a :class:`DriveInput` from a sampled history and its known reversals.
 
-    Measured strokes carry sensor noise. When ``smooth`` is true the model is
-    driven by the Savitzky-Golay smoothed displacement (cubic, window chosen by
-    :func:`adaptive_window`) and, if no velocity is given, its derivative.
-    Turning points are found on
-    that signal with a travel hysteresis ``threshold`` [m] (default from
-    :func:`reversal_threshold`: a few times the noise left after smoothing,
-    so that small partial reversals count) and then placed at the zero
-    crossing of the velocity next to them, inside the step: at a slow reversal
-    the displacement is flat and its noisy extremum sample can be far from the
-    real turning point.
+    The turning points are given, not searched for: for measured data they
+    come from :func:`mfdopt.identification.signals.drive_from_samples`.
 
     Parameters
     ----------
-    time : array [s]
-    displacement : array [m]
-    velocity : array [m/s], optional
-        Measured velocity; derived from the displacement when absent.
-    actuation : float or array [Pa or N]
-    threshold : float [m], optional
-    smooth : bool
-        Smooth the displacement before use.
+    time : array (n,) [s]
+    displacement : array (n,) [m]
+    velocity : array (n,) [m/s]
+    actuation : float or array (n,) [Pa or N]
+    reversal_steps : array of int
+        For each reversal, the sample ``k`` (1..n-1) ending the step
+        ``k-1 -> k`` that holds it.
+    reversal_fractions : array
+        Where in that step (0..1) each reversal lies.
+    reversal_directions : array of {-1, +1}
+        Direction of motion after each reversal.
+    initial_direction : int
+        Direction of motion at the start (+1 or -1).
     """
     t = np.asarray(time, dtype=float)
     x = np.asarray(displacement, dtype=float)
-    win = adaptive_window(t, x) if smooth else 0
-    if smooth and x.size > win:
-        x = savgol_filter(x, win, 3)
-    if velocity is None:
-        dt = float(np.median(np.diff(t)))
-        v = savgol_filter(x, win, 3, deriv=1, delta=dt) if win else np.gradient(x, t)
-        velocity = v
-    v = np.asarray(velocity, float)
-    u = np.broadcast_to(np.asarray(actuation, dtype=float), t.shape).astype(float)
-    if threshold is None:
-        threshold = reversal_threshold(np.asarray(displacement, float), x)
-    rev = find_reversals(x, threshold)
-    keep = rev.index > 0
-    steps, fracs = _refine_reversals(rev.index[keep], rev.direction[keep], v)
+    v = np.asarray(velocity, dtype=float)
+    if x.shape != t.shape or v.shape != t.shape:
+        raise InputError(f"time, displacement and velocity must have the same length "
+                         f"({t.size}, {x.size}, {v.size})")
+    steps = np.asarray(reversal_steps, dtype=int)
+    if steps.size and (steps.min() < 1 or steps.max() >= t.size):
+        raise InputError(f"reversal steps must lie in 1..{t.size - 1} (the sample after the "
+                         "step that holds the reversal)")
     flags = np.zeros(t.size)
     dirs = np.zeros(t.size)
-    frac = np.ones(t.size)
+    fracs = np.ones(t.size)
     flags[steps] = 1.0
-    dirs[steps] = rev.direction[keep]
-    frac[steps] = fracs
-    return DriveInput(t, x, v, u, flags, frac, dirs, rev.initial_direction)
+    dirs[steps] = np.asarray(reversal_directions, dtype=float)
+    fracs[steps] = np.asarray(reversal_fractions, dtype=float)
+    return DriveInput(t, x, v, _actuation_per_sample(actuation, t), flags, fracs, dirs,
+                      int(initial_direction))
 
 
 def drive_from_function(
@@ -336,7 +313,7 @@ def drive_from_function(
     t = np.asarray(time, dtype=float)
     x = np.asarray(displacement(t), dtype=float)
     v = np.asarray(velocity(t), dtype=float)
-    u = np.broadcast_to(np.asarray(actuation, dtype=float), t.shape).astype(float)
+    u = _actuation_per_sample(actuation, t)
     d0 = 1 if v[np.argmax(np.abs(v) > 0)] >= 0 else -1
     flags = np.zeros(t.size)
     fracs = np.ones(t.size)
@@ -403,7 +380,7 @@ class DeviceSimulator:
         return self._sims[n_steps]
 
     def initial_state(self, drive: DriveInput, theta, f0: float = 0.0):
-        """Initial state vector for ``drive`` holding force ``f0`` [N]."""
+        """Initial state for ``drive`` holding force ``f0`` [N] (:func:`build_initial_state`)."""
         return self.init(
             drive.displacement[0], f0, drive.initial_direction, drive.actuation[0], theta
         )

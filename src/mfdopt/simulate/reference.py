@@ -17,6 +17,7 @@ from scipy.integrate import solve_ivp
 
 from mfdopt.errors import SolverError
 from mfdopt.models.friction import DeviceModel
+from mfdopt.simulate.device import build_initial_state
 
 
 def _functions(model: DeviceModel) -> tuple[ca.Function, ca.Function, ca.Function]:
@@ -70,7 +71,7 @@ def reference_device_response(
     v0 = float(velocity(np.array([t0]))[0])
     d = 1.0 if v0 >= 0 else -1.0
     # same initial state as the fixed-step simulator
-    init = ca.Function("init", *_init_io(model))
+    init = build_initial_state(model)
     x_start = float(displacement(np.array([t0]))[0])
     state0 = np.asarray(init(x_start, f0, d, actuation, theta)).ravel()
     nz = model.nz
@@ -119,10 +120,3 @@ def reference_device_response(
         # step just past the event so it does not fire again at once
         t = t_stop + 1e-12
     return out
-
-
-def _init_io(model: DeviceModel):
-    x0, f0, d0, u0 = (ca.SX.sym(n) for n in ("x0", "f0", "dir0", "u0"))
-    th = ca.SX.sym("theta", model.np)
-    st = ca.vertcat(model.initial_z(f0, th, u0), model.initial_latch(x0, f0, d0, th))
-    return [x0, f0, d0, u0, th], [st]

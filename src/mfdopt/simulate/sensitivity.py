@@ -21,7 +21,7 @@ import numpy as np
 
 from mfdopt.models.friction import DeviceModel
 from mfdopt.simulate.compiled import compile_functions
-from mfdopt.simulate.device import DriveInput, build_step
+from mfdopt.simulate.device import DriveInput, build_step, initial_state_expression
 
 
 class SensitivitySimulator:
@@ -64,8 +64,7 @@ class SensitivitySimulator:
         self.step, self.aug_step = fwd, sens
         # initial state, with the shoes at a fraction of the gap, and its sensitivity
         x0, f0, d0, u0, q0 = (ca.SX.sym(n) for n in ("x0", "f0", "d0", "u0", "q0"))
-        st0 = ca.vertcat(model.initial_z(f0, th, u0),
-                         model.initial_latch(x0, f0, d0, th, q0))
+        st0 = initial_state_expression(model, x0, f0, d0, u0, th, q0)
         self.init = ca.Function("init_sens", [x0, f0, d0, u0, th, q0],
                                 [st0, ca.vec(ca.jacobian(st0, ca.vertcat(th, q0, f0)))])
         # whether the initial held force matters at all (not for Coulomb)

@@ -1,0 +1,335 @@
+"""Scenarios of a building run: its site, the hazard excitation and the passive cases.
+
+The command line (:mod:`mfdopt.report.commands_sim`) and the campaign layer
+build their runs from here, so a hazard spec or a passive case means the same
+thing everywhere. Everything returns data (excitations, structures, constant
+command arrays); the controllers themselves live in :mod:`mfdopt.control`
+(``simulate`` never imports ``control``), where
+:func:`mfdopt.control.passive.passive_case` wraps :func:`passive_case_structure`.
+
+Hazard specs
+------------
+``wind``
+    Multi-point wind (:func:`mfdopt.hazards.wind.wind_floor_forces`) with the
+    site preset of the building (``tall``: :func:`boston_tall`, ``short``:
+    :func:`shizuoka_short`, any other building: ``WindParams()`` defaults),
+    600 s at 10 Hz unless a duration is given. The excitation carries the
+    time average of the floor forces as ``static_floor_forces`` [N], so that
+    the engine starts from the static equilibrium under the mean wind rather
+    than from rest with the mean load switched on at t = 0.
+``blast``
+    The Oklahoma City scenario (:func:`mfdopt.hazards.blast.oklahoma_city`)
+    on the building's facade; the run lasts ``max(1 s, 5 T1)`` unless a
+    duration is given.
+``eq:NAME_OR_PATH``
+    A shipped record (:data:`mfdopt.hazards.ground_motion.SHIPPED`) or a
+    record file (:func:`mfdopt.hazards.ground_motion.read_record`); scale
+    ``"design"`` scales it to the ASCE 7 design spectrum of the building's
+    site over 0.2-1.5 T1 (:func:`mfdopt.hazards.spectra.scale_to_spectrum`).
+
+Site data [OURS]
+----------------
+Building files carry no site data yet, so the sites are kept here, per
+building name (:data:`SITES`): ASCE 7-16 mapped values ``Ss``, ``S1`` [g],
+the site class and the facade width [m] that wind and blast load.
+
+* ``tall`` (Boston, MA): Ss = 0.217 g, S1 = 0.069 g (ASCE 7-16 values for
+  Boston, as read from the ASCE 7 Hazard Tool for downtown; check for a real
+  design), site class D; facade 40 m (the 40 m x 35 m plate of the building
+  file);
+* ``short`` (Shizuoka City, Japan): ASCE 7 does not map Japan; Ss = 1.5 g,
+  S1 = 0.6 g, site class D stand in for a high-seismicity site; facade 30 m;
+* ``dyke3`` (laboratory model): the defaults, facade 0.3 m.
+
+Defaults for any other building: Ss = 1.5 g, S1 = 0.6 g, site class D (a
+high-seismicity site), facade width ``sqrt(mean floor mass / 1000 kg/m^2)``
+(a square plate at 1 t/m^2, the rule used for the shipped buildings).
+
+Passive cases
+-------------
+=============  ===========================================================
+case           structure and constant command
+=============  ===========================================================
+uncontrolled   the bare building (no devices); no command
+passive-off    the building with its devices; every command 0
+passive-on     the same; every command at the device's ``actuation_max``
+viscous        every device replaced by its equivalent linear dashpot
+               ``c_eq = 4 F / (pi omega1 X)`` (see
+               :func:`mfdopt.simulate.structure.equivalent_viscous_coefficients`);
+               no command
+=============  ===========================================================
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, NamedTuple
+
+import numpy as np
+
+from mfdopt.errors import InputError
+
+if TYPE_CHECKING:
+    from mfdopt.models.building import ShearBuilding
+    from mfdopt.simulate.engine import Excitation
+    from mfdopt.simulate.structure import Structure
+
+__all__ = [
+    "PASSIVE_CASES",
+    "SITES",
+    "HazardScenario",
+    "PassiveCase",
+    "Site",
+    "earthquake_record",
+    "facade_width",
+    "hazard_excitation",
+    "hazard_scenario",
+    "passive_case_structure",
+    "site_of",
+]
+
+#: names of the passive control cases
+PASSIVE_CASES = ("uncontrolled", "passive-off", "passive-on", "viscous")
+
+
+@dataclass(frozen=True)
+class Site:
+    """Seismic site and facade of a building [OURS, see the module docstring].
+
+    Attributes
+    ----------
+    Ss, S1 : float [g]
+        ASCE 7 mapped MCE_R spectral accelerations.
+    site_class : str
+        ASCE 7 site class.
+    facade_width : float or None [m]
+        Width loaded by wind and blast; None: from the floor mass.
+    wind : str
+        Wind preset: "boston_tall", "shizuoka_short" or "generic".
+    """
+
+    Ss: float = 1.5
+    S1: float = 0.6
+    site_class: str = "D"
+    facade_width: float | None = None
+    wind: str = "generic"
+
+    @property
+    def spectrum(self) -> tuple[float, float, str]:
+        """``(Ss, S1, site_class)`` as the spectra functions take it."""
+        return (self.Ss, self.S1, self.site_class)
+
+
+#: sites of the shipped buildings
+SITES = {
+    "tall": Site(Ss=0.217, S1=0.069, site_class="D", facade_width=40.0, wind="boston_tall"),
+    "short": Site(Ss=1.5, S1=0.6, site_class="D", facade_width=30.0, wind="shizuoka_short"),
+    "dyke3": Site(facade_width=0.3),
+}
+
+
+def site_of(building: ShearBuilding) -> Site:
+    """Site of a building: :data:`SITES` by name, else the defaults."""
+    return SITES.get(building.name, Site())
+
+
+def facade_width(building: ShearBuilding, site: Site | None = None) -> float:
+    """Facade width [m] loaded by wind and blast (see the module docstring)."""
+    site = site_of(building) if site is None else site
+    if site.facade_width is not None:
+        return float(site.facade_width)
+    return float(np.sqrt(np.mean(building.masses) / 1000.0))
+
+
+def earthquake_record(spec: str):
+    """Ground motion of a shipped record name or a record file.
+
+    Parameters
+    ----------
+    spec : str
+        Name in :data:`mfdopt.hazards.ground_motion.SHIPPED` or a file path.
+
+    Returns
+    -------
+    GroundMotion
+    """
+    from mfdopt.hazards.ground_motion import SHIPPED, load_shipped, read_record
+
+    if spec in SHIPPED:
+        return load_shipped(spec)
+    p = Path(spec).expanduser()
+    if not p.is_file():
+        raise InputError(
+            f"--hazard eq:{spec}: no shipped record of that name and no such file; use one of "
+            f"{', '.join(SHIPPED)} or a record file"
+        )
+    return read_record(p)
+
+
+@dataclass(frozen=True, eq=False)
+class HazardScenario:
+    """One hazard applied to one building.
+
+    Attributes
+    ----------
+    excitation : Excitation
+        Loads for the engine.
+    duration : float [s]
+        Length of the run.
+    info : dict
+        What was generated (for reports and file metadata).
+    load : WindLoad or BlastLoad or GroundMotion
+        The hazard object itself (for plots).
+    """
+
+    excitation: Excitation
+    duration: float
+    info: dict[str, Any]
+    load: Any
+
+
+def _excitation(time: np.ndarray, *, static_floor_forces: np.ndarray | None = None,
+                **kw) -> Excitation:
+    from mfdopt.simulate.engine import Excitation
+
+    # static_floor_forces is new in Excitation; pass it where the engine knows it
+    if static_floor_forces is not None and "static_floor_forces" in {
+        f.name for f in dataclasses.fields(Excitation)
+    }:
+        kw["static_floor_forces"] = static_floor_forces
+    return Excitation(time, **kw)
+
+
+def hazard_scenario(spec: str, building: ShearBuilding, *, duration: float | None = None,
+                    seed: int = 0, scale: str | None = None) -> HazardScenario:
+    """Excitation of a hazard spec for a building (see the module docstring).
+
+    Parameters
+    ----------
+    spec : str
+        ``wind``, ``blast`` or ``eq:NAME_OR_PATH``.
+    building : ShearBuilding
+    duration : float [s], optional
+        Length of the run (and of a generated wind series).
+    seed : int
+        Seed of the wind phases.
+    scale : {None, "design"}
+        Scale a record to the site's design spectrum.
+
+    Returns
+    -------
+    HazardScenario
+    """
+    from mfdopt.hazards import (
+        WindParams,
+        blast_floor_forces,
+        boston_tall,
+        oklahoma_city,
+        scale_to_spectrum,
+        shizuoka_short,
+        tributary_areas,
+        wind_floor_forces,
+    )
+    from mfdopt.models.building import modal_analysis
+
+    site = site_of(building)
+    z = building.floor_elevations
+    T1 = float(modal_analysis(building).periods[0])
+    if duration is not None and not (np.isfinite(duration) and duration > 0):
+        raise InputError(f"--duration {duration!r}: give a positive number of seconds")
+    if scale not in (None, "design"):
+        raise InputError(f"--scale {scale!r}: only 'design' is supported")
+    if spec == "wind":
+        presets = {"boston_tall": boston_tall, "shizuoka_short": shizuoka_short}
+        params = presets.get(site.wind, lambda **kw: WindParams(**kw))()
+        if duration is not None:
+            params = replace(params, duration=float(duration))
+        width = facade_width(building, site)
+        load = wind_floor_forces(z, tributary_areas(z, width), params, seed=seed)
+        exc = _excitation(load.time, floor_forces=load.force, name=f"wind {params.name}",
+                          static_floor_forces=load.force.mean(axis=0))
+        info = {"hazard": "wind", "preset": params.name, "seed": seed, "facade_width_m": width,
+                "dt_s": params.dt}
+        return HazardScenario(exc, float(load.time[-1]), info, load)
+    if spec == "blast":
+        width = facade_width(building, site)
+        T = float(duration) if duration is not None else max(1.0, 5.0 * T1)
+        params = oklahoma_city(facade_width=width)
+        load = blast_floor_forces(z, None, params, duration=min(T, 1.0))
+        exc = _excitation(load.time - load.time[0], floor_forces=load.force,
+                          name=f"blast {params.name}")
+        info = {"hazard": "blast", "preset": params.name, "facade_width_m": width}
+        return HazardScenario(exc, T, info, load)
+    if spec.startswith("eq:"):
+        rec = earthquake_record(spec[3:])
+        factor = 1.0
+        if scale == "design":
+            factor, _ = scale_to_spectrum(rec, site.spectrum, T1)
+            rec = rec.scaled(factor)
+        exc = _excitation(rec.time - rec.time[0], ground_accel=rec.accel, name=rec.name)
+        T = float(duration) if duration is not None else float(rec.time[-1] - rec.time[0])
+        info = {"hazard": "earthquake", "record": rec.name, "scale_factor": factor,
+                "Ss_g": site.Ss, "S1_g": site.S1, "site_class": site.site_class}
+        return HazardScenario(exc, T, info, rec)
+    raise InputError(f"unknown hazard {spec!r}; use wind, blast or eq:NAME_OR_PATH")
+
+
+def hazard_excitation(spec: str, building: ShearBuilding, *, duration: float | None = None,
+                      seed: int = 0, scale: str | None = None):
+    """:func:`hazard_scenario` as a tuple ``(excitation, duration [s], info, load)``."""
+    s = hazard_scenario(spec, building, duration=duration, seed=seed, scale=scale)
+    return s.excitation, s.duration, s.info, s.load
+
+
+class PassiveCase(NamedTuple):
+    """Structure and constant command of one passive case.
+
+    Attributes
+    ----------
+    structure : Structure
+        What to simulate (bare building, the building with its devices, or
+        with dashpots).
+    actuation : array (n_nonlinear,) [Pa or N] or None
+        Command held on every model device; None when the case has no
+        controller (uncontrolled, viscous).
+    """
+
+    structure: Structure
+    actuation: np.ndarray | None
+
+
+def passive_case_structure(
+    case: str, structure: Structure, stroke_amplitude: np.ndarray | float | None = None
+) -> PassiveCase:
+    """Structure and constant command of a passive case (see the module docstring).
+
+    Parameters
+    ----------
+    case : {"uncontrolled", "passive-off", "passive-on", "viscous"}
+    structure : Structure
+        Building with its model devices.
+    stroke_amplitude : float or array (m,) [m], optional
+        Design stroke amplitude of the viscous case (e.g. peak strokes of the
+        passive-on run under the same hazard); required for "viscous".
+
+    Returns
+    -------
+    PassiveCase
+    """
+    from mfdopt.simulate.structure import build_structure, viscous_structure
+
+    if case not in PASSIVE_CASES:
+        raise InputError(f"unknown control case {case!r}; use one of {', '.join(PASSIVE_CASES)}")
+    if case == "uncontrolled":
+        return PassiveCase(build_structure(structure.building, None), None)
+    if structure.m == 0:
+        raise InputError(f"control case {case!r} needs dampers; the building has no layout")
+    if case == "passive-off":
+        return PassiveCase(structure, np.zeros(structure.n_nonlinear))
+    if case == "passive-on":
+        return PassiveCase(structure, np.array(structure.actuation_max, dtype=float))
+    if stroke_amplitude is None:
+        raise InputError("the viscous case needs a design stroke amplitude [m]")
+    return PassiveCase(viscous_structure(structure, stroke_amplitude), None)
