@@ -95,7 +95,7 @@ def force_noise_level(force: np.ndarray) -> float:
     for a noise-free (e.g. simulated) force.
     """
     f = np.asarray(force, float)
-    return max(noise_level(f), 1e-6 * float(np.ptp(f)) + 1e-9)
+    return max(noise_level(f), 1e-4 * float(np.ptp(f)) + 1e-9)
 
 
 def check_fittable(test: LabTest) -> None:
