@@ -1,0 +1,150 @@
+"""Scenarios: sites, hazard excitations and the passive cases, defined once."""
+
+from __future__ import annotations
+
+import ast
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import mfdopt
+from mfdopt.errors import InputError
+from mfdopt.models.building_io import load_building
+from mfdopt.simulate import engine, scenarios
+from mfdopt.simulate.scenarios import (
+    PASSIVE_CASES,
+    SITES,
+    facade_width,
+    hazard_excitation,
+    hazard_scenario,
+    passive_case_structure,
+    site_of,
+)
+from mfdopt.simulate.structure import build_structure
+
+SRC = Path(mfdopt.__file__).parent
+
+
+@pytest.fixture(scope="module")
+def short():
+    building, layout = load_building("short")
+    return building, build_structure(building, layout)
+
+
+def _imports(path: Path) -> set[str]:
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.ImportFrom) and node.module:
+            names.add(node.module)
+        elif isinstance(node, ast.Import):
+            names.update(a.name for a in node.names)
+    return names
+
+
+def test_simulate_imports_no_higher_layer():
+    # models -> simulate -> identification / control / design -> campaign -> report
+    higher = ("mfdopt.identification", "mfdopt.control", "mfdopt.design", "mfdopt.campaign",
+              "mfdopt.report", "mfdopt.cli")
+    for f in sorted((SRC / "simulate").glob("*.py")):
+        bad = [m for m in _imports(f) if m.startswith(higher)]
+        assert not bad, f"{f.name} imports {bad}"
+
+
+def test_sites_and_facades(short):
+    building, _ = short
+    assert site_of(building) is SITES["short"]
+    assert facade_width(building) == 30.0
+    # a building without a site entry: defaults and a square plate at 1 t/m^2
+    other = dataclasses.replace(building, name="elsewhere")
+    assert site_of(other).spectrum == (1.5, 0.6, "D")
+    assert facade_width(other) == pytest.approx(np.sqrt(np.mean(building.masses) / 1000.0))
+
+
+def test_wind_carries_its_mean_floor_forces_as_static_load(short, monkeypatch):
+    building, _ = short
+
+    @dataclasses.dataclass(frozen=True, eq=False)
+    class WithStatic(engine.Excitation):
+        static_floor_forces: np.ndarray | None = None
+
+    # the engine's Excitation gains this field; until then a stand-in that has it
+    monkeypatch.setattr(engine, "Excitation", WithStatic)
+    s = hazard_scenario("wind", building, duration=20.0, seed=3)
+    assert isinstance(s.excitation, WithStatic)
+    np.testing.assert_array_equal(s.excitation.floor_forces, s.load.force)
+    mean = s.load.force.mean(axis=0)
+    np.testing.assert_allclose(s.excitation.static_floor_forces, mean)
+    # the mean grows with height under the wind profile and is far from zero
+    assert np.all(np.diff(mean[:-1]) > 0) and mean.min() > 0
+    # no static load for a blast or an earthquake
+    for spec in ("blast", "eq:elcentro1940_ns"):
+        assert hazard_scenario(spec, building).excitation.static_floor_forces is None
+
+
+def test_excitation_without_the_field_still_builds(short):
+    building, _ = short
+    exc, duration, info, load = hazard_excitation("wind", building, duration=20.0, seed=3)
+    assert duration == pytest.approx(20.0, abs=0.2)
+    assert info["preset"] == load.params.name and exc.floor_forces.shape == load.force.shape
+
+
+def test_design_scaling_and_bad_specs(short):
+    building, _ = short
+    s = hazard_scenario("eq:elcentro1940_ns", building, scale="design")
+    raw = hazard_scenario("eq:elcentro1940_ns", building)
+    f = s.info["scale_factor"]
+    assert f > 0 and f != 1.0
+    np.testing.assert_allclose(s.excitation.ground_accel, f * raw.excitation.ground_accel)
+    with pytest.raises(InputError, match="unknown hazard"):
+        hazard_scenario("tornado", building)
+    with pytest.raises(InputError, match="no shipped record"):
+        hazard_scenario("eq:no_such_record", building)
+    with pytest.raises(InputError, match="--duration"):
+        hazard_scenario("blast", building, duration=-1.0)
+
+
+def test_passive_cases(short):
+    _, st = short
+    unc = passive_case_structure("uncontrolled", st)
+    assert unc.actuation is None and unc.structure.m == 0
+    off = passive_case_structure("passive-off", st)
+    assert off.structure is st
+    np.testing.assert_array_equal(off.actuation, np.zeros(st.n_nonlinear))
+    on = passive_case_structure("passive-on", st)
+    np.testing.assert_array_equal(on.actuation, st.actuation_max)
+    assert on.actuation.max() > 0
+    visc = passive_case_structure("viscous", st, 0.01)
+    assert visc.actuation is None and visc.structure.n_nonlinear == 0
+    assert np.all(visc.structure.viscous_c > 0)
+    # a larger design stroke gives a smaller equivalent dashpot (c = 4F / (pi w X))
+    visc2 = passive_case_structure("viscous", st, 0.02)
+    np.testing.assert_allclose(visc2.structure.viscous_c, visc.structure.viscous_c / 2)
+    with pytest.raises(InputError, match="design stroke"):
+        passive_case_structure("viscous", st)
+    with pytest.raises(InputError, match="unknown control case"):
+        passive_case_structure("semi-active", st)
+    with pytest.raises(InputError, match="needs dampers"):
+        passive_case_structure("passive-on", unc.structure)
+
+
+def test_controllers_and_cli_use_the_same_definitions(short):
+    from mfdopt.control import passive
+    from mfdopt.report import commands_sim
+
+    _, st = short
+    assert passive.CASES == PASSIVE_CASES == commands_sim.CONTROL_CASES
+    for case in PASSIVE_CASES:
+        amp = 0.01 if case == "viscous" else None
+        structure, ctrl = passive.passive_case(case, st, amp)
+        ref = passive_case_structure(case, st, amp)
+        assert structure.n_nonlinear == ref.structure.n_nonlinear
+        if ref.actuation is None:
+            assert ctrl is None
+        else:
+            assert ctrl.name == case
+            np.testing.assert_array_equal(ctrl.actuation, ref.actuation)
+    # the old import paths of the CLI module keep working
+    assert commands_sim.hazard_excitation is scenarios.hazard_excitation
+    assert commands_sim.SITES is SITES and commands_sim.site_of is site_of
