@@ -232,3 +232,28 @@ def test_parameter_set_errors(tmp_path):
         load_parameter_set(bad)
     with pytest.raises(InputError, match="unknown device model"):
         DeviceModel("dahl")
+
+
+@pytest.mark.parametrize("name", ["coulomb", "lugre", "mfd3"])
+def test_one_initial_state_for_every_simulator(name):
+    # the fixed-step simulator, the engine's Function, the sensitivity simulator and
+    # the scipy reference all start from initial_state_expression
+    from mfdopt.simulate.device import build_initial_state
+    from mfdopt.simulate.sensitivity import SensitivitySimulator
+
+    m = DeviceModel(name)
+    th = theta_for(m)
+    drive, x, v = sine_drive(0.5, 800, cycles=0.5)
+    f0 = 300.0
+    sim = DeviceSimulator(m)
+    st = np.asarray(sim.initial_state(drive, th, f0)).ravel()
+    direct = np.asarray(build_initial_state(m)(drive.displacement[0], f0,
+                                               drive.initial_direction, 800 * PSI, th)).ravel()
+    sens, _ = SensitivitySimulator(m, jit=False).init(
+        drive.displacement[0], f0, drive.initial_direction, 800 * PSI, th, 0.5)
+    np.testing.assert_array_equal(st, direct)
+    np.testing.assert_array_equal(st, np.asarray(sens).ravel())
+    # the scipy reference starts from the same state: same first force
+    resp = sim.simulate(th, drive, f0=f0)
+    ref = reference_device_response(m, th, x, v, drive.time[:3], 800 * PSI, f0=f0)
+    assert ref[0] == pytest.approx(resp.force[0], rel=1e-12, abs=1e-9)
