@@ -44,6 +44,7 @@ def test_noise_level_ignores_a_fast_smooth_signal():
     t = np.arange(0, 20, 0.01)
     clean = INCH * np.sin(np.pi * t)
     x = clean + 10e-6 * rng.standard_normal(t.size)
+    assert np.max(np.abs(np.diff(clean, 2))) == pytest.approx(25e-6, rel=0.01)
     assert noise_level(x) == pytest.approx(10e-6, rel=0.08)
     assert noise_level(clean) < 1e-6
     assert noise_level(np.ones(4)) == 0.0

@@ -62,11 +62,15 @@ def _phi(y):
     return ca.if_else(y > 1e-8, -ca.expm1(-ysafe) / ysafe, 1 - 0.5 * y)
 
 
-def bristle_advance(model: DeviceModel, z, v_mid, theta, u, tau):
-    """Exponential step of the bristle state over ``tau`` [s] at frozen velocity ``v_mid``."""
+def bristle_advance(model: DeviceModel, z, v_mid, theta, actuation, tau):
+    """Exponential step of the bristle state ``z`` [m] over ``tau`` [s].
+
+    The decay rate is frozen at the mid-step velocity ``v_mid`` [m/s] and the
+    ``actuation`` [Pa or N] of the step (see the module docstring).
+    """
     if model.nz == 0:
         return z
-    a = model.decay_rate(v_mid, theta, u)
+    a = model.decay_rate(v_mid, theta, actuation)
     y = a * tau
     return z * ca.exp(-y) + v_mid * tau * _phi(y)
 
@@ -112,12 +116,12 @@ def build_step(model: DeviceModel, detect: str = "flags") -> ca.Function:
     tau2 = h - tau1
     # cubic Hermite interpolation: exact at both ends, third order inside, so
     # the latched stroke at a reversal (an extremum) is not cut by the chord
-    th_ = frac_eff
+    s = frac_eff  # Hermite parameter of the split point
     xs = (
-        (2 * th_**3 - 3 * th_**2 + 1) * x0
-        + (th_**3 - 2 * th_**2 + th_) * h * v0
-        + (-2 * th_**3 + 3 * th_**2) * x1
-        + (th_**3 - th_**2) * h * v1
+        (2 * s**3 - 3 * s**2 + 1) * x0
+        + (s**3 - 2 * s**2 + s) * h * v0
+        + (-2 * s**3 + 3 * s**2) * x1
+        + (s**3 - s**2) * h * v1
     )
     vs = v0 + frac_eff * (v1 - v0)
     z_s = bristle_advance(model, z0, 0.5 * (v0 + vs), theta, u, tau1)
