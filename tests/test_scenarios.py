@@ -148,3 +148,15 @@ def test_controllers_and_cli_use_the_same_definitions(short):
     # the old import paths of the CLI module keep working
     assert commands_sim.hazard_excitation is scenarios.hazard_excitation
     assert commands_sim.SITES is SITES and commands_sim.site_of is site_of
+
+
+def test_viscous_design_strokes_are_peak_absolute_strokes():
+    from types import SimpleNamespace
+
+    from mfdopt.simulate.scenarios import MIN_DESIGN_STROKE, viscous_design_strokes
+
+    stroke = np.array([[0.0, 0.0, 0.0], [0.004, -0.002, 0.0], [-0.006, 0.001, 0.0]])
+    X = viscous_design_strokes(SimpleNamespace(stroke=stroke))
+    np.testing.assert_array_equal(X, [0.006, 0.002, MIN_DESIGN_STROKE])
+    with pytest.raises(InputError, match="no device strokes"):
+        viscous_design_strokes(SimpleNamespace(stroke=np.zeros((3, 0))))

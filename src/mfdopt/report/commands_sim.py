@@ -45,6 +45,7 @@ from mfdopt.simulate.scenarios import (
     hazard_excitation,
     hazard_scenario,
     site_of,
+    viscous_design_strokes,
 )
 
 # SITES, Site, hazard_excitation and site_of keep their old import path here
@@ -85,7 +86,7 @@ def _run(structure, excitation, controller, duration, label, progress):
 def cmd_simulate(args: argparse.Namespace) -> int:
     """``mfdopt simulate``: one hazard, one control case; indices, parquet, plots."""
     from mfdopt.control.passive import passive_case
-    from mfdopt.design.indices import performance_indices, response_peaks
+    from mfdopt.design.indices import performance_indices
     from mfdopt.models.building_io import load_building
     from mfdopt.simulate.structure import build_structure
 
@@ -114,8 +115,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     elif args.control == "viscous":
         on_st, on_ctrl = passive_case("passive-on", structure)
         on = _run(on_st, exc, on_ctrl, duration, "passive-on (design strokes)", progress)
-        X = response_peaks(on).peak_stroke
-        v_st, _ = passive_case("viscous", structure, np.maximum(X, 1e-6))
+        v_st, _ = passive_case("viscous", structure, viscous_design_strokes(on))
         res = _run(v_st, exc, None, duration, "viscous", progress)
     else:
         c_st, ctrl = passive_case(args.control, structure)

@@ -58,6 +58,9 @@ viscous        every device replaced by its equivalent linear dashpot
                :func:`mfdopt.simulate.structure.equivalent_viscous_coefficients`);
                no command
 =============  ===========================================================
+
+The design stroke ``X`` of the viscous case is the peak stroke of each device
+in the passive-on run under the same hazard (:func:`viscous_design_strokes`).
 """
 
 from __future__ import annotations
@@ -88,6 +91,7 @@ __all__ = [
     "hazard_scenario",
     "passive_case_structure",
     "site_of",
+    "viscous_design_strokes",
 ]
 
 #: names of the passive control cases
@@ -333,3 +337,27 @@ def passive_case_structure(
     if stroke_amplitude is None:
         raise InputError("the viscous case needs a design stroke amplitude [m]")
     return PassiveCase(viscous_structure(structure, stroke_amplitude), None)
+
+
+#: smallest design stroke [m]: a device that does not move gets a finite dashpot
+MIN_DESIGN_STROKE = 1e-6
+
+
+def viscous_design_strokes(passive_on_result) -> np.ndarray:
+    """Design stroke amplitudes [m] of the viscous case from the passive-on run.
+
+    Parameters
+    ----------
+    passive_on_result : SimulationResult
+        The passive-on run of the same building under the same hazard.
+
+    Returns
+    -------
+    array (m,) [m]
+        Peak absolute stroke of each device, at least :data:`MIN_DESIGN_STROKE`.
+    """
+    stroke = np.asarray(passive_on_result.stroke, dtype=float)
+    if stroke.ndim != 2 or stroke.shape[1] == 0:
+        raise InputError("the passive-on run has no device strokes; the viscous case needs "
+                         "dampers")
+    return np.maximum(np.max(np.abs(stroke), axis=0), MIN_DESIGN_STROKE)
