@@ -26,7 +26,11 @@ to a parabola, so the curvature of a fast stroke (a 1 in, 0.5 Hz sine at
 into the estimate; the median ignores the few samples at the sharp corners of
 a friction loop. On the synthetic campaign (truth: 10 um stroke noise, 15 N
 white force noise, see :mod:`mfdopt.identification.synthetic`) it is checked
-by ``tests/test_signals.py``.
+by ``tests/test_signals.py``. It assumes white noise: on the real BRFD tests
+the force estimate still falls from second to third differences (32 N to
+13 N on ``brfd_char_1Hz_36lb_1in``), so their noise is coloured and the figure
+is its sample-to-sample part. ``bench/noise_estimate.py`` prints the
+estimates of every shipped file next to the estimators this one replaced.
 
 Turning points
 --------------
@@ -58,6 +62,7 @@ __all__ = [
     "noise_level",
     "refine_reversals",
     "reversal_threshold",
+    "smooth_stroke",
     "smoothing_window",
 ]
 
@@ -127,6 +132,38 @@ def adaptive_window(time: np.ndarray, signal: np.ndarray) -> int:
             break
         best = win
     return best
+
+
+def smooth_stroke(displacement: np.ndarray, window: int, dt: float
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Smoothed stroke and its velocity, as :func:`drive_from_samples` drives the model.
+
+    The stroke is smoothed by a cubic Savitzky-Golay filter of ``window``
+    samples, and the velocity is the Savitzky-Golay derivative of that
+    smoothed stroke (a second pass, so the velocity is the slope of the
+    signal the model sees). ``window`` 0, or a signal no longer than the
+    window, means no smoothing: the stroke itself and its central
+    differences. Use the same function to propagate stroke noise through the
+    preprocessing (it is linear).
+
+    Parameters
+    ----------
+    displacement : array [m]
+    window : int
+        Odd window length [samples] (e.g. :func:`adaptive_window`), or 0.
+    dt : float [s]
+        Sampling interval.
+
+    Returns
+    -------
+    stroke : array [m]
+    velocity : array [m/s]
+    """
+    x = np.asarray(displacement, dtype=float)
+    if window and x.size > window:
+        x = savgol_filter(x, window, 3)
+        return x, savgol_filter(x, window, 3, deriv=1, delta=dt)
+    return x, np.gradient(x, dt)
 
 
 # ------------------------------------------------------------------------- turning points
@@ -303,13 +340,12 @@ def drive_from_samples(
     """
     t = np.asarray(time, dtype=float)
     raw = np.asarray(displacement, dtype=float)
-    x = raw
-    win = adaptive_window(t, x) if smooth else 0
-    if smooth and x.size > win:
-        x = savgol_filter(x, win, 3)
+    if smooth:
+        x, v_smooth = smooth_stroke(raw, adaptive_window(t, raw), float(np.median(np.diff(t))))
+    else:
+        x, v_smooth = raw, None
     if velocity is None:
-        dt = float(np.median(np.diff(t)))
-        velocity = savgol_filter(x, win, 3, deriv=1, delta=dt) if win else np.gradient(x, t)
+        velocity = np.gradient(x, t) if v_smooth is None else v_smooth
     v = np.asarray(velocity, float)
     if threshold is None:
         threshold = reversal_threshold(raw)
