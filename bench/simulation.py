@@ -1,35 +1,93 @@
-"""Benchmark of the closed-loop engine (issue 4, item 8).
+"""Benchmark of the closed-loop engine against OpenSees on the same friction-damped building.
 
-Case: the shipped ``tall`` building (39 stories, 25 device blocks of 2 x
-MFD 200 kN in toggle braces), 600 s of Boston wind (seed 0), passive-on.
+Peer: **OpenSeesPy** (``pip install mfdopt[bench]``; it links the system BLAS),
+the tool a structural engineer would use for this nonlinear time-history
+analysis. The model it builds is in ``bench/opensees_model.py``: a stick of
+nodes with ``zeroLength`` story springs, lumped masses, the building's own
+Rayleigh damping, the devices as ``zeroLength`` ``BoucWen`` elements in
+parallel with the story springs, Newmark average acceleration and Newton.
 
-Timed, in this one process:
+The solve_ivp baseline of earlier versions is **dropped**: its time was scipy's
+Python stepping and the Python call of every right-hand side and Jacobian
+(LSODA / Radau drive each step from Python, so even a right-hand side
+compiled to C would leave one Python round trip per evaluation); a speed-up
+over it said more about scipy than about the engine. A fixed-step structural
+code is the honest peer, and the accuracy reference here is OpenSees itself
+at a fine step.
 
-* **engine**: :class:`mfdopt.simulate.engine.Engine` at its default step
-  (median of ``--repeat`` runs after one warm-up run that builds and compiles
-  the configuration); wall time of ``Engine.run`` (load preparation, the
-  compiled loop and the output post-processing all included);
-* **solve_ivp**: scipy ``LSODA`` and ``Radau`` on the same model
-  (:func:`mfdopt.simulate.engine.reference_response`: the same CasADi
-  right-hand side with a CasADi Jacobian, reversals as terminal events),
-  rtol 1e-6, atol 1e-9, max_step 0.1 s (the wind's sample interval). A 600 s
-  run would take tens of minutes, so each method is timed on the first
-  ``--window`` seconds and the time is **scaled linearly** to 600 s;
-* **floor**: the bare linear discrete update of the building,
-  ``x[k+1] = Phi x[k] + Gamma u[k]`` (zero-order hold, ``u`` the 39 floor
-  forces), over the same steps: a CasADi ``mapaccum`` of that update,
-  compiled to C exactly like the engine's step (same compiler and flags; the
-  CasADi VM when no compiler is found), called in the engine's blocks of 100
-  control periods through the same buffers, every state stored.
+Why OpenSees ``BoucWen`` (n = 1, gamma = 0) is LuGre (sigma1 = sigma2 = 0, Fs = Fc)
+--------------------------------------------------------------------------------
+LuGre with ``sigma1 = sigma2 = 0`` and ``Fs = Fc`` (symmetric levels):
+``g(v) = Fc``, so ``zdot = v - sigma0 |v| z / Fc`` and ``F = sigma0 z``.
 
-Keys: ``speedup_vs_solve_ivp`` = faster of LSODA/Radau (scaled to 600 s) over
-the engine (goal >= 50); ``ratio_to_floor`` = engine over floor (goal <= 5).
-Then scaling tables: wall time against stories (generated shear buildings of
-5, 10, 20, 39, 80 stories with 2 devices in every story, 60 s of wind) and
-against duration (the tall building, 60 s to 600 s).
+OpenSees ``uniaxialMaterial BoucWen alpha ko n gamma beta Ao deltaA deltaNu
+deltaEta`` (``SRC/material/uniaxial/BoucWenMaterial.cpp``; the hysteretic
+variable ``z`` has the units of the strain, here a displacement):
+``stress = alpha ko eps + (1 - alpha) ko z``,
+``zdot = (A - |z|^n nu (gamma + beta sgn(epsdot z))) epsdot / eta`` with
+``A = Ao - deltaA e``, ``nu = 1 + deltaNu e``, ``eta = 1 + deltaEta e`` and
+``e`` the dissipated energy; the material integrates it with backward Euler
+in the strain increment (Newton on ``z``).
 
-Usage: ``python bench/simulation.py [--json] [--repeat N] [--window S] [--quick]``.
-``--json`` prints one JSON object as the last line.
+With ``deltaA = deltaNu = deltaEta = 0``, ``n = 1``, ``gamma = 0``:
+``zdot = (Ao - beta |z| sgn(v z)) v = Ao v - beta |v| z`` since
+``|z| sgn(v z) v = |v| z``. This is LuGre's ``zdot`` term by term when
+``Ao = 1`` and ``beta = sigma0 / Fc``, and ``stress = F`` when ``alpha = 0``
+and ``ko = sigma0``. The mapping, per device::
+
+    alpha = 0,  ko = sigma0,  n = 1,  gamma = 0,  beta = sigma0 / Fc,  Ao = 1,
+    deltaA = deltaNu = deltaEta = 0      (limit force ko / beta = Fc)
+
+and for a block of ``c`` devices with brace factor ``f`` in story
+coordinates (stroke = ``f`` x drift, story force = ``c f F``):
+``ko = c f^2 sigma0``, ``beta = f sigma0 / Fc`` (``bench/opensees_model.py``).
+Both tools integrate the ``lugre`` model of :mod:`mfdopt.models.friction`
+with these parameters (:func:`opensees_model.lugre_equivalent`: the mean
+Coulomb level and ``sigma0`` of ``mfd-200kN`` at full pressure, constant).
+One difference remains: the engine's model uses its default smooth
+``|v| ~ sqrt(v^2 + eps_v^2)``, ``eps_v = 1e-4 m/s``; OpenSees the sharp one.
+
+Cases
+-----
+* ``short_elcentro``: the shipped ``short`` building (10 stories), one
+  Bouc-Wen-equivalent LuGre device per story in a chevron brace (f = 1, so
+  stroke = drift), El Centro 1940 NS (``eq:elcentro1940_ns``) **unscaled**
+  (PGA 3.13 m/s^2), the whole 31.18 s record.
+* ``tall_wind``: the shipped ``tall`` building (39 stories) with its shipped
+  layout (25 blocks of 2 devices in toggle braces, f = 3.19), 600 s of Boston
+  wind (seed 0, 40 m width, as before). The shipped device is ``mfd3``, which
+  OpenSees has no material for: **in both tools** each device is replaced by
+  the Bouc-Wen-equivalent LuGre device of the same friction level.
+
+Procedure, per case
+-------------------
+1. *Linear check*: the bare building (no devices) in both tools at 1 ms
+   (the tall case over its first 60 s); ``linear_history_rel_diff`` = the
+   largest floor-displacement difference over the run divided by the largest
+   displacement.
+2. *Reference*: OpenSees at a fine step ``h_ref`` (0.3125 ms short, 0.625 ms
+   tall); its own error is estimated by the next coarser OpenSees step
+   (``reference_self_check``).
+3. *Step choice*: for each tool, steps ``20 ms / 2^k`` (k = 0, 1, ...) until
+   the worst relative difference of the peak drift per story against the
+   reference is <= 0.5%; the first (largest) such step is used.
+4. *Timing*, all in this process at the chosen steps: OpenSees = model build
+   + ``analyze`` + reading the recorder file, median of ``--repeat`` runs;
+   engine = ``Engine.run`` after a warm-up (median of ``--repeat``); the
+   engine's cold start (build + C compilation + first run, empty compile
+   cache) is measured in a fresh subprocess and reported apart.
+5. *Floor*: the bare linear update ``x[k+1] = Phi x[k] + Gamma u[k]`` over the
+   engine's steps, compiled to C (same compiler and -O1) and called in blocks
+   of 100 control periods through CasADi buffers, every state stored.
+
+Keys of the ``--json`` line (per case): ``speedup_vs_opensees`` = OpenSees wall
+over engine run (warm); ``speedup_vs_opensees_cold`` = OpenSees wall over the
+engine's cold start; ``ratio_to_floor`` = engine run over floor;
+``accuracy_vs_opensees`` = worst relative difference of peak drift per story
+between the two tools at their chosen steps; the timings and steps.
+
+Usage: ``python bench/simulation.py [--json] [--repeat N] [--quick]``
+(``--quick``: 10 s of El Centro, 60 s of wind, one repeat).
 """
 
 from __future__ import annotations
@@ -37,86 +95,137 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 
 import casadi as ca
 import numpy as np
 
+import opensees_model as om
 from mfdopt.control.passive import PassiveController
-from mfdopt.hazards import boston_tall, tributary_areas, wind_floor_forces
-from mfdopt.models.building import RayleighDamping, scale_to_period, shear_building
+from mfdopt.errors import SolverError
+from mfdopt.hazards import boston_tall, load_shipped, tributary_areas, wind_floor_forces
 from mfdopt.models.building_io import load_building
 from mfdopt.models.layout import uniform_layout
-from mfdopt.simulate import engine as engine_mod
-from mfdopt.simulate.engine import Engine, EngineOptions, Excitation, reference_response
+from mfdopt.models.parameters import load_parameter_set
+from mfdopt.simulate.compiled import compile_functions
+from mfdopt.simulate.engine import Engine, EngineOptions, Excitation, discretize
 from mfdopt.simulate.structure import build_structure
 
-FULL = 600.0
-TOGGLE = (math.radians(31.9), math.radians(43.2))
+TOL = 0.005  # peak-drift accuracy target [-]
+H0 = 0.02  # coarsest step tried [s]
+WIND_S = 600.0
 
 
-def wind_excitation(building, duration: float, width: float = 40.0) -> Excitation:
-    """Boston wind on a building, seed 0 [N]."""
-    z = building.floor_elevations
-    load = wind_floor_forces(z, tributary_areas(z, width), boston_tall(duration=duration), seed=0)
-    return Excitation(load.time, floor_forces=load.force, name="boston wind")
+# ---------------------------------------------------------------------------
+# cases
+# ---------------------------------------------------------------------------
 
 
-def time_engine(structure, exc, duration, repeat):
-    """Median wall time [s] of the engine after a warm-up, and the last result."""
-    eng = Engine(structure, EngineOptions(jit=True))
-    ctrl = PassiveController(structure.actuation_max, "passive-on")
-    t0 = time.perf_counter()
-    res = eng.run(exc, ctrl, duration=duration)
-    warm = time.perf_counter() - t0
-    walls = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        res = eng.run(exc, ctrl, duration=duration)
-        walls.append(time.perf_counter() - t0)
-    return statistics.median(walls), walls, warm, res
+def make_case(name: str, quick: bool):
+    """``(structure, bare structure, excitation, duration [s], h_ref [s], description)``."""
+    ps = om.lugre_equivalent(load_parameter_set("mfd-200kN"))
+    if name == "short_elcentro":
+        b, _ = load_building("short")
+        lay = uniform_layout(range(1, b.n_stories + 1), count=1, brace="chevron",
+                             params=ps.name, name="short-chevron-bw")
+        rec = load_shipped("elcentro1940_ns")
+        exc = Excitation(rec.time - rec.time[0], ground_accel=rec.accel, name=rec.name)
+        T = 10.0 if quick else round(float(rec.time[-1] - rec.time[0]), 6)
+        h_ref = H0 / 2**6
+        desc = (f"short building, 1 Bouc-Wen-equivalent LuGre device (Fc = "
+                f"{ps.values['Fc0_fwd'] / 1e3:.1f} kN) per story in a chevron brace, El Centro "
+                f"1940 NS unscaled, {T:g} s")
+    elif name == "tall_wind":
+        b, lay = load_building("tall")
+        z = b.floor_elevations
+        T = 60.0 if quick else WIND_S
+        load = wind_floor_forces(z, tributary_areas(z, 40.0), boston_tall(duration=T), seed=0)
+        exc = Excitation(load.time, floor_forces=load.force, name="boston wind")
+        h_ref = H0 / 2**5
+        desc = (f"tall building, shipped layout ({lay.n_devices} blocks of 2 in toggle braces) "
+                "with every mfd3 device replaced by the Bouc-Wen-equivalent LuGre device "
+                f"(Fc = {ps.values['Fc0_fwd'] / 1e3:.1f} kN), Boston wind seed 0, {T:g} s")
+    else:
+        raise ValueError(name)
+    st = build_structure(b, lay, params={j: ps for j in range(lay.n_devices)})
+    bare = build_structure(b)
+    return st, bare, exc, T, h_ref, desc
+
+
+def loads(exc: Excitation) -> dict:
+    """Load arguments of :func:`opensees_model.run`."""
+    return {"time": exc.time, "floor_forces": exc.floor_forces, "ground_accel": exc.ground_accel}
+
+
+def peak_drift(drift: np.ndarray) -> np.ndarray:
+    """Peak absolute drift per story [m]."""
+    return np.abs(drift).max(axis=0)
+
+
+def worst_rel(a: np.ndarray, b: np.ndarray) -> float:
+    """Worst relative difference of ``a`` against ``b`` (per story) [-]."""
+    return float(np.max(np.abs(a / b - 1.0)))
+
+
+def engine_run(st, exc, T, h):
+    """Engine at step ``h`` with the devices held at full command: ``(engine, ctrl, result)``."""
+    eng = Engine(st, EngineOptions(dt=h, jit=True))
+    ctrl = PassiveController(st.actuation_max, "passive-on") if st.n_nonlinear else None
+    return eng, ctrl, eng.run(exc, ctrl, duration=T)
+
+
+# ---------------------------------------------------------------------------
+# floor: the bare linear update
+# ---------------------------------------------------------------------------
 
 
 def floor_function(structure, h: float, block: int):
-    """Compiled ``x[k+1] = Phi x[k] + Gamma u[k]`` over ``block`` steps, and its compiler."""
-    Phi, G0, G1 = engine_mod.discretize(structure.A, structure.B, h)
+    """Compiled ``x[k+1] = Phi x[k] + Gamma u[k]`` over ``block`` steps, and how it runs."""
+    Phi, G0, G1 = discretize(structure.A, structure.B, h)
     gamma = G0 + G1  # zero-order hold: u constant over the step
     n2, n = gamma.shape
     x = ca.SX.sym("x", n2)
     u = ca.SX.sym("u", n)
     f = ca.Function("mfdopt_floor", [x, u], [ca.mtimes(ca.DM(Phi), x) + ca.mtimes(ca.DM(gamma), u)])
-    fc = engine_mod.compile_function(f)
-    how = "compiled C" if fc is not f else "CasADi VM (no C compiler)"
+    (fc,), compiled = compile_functions([f], flags=("-O1",))
     acc = fc.mapaccum("mfdopt_floor_acc", block)
     X = ca.MX.sym("X", n2)
     U = ca.MX.sym("U", n, block)
     Xs = acc(X, U)
+    how = "compiled C" if compiled else "CasADi VM (no C compiler)"
     return ca.Function("mfdopt_floor_block", [X, U], [Xs[:, -1], Xs]), how
 
 
 def time_floor(structure, exc, h, steps, block, repeat):
-    """Median wall time [s] of the bare linear update over the same steps.
+    """Median wall time [s] of the bare linear update over ``steps`` steps.
 
-    Called like the engine: blocks of ``block`` steps (the engine's chunk of
-    100 control periods) through a CasADi FunctionBuffer, every state stored.
+    Blocks of ``block`` steps through a CasADi FunctionBuffer on numpy arrays,
+    every state stored, like the engine's chunks.
     """
     f, how = floor_function(structure, h, block)
+    fb, ev = f.buffer()
     t = np.arange(steps) * h
     ff, ag = exc.sample(t, structure.n)
-    u = np.asfortranarray(structure.floor_load(ff, ag, steps).T)
+    u = np.ascontiguousarray(structure.floor_load(ff, ag, steps))  # row k = u[k]: column-major
     n2 = 2 * structure.n
-    out = np.empty((n2, steps), order="F")
-    flat = engine_mod._flat
+    out = np.empty((steps, n2))  # row k = x[k+1], column-major (n2, steps) as CasADi writes it
 
     def run():
         x = np.zeros(n2)
+        x1 = np.empty(n2)
         k = 0
         while k + block <= steps:
-            x1 = np.empty(n2)
-            engine_mod._call(f, [x, flat(u[:, k : k + block])], [x1, flat(out[:, k : k + block])])
-            x = x1
+            fb.set_arg(0, memoryview(x))
+            fb.set_arg(1, memoryview(u[k : k + block]))
+            fb.set_res(0, memoryview(x1))
+            fb.set_res(1, memoryview(out[k : k + block]))
+            ev()
+            x, x1 = x1, x
             k += block
         return out
 
@@ -126,153 +235,180 @@ def time_floor(structure, exc, h, steps, block, repeat):
         t0 = time.perf_counter()
         run()
         walls.append(time.perf_counter() - t0)
-    return statistics.median(walls), walls, how
+    return statistics.median(walls), how
 
 
-def time_solve_ivp(structure, exc, window, method):
-    """Wall time [s] of solve_ivp over ``[0, window]`` and its peaks."""
+# ---------------------------------------------------------------------------
+# engine cold start in a fresh process
+# ---------------------------------------------------------------------------
 
-    def load(t):
-        ff, ag = exc.sample(np.array([t]), structure.n)
-        return structure.floor_load(ff, ag, 1)[0]
 
-    times = np.arange(0.0, window + 1e-9, 0.01)
+def cold_start(case: str, quick: bool, h: float) -> dict:
+    """Engine build + compile + first run [s] in a new process with an empty compile cache."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, MFDOPT_CACHE=cache)
+        cmd = [sys.executable, __file__, "--cold", case, repr(h)] + (["--quick"] if quick else [])
+        out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def cold_child(case: str, quick: bool, h: float) -> None:
+    st, _, exc, T, _, _ = make_case(case, quick)
     t0 = time.perf_counter()
-    ref = reference_response(structure, load, times, structure.actuation_max, method=method,
-                             rtol=1e-6, atol=1e-9, max_step=0.1)
-    wall = time.perf_counter() - t0
-    return wall, ref
+    eng, ctrl, _ = engine_run(st, exc, T, h)
+    first = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    eng.run(exc, ctrl, duration=T)
+    warm = time.perf_counter() - t0
+    print(json.dumps({"first_run_s": first, "warm_run_s": warm,
+                      "build_and_compile_s": first - warm}))
 
 
-def generated_building(n: int):
-    """n-story shear building, 1400 t floors, 4 m stories, 2:1 stiffness, T1 = 0.1 n s."""
-    masses = np.full(n, 1.4e6)
-    profile = np.linspace(2.0, 1.0, n)
-    k = scale_to_period(masses, profile, 0.1 * n)
-    b = shear_building(f"gen{n}", masses, k, np.full(n, 4.0), RayleighDamping(0.02, (1, 2)))
-    lay = uniform_layout(range(1, n + 1), count=2, brace="toggle", angles=TOGGLE)
-    return b, lay
+# ---------------------------------------------------------------------------
+# one case
+# ---------------------------------------------------------------------------
+
+
+def choose_step(run_at, ref_peak, h_ref, log, label):
+    """Largest ``H0 / 2^k`` whose peak drifts are within TOL of the reference."""
+    h = H0
+    tried = []
+    while h > h_ref * 1.5:
+        try:
+            peak = peak_drift(run_at(h))
+            err = worst_rel(peak, ref_peak)
+        except (RuntimeError, SolverError) as e:
+            err = math.inf
+            log(f"  {label} h = {h * 1e3:.4g} ms failed: {str(e).splitlines()[0]}")
+        tried.append({"dt_s": h, "peak_drift_err": err})
+        log(f"  {label} h = {h * 1e3:.4g} ms: worst peak-drift error {100 * err:.3f}%")
+        if err <= TOL:
+            return h, tried
+        h /= 2
+    raise RuntimeError(f"{label}: no step above the reference step reaches {TOL:.1%}")
+
+
+def run_case(case: str, args, log) -> dict:
+    st, bare, exc, T, h_ref, desc = make_case(case, args.quick)
+    log(f"\n== {case}: {desc}")
+
+    # 1. linear parts
+    T_lin = min(T, 60.0)
+    r_lin = om.run(bare, 1e-3, T_lin, devices=False, **loads(exc))
+    _, _, e_lin = engine_run(bare, exc, T_lin, 1e-3)
+    k = min(r_lin.displacement.shape[0], e_lin.displacement.shape[0])
+    lin = float(np.abs(r_lin.displacement[:k] - e_lin.displacement[:k]).max()
+                / np.abs(e_lin.displacement[:k]).max())
+    log(f"linear check (bare building, 1 ms, {T_lin:g} s): floor-displacement histories differ "
+        f"by {100 * lin:.4f}% of the peak")
+
+    # 2. reference
+    ref = om.run(st, h_ref, T, **loads(exc))
+    ref_peak = peak_drift(ref.drift)
+    coarse = om.run(st, 2 * h_ref, T, **loads(exc))
+    self_check = worst_rel(peak_drift(coarse.drift), ref_peak)
+    log(f"reference: OpenSees at {h_ref * 1e3:.4g} ms ({ref.run_s:.1f} s); at twice the step the "
+        f"peak drifts differ by {100 * self_check:.4f}% (reference error estimate)")
+
+    # 3. steps
+    h_o, tried_o = choose_step(lambda h: om.run(st, h, T, **loads(exc)).drift, ref_peak, h_ref,
+                               log, "OpenSees")
+    h_e, tried_e = choose_step(lambda h: engine_run(st, exc, T, h)[2].drift, ref_peak, h_ref,
+                               log, "engine")
+
+    # 4. timing at the chosen steps
+    eng, ctrl, res = engine_run(st, exc, T, h_e)  # warm-up (built and compiled)
+    walls = []
+    for _ in range(args.repeat):
+        t0 = time.perf_counter()
+        res = eng.run(exc, ctrl, duration=T)
+        walls.append(time.perf_counter() - t0)
+    eng_med = statistics.median(walls)
+    os_runs = [om.run(st, h_o, T, **loads(exc)) for _ in range(args.repeat)]
+    os_med = statistics.median(r.wall_s for r in os_runs)
+    r_o = os_runs[-1]
+    cold = cold_start(case, args.quick, h_e)
+    acc = worst_rel(peak_drift(res.drift), peak_drift(r_o.drift))
+
+    # 5. floor
+    steps = res.time.size - 1
+    block = 100 * int(round(res.dt_control / res.dt))
+    fl_med, fl_how = time_floor(st, exc, res.dt, steps, block, args.repeat)
+
+    out = {
+        "description": desc,
+        "duration_s": T,
+        "stories": st.n,
+        "device_blocks": st.m,
+        "linear_history_rel_diff": lin,
+        "reference": {"tool": "OpenSees", "dt_s": h_ref, "run_s": ref.run_s,
+                      "reference_self_check": self_check},
+        "opensees": {"dt_s": h_o, "steps": int(round(T / h_o)), "wall_s": os_med,
+                     "walls_s": [r.wall_s for r in os_runs],
+                     "build_s": statistics.median(r.build_s for r in os_runs),
+                     "run_s": statistics.median(r.run_s for r in os_runs),
+                     "read_s": statistics.median(r.read_s for r in os_runs),
+                     "peak_drift_err_vs_ref": worst_rel(peak_drift(r_o.drift), ref_peak),
+                     "steps_tried": tried_o},
+        "engine": {"dt_s": h_e, "steps": steps, "run_s": eng_med, "walls_s": walls,
+                   "compiled_c": bool(res.compiled_c),
+                   "cold_first_run_s": cold["first_run_s"],
+                   "build_and_compile_s": cold["build_and_compile_s"],
+                   "peak_drift_err_vs_ref": worst_rel(peak_drift(res.drift), ref_peak),
+                   "steps_tried": tried_e},
+        "floor_s": fl_med,
+        "floor_method": f"CasADi mapaccum of x[k+1] = Phi x[k] + Gamma u[k], {fl_how}",
+        "speedup_vs_opensees": os_med / eng_med,
+        "speedup_vs_opensees_cold": os_med / cold["first_run_s"],
+        "ratio_to_floor": eng_med / fl_med,
+        "accuracy_vs_opensees": acc,
+        "peak_drift_m": {"engine": peak_drift(res.drift).tolist(),
+                         "opensees": peak_drift(r_o.drift).tolist(),
+                         "reference": ref_peak.tolist()},
+    }
+    log(f"{'':<10} {'step [ms]':>9} {'steps':>8} {'wall [s]':>9} {'peak err':>9}  note")
+    log(f"{'OpenSees':<10} {h_o * 1e3:>9.4g} {out['opensees']['steps']:>8} {os_med:>9.3f} "
+        f"{100 * out['opensees']['peak_drift_err_vs_ref']:>8.3f}%  build "
+        f"{out['opensees']['build_s']:.3f} + analyze {out['opensees']['run_s']:.3f} + read "
+        f"{out['opensees']['read_s']:.3f}")
+    log(f"{'engine':<10} {h_e * 1e3:>9.4g} {steps:>8} {eng_med:>9.3f} "
+        f"{100 * out['engine']['peak_drift_err_vs_ref']:>8.3f}%  warm run; cold start "
+        f"{cold['first_run_s']:.2f} s (build + compile {cold['build_and_compile_s']:.2f} s)")
+    log(f"{'floor':<10} {res.dt * 1e3:>9.4g} {steps:>8} {fl_med:>9.3f} {'':>9}  {fl_how}")
+    log(f"speedup_vs_opensees = {out['speedup_vs_opensees']:.1f} (cold "
+        f"{out['speedup_vs_opensees_cold']:.1f}); ratio_to_floor = {out['ratio_to_floor']:.2f}; "
+        f"accuracy_vs_opensees = {100 * acc:.3f}%")
+    return out
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true", help="print one JSON object last")
-    ap.add_argument("--repeat", type=int, default=3, help="timed runs per case (median)")
-    ap.add_argument("--window", type=float, default=5.0,
-                    help="solve_ivp window [s], scaled linearly to 600 s")
-    ap.add_argument("--quick", action="store_true", help="shorter window, fewer scaling cases")
+    ap.add_argument("--repeat", type=int, default=3, help="timed runs per tool (median)")
+    ap.add_argument("--quick", action="store_true", help="10 s El Centro, 60 s wind, 1 repeat")
+    ap.add_argument("--cold", nargs=2, metavar=("CASE", "DT"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.cold:
+        cold_child(args.cold[0], args.quick, float(args.cold[1]))
+        return 0
     if args.quick:
-        args.window = min(args.window, 2.0)
         args.repeat = 1
     log = print if not args.json else (lambda *a, **k: print(*a, file=sys.stderr, **k))
-
-    b, lay = load_building("tall")
-    st = build_structure(b, lay)
-    exc = wind_excitation(b, FULL)
-    log(f"case: tall building ({b.n_stories} stories, {st.m} device blocks), {FULL:g} s of "
-        "Boston wind, passive-on")
-
-    eng_med, eng_walls, eng_warm, res = time_engine(st, exc, FULL, args.repeat)
-    steps = res.time.size - 1
-    h = res.dt
-    log(f"engine: {steps} steps of {h * 1e3:.3g} ms, median {eng_med:.2f} s "
-        f"({', '.join(f'{w:.2f}' for w in eng_walls)}); first run incl. build/compile "
-        f"{eng_warm:.2f} s; step in compiled C: {res.compiled_c}")
-
-    block = 100 * int(round(res.dt_control / h))
-    fl_med, fl_walls, fl_how = time_floor(st, exc, h, steps, block, args.repeat)
-    log(f"floor: x[k+1] = Phi x[k] + Gamma u[k], CasADi mapaccum, {fl_how}: median "
-        f"{fl_med:.3f} s")
-
-    ivp = {}
-    for method in ("LSODA", "Radau"):
-        wall, ref = time_solve_ivp(st, exc, args.window, method)
-        k = int(round(args.window / h))
-        pd_e = float(np.abs(res.drift[: k + 1]).max())
-        pd_r = float(np.abs(ref["x"] @ st.drift_matrix.T).max())
-        ivp[method] = {
-            "window_s": args.window,
-            "wall_window_s": wall,
-            "wall_600s_estimate_s": wall * FULL / args.window,
-            "reversal_events": int(ref["n_events"]),
-            "rhs_evaluations": int(ref["nfev"]),
-            "window_peak_drift_rel_diff": pd_e / pd_r - 1.0,
-        }
-        log(f"solve_ivp {method}: {wall:.2f} s for the first {args.window:g} s "
-            f"({ref['n_events']} reversal events) -> {wall * FULL / args.window:.0f} s for "
-            f"{FULL:g} s (scaled linearly); peak drift in the window differs from the engine "
-            f"by {100 * (pd_e / pd_r - 1):+.3f}%")
-    best = min(ivp, key=lambda m: ivp[m]["wall_600s_estimate_s"])
-    speedup = ivp[best]["wall_600s_estimate_s"] / eng_med
-    ratio = eng_med / fl_med
-
-    log("")
-    log(f"{'method':<34} {'wall [s]':>10}  note")
-    log(f"{'engine (P-E-C, exact building)':<34} {eng_med:>10.2f}  median of {args.repeat}")
-    for m in ("LSODA", "Radau"):
-        log(f"{'solve_ivp ' + m:<34} {ivp[m]['wall_600s_estimate_s']:>10.1f}  scaled from "
-            f"{args.window:g} s ({ivp[m]['wall_window_s']:.1f} s)")
-    log(f"{'floor (bare linear update)':<34} {fl_med:>10.3f}  {fl_how}")
-    log(f"speedup_vs_solve_ivp = {speedup:.1f} (vs {best}; goal >= 50)")
-    log(f"ratio_to_floor = {ratio:.2f} (goal <= 5)")
-
-    # scaling against stories
-    stories = [5, 10, 39] if args.quick else [5, 10, 20, 39, 80]
-    scal_n = []
-    log("")
-    log(f"{'stories':>7} {'devices':>7} {'dt [ms]':>8} {'steps':>7} {'engine [s]':>10} "
-        f"{'floor [s]':>9} {'us/step':>8}")
-    for n in stories:
-        if n == 39:
-            bn, layn = b, lay
-        else:
-            bn, layn = generated_building(n)
-        stn = build_structure(bn, layn)
-        excn = wind_excitation(bn, 60.0)
-        med, _, _, rn = time_engine(stn, excn, 60.0, 1)
-        kn = rn.time.size - 1
-        fmed, _, _ = time_floor(stn, excn, rn.dt, kn, 100 * int(round(rn.dt_control / rn.dt)),
-                                1)
-        row = {"stories": n, "devices": stn.m, "dt_s": rn.dt, "steps": kn, "wall_s": med,
-               "floor_s": fmed, "building": bn.name}
-        scal_n.append(row)
-        log(f"{n:>7} {stn.m:>7} {rn.dt * 1e3:>8.3g} {kn:>7} {med:>10.2f} {fmed:>9.3f} "
-            f"{1e6 * med / kn:>8.1f}")
-    log("(60 s of wind each; 39 = the shipped tall building with its 25 blocks, the others "
-        "generated with 2 devices in every story)")
-
-    # scaling against duration
-    durations = [60.0, 300.0] if args.quick else [60.0, 150.0, 300.0]
-    scal_t = []
-    log("")
-    log(f"{'duration [s]':>12} {'steps':>7} {'engine [s]':>10}")
-    for T in durations:
-        med, _, _, rt = time_engine(st, exc, T, 1)
-        scal_t.append({"duration_s": T, "steps": rt.time.size - 1, "wall_s": med})
-        log(f"{T:>12.0f} {rt.time.size - 1:>7} {med:>10.2f}")
-    scal_t.append({"duration_s": FULL, "steps": steps, "wall_s": eng_med})
-    log(f"{FULL:>12.0f} {steps:>7} {eng_med:>10.2f}")
-
+    cases = {c: run_case(c, args, log) for c in ("short_elcentro", "tall_wind")}
     out = {
-        "case": "tall building, 600 s Boston wind (seed 0), passive-on, shipped layout",
-        "steps": steps,
-        "dt_s": h,
-        "engine_wall_s": eng_med,
-        "engine_walls_s": eng_walls,
-        "engine_first_run_s": eng_warm,
-        "floor_wall_s": fl_med,
-        "floor_method": f"CasADi mapaccum of x[k+1] = Phi x[k] + Gamma u[k], {fl_how}",
-        "solve_ivp": ivp,
-        "solve_ivp_note": (
-            f"rtol 1e-6, atol 1e-9; timed on the first {args.window:g} s and scaled linearly "
-            "to 600 s"
-        ),
-        "speedup_vs_solve_ivp": speedup,
-        "speedup_reference_method": best,
-        "ratio_to_floor": ratio,
-        "scaling_stories": scal_n,
-        "scaling_duration": scal_t,
+        "speedup_vs_opensees": {c: v["speedup_vs_opensees"] for c, v in cases.items()},
+        "speedup_vs_opensees_cold": {c: v["speedup_vs_opensees_cold"] for c, v in cases.items()},
+        "ratio_to_floor": {c: v["ratio_to_floor"] for c, v in cases.items()},
+        "accuracy_vs_opensees": {c: v["accuracy_vs_opensees"] for c, v in cases.items()},
+        "engine_run_s": {c: v["engine"]["run_s"] for c, v in cases.items()},
+        "engine_compile_s": {c: v["engine"]["build_and_compile_s"] for c, v in cases.items()},
+        "opensees_run_s": {c: v["opensees"]["wall_s"] for c, v in cases.items()},
+        "dt_s": {c: {"engine": v["engine"]["dt_s"], "opensees": v["opensees"]["dt_s"]}
+                 for c, v in cases.items()},
+        "accuracy_target": TOL,
+        "quick": bool(args.quick),
+        "repeat": args.repeat,
+        "cases": cases,
     }
     if args.json:
         print(json.dumps(out))
