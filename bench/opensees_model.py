@@ -250,13 +250,13 @@ def build_model(structure: Structure, actuation=None, *, devices: bool = True,
     ops.rayleigh(a0, a1, 0.0, 0.0)
     t = np.asarray(time, dtype=float)
     if ground_accel is not None:
-        ops.timeSeries("Path", 1, "-time", *t.tolist(), "-values",
+        ops.timeSeries("Path", 1, *_path_time(t), "-values",
                        *np.asarray(ground_accel, float).tolist())
         ops.pattern("UniformExcitation", 1, 1, "-accel", 1)
     if floor_forces is not None:
         F = np.asarray(floor_forces, dtype=float)
         for i in range(1, n + 1):
-            ops.timeSeries("Path", 100 + i, "-time", *t.tolist(), "-values", *F[:, i - 1].tolist())
+            ops.timeSeries("Path", 100 + i, *_path_time(t), "-values", *F[:, i - 1].tolist())
             ops.pattern("Plain", 100 + i, 100 + i)
             ops.load(i, 1.0)
 
@@ -314,6 +314,14 @@ def run(structure: Structure, h: float, duration: float, *, actuation=None,
     drift = X @ structure.drift_matrix.T
     time_ = np.arange(K + 1) * h
     return OpenSeesRun(time_, X, drift, t1 - t0, t2 - t1, t3 - t2)
+
+
+def _path_time(t: np.ndarray) -> list:
+    """Path series time arguments: ``-dt`` when uniform from 0, else ``-time``."""
+    dt = float(t[1] - t[0]) if t.size > 1 else 1.0
+    if t[0] == 0 and np.allclose(np.diff(t), dt, rtol=1e-9, atol=0):
+        return ["-dt", dt]
+    return ["-time", *t.tolist()]
 
 
 def _now() -> float:
