@@ -70,7 +70,10 @@ Procedure, per case
    (``reference_self_check``).
 3. *Step choice*: for each tool, steps ``20 ms / 2^k`` (k = 0, 1, ...) until
    the worst relative difference of the peak drift per story against the
-   reference is <= 0.5%; the first (largest) such step is used.
+   reference is <= 0.5%; the first (largest) such step is used. 20 ms, the
+   El Centro sample interval, is the coarsest step tried for both tools: when
+   a tool already passes at 20 ms (the engine did, in both cases, in the run
+   of 2026-12-15) its step is capped there, not set by accuracy.
 4. *Timing*, all in this process at the chosen steps: OpenSees = model build
    + ``analyze`` + reading the recorder file, median of ``--repeat`` runs;
    engine = ``Engine.run`` after a warm-up (median of ``--repeat``); the
