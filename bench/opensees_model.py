@@ -42,7 +42,7 @@ from __future__ import annotations
 
 import os
 import tempfile
-import time
+import time as _time
 from dataclasses import dataclass
 
 import casadi as ca
@@ -220,6 +220,11 @@ def build_model(structure: Structure, actuation=None, *, devices: bool = True,
     M = np.asarray(b.M, dtype=float)
     if np.count_nonzero(M - np.diag(np.diag(M))):
         raise InputError(f"building {b.name!r}: the OpenSees peer needs a lumped (diagonal) M")
+    k = np.asarray(b.stiffnesses, dtype=float)
+    K = np.diag(k + np.append(k[1:], 0.0)) - np.diag(k[1:], 1) - np.diag(k[1:], -1)
+    if not np.allclose(K, b.K, rtol=1e-12, atol=1e-12 * float(np.abs(b.K).max())):
+        raise InputError(f"building {b.name!r}: K is not a shear-building stiffness; the "
+                         "OpenSees peer models story springs only")
     a0, a1 = rayleigh_coefficients(b)
     ops.wipe()
     ops.model("basic", "-ndm", 1, "-ndf", 1)
@@ -228,9 +233,11 @@ def build_model(structure: Structure, actuation=None, *, devices: bool = True,
     for i in range(1, n + 1):
         ops.node(i, 0.0)
         ops.mass(i, float(M[i - 1, i - 1]))
-    for i, k in enumerate(np.asarray(b.stiffnesses, dtype=float), start=1):
-        ops.uniaxialMaterial("Elastic", i, float(k))
+    for i, ki in enumerate(k, start=1):
+        ops.uniaxialMaterial("Elastic", i, float(ki))
         ops.element("zeroLength", i, i - 1, i, "-mat", i, "-dir", 1, "-doRayleigh", 1)
+    if devices and any(k == "viscous" for k in structure.kinds):
+        raise InputError("viscous device blocks are not modelled in the OpenSees peer")
     if devices and structure.n_nonlinear:
         umax = structure.actuation_max
         u = umax if actuation is None else np.broadcast_to(np.asarray(actuation, float),
@@ -245,8 +252,6 @@ def build_model(structure: Structure, actuation=None, *, devices: bool = True,
                                  bw["deltaEta"], bw_tol, 100)
             # zeroLength without -doRayleigh: no Rayleigh damping on the device
             ops.element("zeroLength", tag, pl.story - 1, pl.story, "-mat", tag, "-dir", 1)
-    elif structure.n_nonlinear == 0 and any(k == "viscous" for k in structure.kinds):
-        raise InputError("viscous device blocks are not modelled in the OpenSees peer")
     ops.rayleigh(a0, a1, 0.0, 0.0)
     t = np.asarray(time, dtype=float)
     if ground_accel is not None:
@@ -325,7 +330,7 @@ def _path_time(t: np.ndarray) -> list:
 
 
 def _now() -> float:
-    return time.perf_counter()
+    return _time.perf_counter()
 
 
 def _read_fast(path: str) -> np.ndarray:
