@@ -74,8 +74,7 @@ MALFORMED_EXPECTED: dict[str, list[str]] = {
     "comments_only.csv": ["no header line"],
     "header_only.csv": ["header only", "no data rows"],
     "binary.csv": ["binary file", "NUL byte", "UTF-8"],
-    "utf16.csv": ["UTF-16", "UTF-8"],
-    "not_utf8.csv": ["not UTF-8", "line 1", "0xfc"],
+    "not_utf8.csv": ["not text in a supported encoding", "line 1", "0xfc", "UTF-16 with BOM"],
     "bad_actuation_header.csv": ["line 2", "'# pressure_psi: high'", "number"],
     "actuation_header_unknown_unit.csv": ["line 1", "'pressure_bar'", "pressure_psi"],
     "actuation_conflict.csv": ["line 3", "'pressure_psi'", "disagrees", "(line 1, 300 psi)"],
@@ -135,6 +134,16 @@ def test_brfd_char_file_maps_friction_force_and_ignores_actuator_columns():
 
 
 # --------------------------------------------------------------------------- messy but valid
+
+
+def test_utf16_with_bom_reads_like_utf8():
+    # Excel's "Unicode text" export: UTF-16 LE with a byte-order mark
+    raw = (MESSY / "utf16_excel_unicode.csv").read_bytes()
+    assert raw.startswith(b"\xff\xfe")
+    test = read_lab_csv(MESSY / "utf16_excel_unicode.csv")
+    assert test.n == raw.decode("utf-16").count("\n") - 1
+    assert test.units == {"time": "s", "displacement": "m", "force": "N"}
+    assert test.displacement[1] == pytest.approx(1.253332e-03, rel=1e-12)
 
 
 def test_imperial_bom_crlf_file_converts_to_si():

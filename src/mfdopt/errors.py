@@ -19,3 +19,11 @@ class InputError(MfdoptError, ValueError):
 
 class SolverError(MfdoptError, RuntimeError):
     """A simulation diverged or a solver failed; the message names where and why."""
+
+
+class InputWarning(UserWarning):
+    """Odd but usable input (a record shorter than the run, a shifted time base).
+
+    Raised through :func:`warnings.warn`; the CLI prints it once as one line
+    ``mfdopt: warning: ...`` on stderr.
+    """

@@ -6,21 +6,24 @@ optionally preceded by ``# key: value`` comment lines. The schema is documented
 in ``data/SCHEMA.md``. Readers convert every quantity to SI with the factor
 tables of :mod:`mfdopt.units`; nothing downstream sees a file unit.
 
-Files from test machines are messy, so the reader tolerates a UTF-8 byte-order
-mark, CRLF line endings, spaces around names and cells, extra columns, blank
+Files from test machines are messy, so the reader tolerates UTF-8 with or
+without a byte-order mark and UTF-16 with one (:mod:`mfdopt.textio`), CRLF
+line endings, spaces around names and cells, extra columns, blank
 lines and comment lines. Everything else that is wrong raises
 :class:`mfdopt.errors.InputError` with one line naming the file, the line
 (1-based, counting header and comment lines, as a text editor shows it) or the
-column, and what to do about it.
+column, and what to do about it. Values beyond what the quantity can
+physically be (:data:`LIMITS`) are errors too; a time base that does not start
+near 0 s is shifted to 0 with a warning (:class:`mfdopt.errors.InputWarning`).
 """
 
 from __future__ import annotations
 
-import csv
 import math
 import os
 import re
 import tempfile
+import warnings
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,8 +31,9 @@ from pathlib import Path
 import numpy as np
 
 from mfdopt import units
-from mfdopt.errors import InputError
+from mfdopt.errors import InputError, InputWarning
 from mfdopt.simulate.reversals import find_reversals
+from mfdopt.textio import csv_rows, read_text
 
 __all__ = [
     "LabTest",
@@ -60,6 +64,35 @@ _SI_UNIT = {"pressure": "Pa", "tension": "N"}
 #: offset that should never count as a disagreement
 _ACTUATION_ATOL = {"pressure": units.PSI, "tension": units.LBF}  # [Pa], [N]
 _ACTUATION_RTOL = 0.05
+
+#: largest magnitude a lab-test quantity may have, in SI, with its unit. These
+#: are physical bounds, not typical values: a cell beyond them is a damaged file
+#: or a wrong unit, and would only overflow downstream (a 1e308 m stroke makes
+#: every metric inf).
+#:
+#: * displacement 10 m: the longest-stroke device test rigs move about +-1 m;
+#: * velocity 100 m/s: servo-hydraulic actuators reach a few m/s;
+#: * force 1e8 N (100 MN): the largest damper and bearing test machines apply
+#:   some tens of MN;
+#: * pressure 1e9 Pa (1 GPa): industrial hydraulics stop near 70 MPa;
+#: * tension 1e8 N: as force;
+#: * time 1e7 s (about 116 days): a test is minutes to hours long.
+LIMITS: dict[str, tuple[float, str]] = {
+    "displacement": (10.0, "m"),
+    "velocity": (100.0, "m/s"),
+    "force": (1e8, "N"),
+    "pressure": (1e9, "Pa"),
+    "tension": (1e8, "N"),
+    "time": (1e7, "s"),
+}
+#: smallest median sampling step [s]: 1 us (1 MHz); lab data loggers sample at
+#: 1 kHz to 100 kHz, a smaller step is a wrong time unit
+MIN_STEP = 1e-6
+#: longest test [s]: one day
+MAX_DURATION = 86400.0
+#: a test whose first sample is further than this from 0 s [s] is shifted to
+#: start at 0 with a warning (logger clocks that count from power-on)
+MAX_TIME_ORIGIN = 1.0
 
 # strict decimal numbers only: no nan/inf words, no underscores, no non-ASCII digits
 _NUM = r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?"
@@ -198,37 +231,7 @@ def _classify(name: str, where: str, path: str) -> tuple[str, str, float] | None
 
 
 def _decode(path: str) -> str:
-    try:
-        raw = Path(path).read_bytes()
-    except FileNotFoundError:
-        raise InputError(f"{path}: file not found; check the path") from None
-    except IsADirectoryError:
-        raise InputError(f"{path}: is a directory, not a CSV file; give the file path") from None
-    except OSError as exc:
-        msg = f"{path}: cannot read the file ({exc.strerror}); check the path and permissions"
-        raise InputError(msg) from None
-    if not raw.strip():
-        raise InputError(f"{path}: file is empty; export the test data again")
-    if raw.startswith((b"\xff\xfe", b"\xfe\xff")):
-        raise InputError(
-            f"{path}: UTF-16 text (byte-order mark at byte 0); save the file as UTF-8 "
-            "comma-separated text"
-        )
-    nul = raw.find(b"\x00")
-    if nul >= 0:
-        line = raw.count(b"\n", 0, nul) + 1
-        raise InputError(
-            f"{path}: binary file (NUL byte at line {line}, byte {nul}); "
-            "export the data as a UTF-8 comma-separated text file"
-        )
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        line = raw.count(b"\n", 0, exc.start) + 1
-        raise InputError(
-            f"{path}: not UTF-8 text (byte 0x{raw[exc.start]:02x} at line {line}, "
-            f"byte {exc.start}); export the data as a UTF-8 comma-separated text file"
-        ) from None
+    text = read_text(path, "CSV file")
     if not text.strip():
         raise InputError(f"{path}: file is empty; export the test data again")
     return text
@@ -256,6 +259,12 @@ def _header_constant(
     si = float(value) * factor
     if not math.isfinite(si):
         raise InputError(f"{path}: line {lineno}: header '# {key}' overflows; check the value")
+    if si > LIMITS[quantity][0]:
+        limit, si_unit = LIMITS[quantity]
+        raise InputError(
+            f"{path}: line {lineno}: header '# {key}: {value}' is beyond the {limit:g} "
+            f"{si_unit} a lab test's {quantity} can be; check the value and the unit"
+        )
     if si < 0:
         raise InputError(
             f"{path}: line {lineno}: header '# {key}: {value}' is negative; "
@@ -343,7 +352,8 @@ def read_lab_csv(path, *, min_samples: int = 20, max_gap_factor: float = 1.5) ->
             continue
         if header is None:
             # names quoted after a space keep their quotes in the csv module; drop them
-            header = [c.strip().strip('"').strip() for c in next(csv.reader([line]))]
+            cells = next(csv_rows([line], path, [i]))
+            header = [c.strip().strip('"').strip() for c in cells]
             header_line = i
         elif stripped[0] == "," and not stripped.replace(",", "").strip():
             continue  # ",,,," lines that spreadsheets leave at the end
@@ -412,7 +422,7 @@ def read_lab_csv(path, *, min_samples: int = 20, max_gap_factor: float = 1.5) ->
     rows = []
     linenos = []
     ncol = len(header)
-    for lineno, fields in zip(data_lineno, csv.reader(data_text), strict=True):
+    for lineno, fields in zip(data_lineno, csv_rows(data_text, path, data_lineno), strict=True):
         if len(fields) != ncol and (
             len(fields) < ncol or any(f.strip() for f in fields[ncol:])
         ):
@@ -441,12 +451,24 @@ def read_lab_csv(path, *, min_samples: int = 20, max_gap_factor: float = 1.5) ->
             arr = np.array(cells, dtype=float)
             inf = np.flatnonzero(~np.isfinite(arr))
             bad = int(inf[0]) if inf.size else None
+        problem = None if bad is None else _cell_problem(cells[bad])
+        if bad is None:
+            with np.errstate(over="ignore"):
+                si = arr * factor
+            limit, unit = LIMITS[quantity]
+            out = np.flatnonzero(~(np.abs(si) <= limit))
+            if out.size:
+                bad = int(out[0])
+                problem = (
+                    f"{cells[bad]} {columns[quantity][2]} is beyond the {limit:g} {unit} a lab "
+                    f"test's {quantity} can be; check the value and the column unit"
+                )
         if bad is not None:
-            cand = (bad, j, name, _cell_problem(cells[bad]))
+            cand = (bad, j, name, problem)
             if first_bad is None or cand[:2] < first_bad[:2]:
                 first_bad = cand
             continue
-        values[quantity] = arr * factor
+        values[quantity] = si
     if first_bad is not None:
         k, _, name, problem = first_bad
         raise InputError(f"{path}: line {linenos[k]}, column {name!r}: {problem}")
@@ -475,6 +497,16 @@ def read_lab_csv(path, *, min_samples: int = 20, max_gap_factor: float = 1.5) ->
             f"{linenos[k - 1]}); sort the rows by time and remove repeated samples"
         )
     med = float(np.median(step))
+    if med < MIN_STEP:
+        raise InputError(
+            f"{path}: column {tname!r}: median time step {med:.3g} s is below {MIN_STEP:g} s "
+            f"(a sampling rate above {1 / MIN_STEP:g} Hz); check the time unit"
+        )
+    if t[-1] - t[0] > MAX_DURATION:
+        raise InputError(
+            f"{path}: column {tname!r}: the test lasts {t[-1] - t[0]:.4g} s, more than "
+            f"{MAX_DURATION:g} s; check the time unit or split the file"
+        )
     gaps = np.flatnonzero(step > max_gap_factor * med)
     if gaps.size:
         k = int(gaps[0]) + 1
@@ -483,6 +515,14 @@ def read_lab_csv(path, *, min_samples: int = 20, max_gap_factor: float = 1.5) ->
             f"to {t[k]:.6g} s (step {step[k - 1]:.3g} s, median {med:.3g} s, "
             f"limit x{max_gap_factor:g}); resample to a uniform step or split the file here"
         )
+
+    if abs(t[0]) > MAX_TIME_ORIGIN:
+        warnings.warn(
+            f"{path}: time starts at {t[0]:.6g} s, not near 0; shifted to start at 0 s",
+            InputWarning,
+            stacklevel=2,
+        )
+        t = t - t[0]
 
     # ---- actuation
     kind = next(iter(kinds)) if kinds else None

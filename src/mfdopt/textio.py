@@ -1,0 +1,193 @@
+"""Reading text input files: one decoder and one CSV splitter for every reader.
+
+Every mfdopt reader (lab tests, buildings, matrices, layouts, ground-motion
+records) takes its text through :func:`read_text`, so all of them accept the
+same encodings and fail the same way:
+
+* UTF-8, with or without a byte-order mark (Excel's "CSV UTF-8" writes one);
+* UTF-16 with a byte-order mark, little or big endian (Excel's "Unicode
+  text" writes UTF-16 LE with a BOM).
+
+Anything else (Latin-1 text, random bytes, a zip file, UTF-16 without a BOM)
+is one :class:`mfdopt.errors.InputError` line saying the file is not text in
+a supported encoding, with the line and byte where decoding failed.
+
+:func:`csv_rows` splits lines with the :mod:`csv` module and turns its
+field-size error (a cell longer than :data:`MAX_FIELD` characters) into one
+line naming the file and line.
+"""
+
+from __future__ import annotations
+
+import codecs
+import csv
+import os
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+
+from mfdopt.errors import InputError
+
+__all__ = ["ENCODINGS_HELP", "MAX_BYTES", "MAX_FIELD", "csv_rows", "decode", "read_text"]
+
+#: what a user is told the readers accept
+ENCODINGS_HELP = "UTF-8 (with or without BOM) or UTF-16 with BOM"
+
+#: largest input file [bytes]: 1 GiB. A lab test at 1024 Hz for an hour with
+#: six columns of 20 characters is ~0.5 GB; anything bigger is not one of ours
+#: and would only exhaust memory.
+MAX_BYTES = 1 << 30
+
+#: longest CSV cell [characters], the csv module's default limit (131072). No
+#: number or column name is that long; a longer cell is a damaged file.
+MAX_FIELD = csv.field_size_limit()
+
+_BOMS = (
+    (codecs.BOM_UTF8, "utf-8-sig", "UTF-8"),
+    (codecs.BOM_UTF16_LE, "utf-16", "UTF-16"),
+    (codecs.BOM_UTF16_BE, "utf-16", "UTF-16"),
+)
+
+
+def _line_of(raw: bytes, pos: int, width: int = 1) -> int:
+    newline = "\n".encode("utf-16-le") if width == 2 else b"\n"
+    return raw.count(newline, 0, pos) + 1
+
+
+def decode(raw: bytes, where: str) -> str:
+    """Text of a file's bytes in a supported encoding.
+
+    Parameters
+    ----------
+    raw : bytes
+        The file's content.
+    where : str
+        Name of the file, first word of the error message.
+
+    Returns
+    -------
+    str
+        The text, without the byte-order mark.
+
+    Raises
+    ------
+    InputError
+        The bytes are not UTF-8 or BOM-marked UTF-16 text, or hold a NUL
+        character (a binary file).
+    """
+    enc, label = "utf-8", "UTF-8"
+    for bom, codec, name in _BOMS:
+        if raw.startswith(bom):
+            enc, label = codec, name
+            break
+    nul = raw.find(b"\x00") if label != "UTF-16" else -1
+    if nul >= 0:
+        raise InputError(
+            f"{where}: binary file, not text (NUL byte at line {_line_of(raw, nul)}, byte "
+            f"{nul}); save it as {ENCODINGS_HELP} text"
+        )
+    try:
+        text = raw.decode(enc)
+    except UnicodeDecodeError as exc:
+        width = 2 if label == "UTF-16" else 1
+        line = _line_of(raw, exc.start, width)
+        raise InputError(
+            f"{where}: not text in a supported encoding ({label} decoding fails at line "
+            f"{line}, byte {exc.start}: 0x{raw[exc.start]:02x}); save it as {ENCODINGS_HELP}"
+        ) from None
+    if text.startswith("\ufeff"):  # the utf-16 codec leaves no BOM; utf-8 without sig might
+        text = text[1:]
+    nul = text.find("\x00")
+    if nul >= 0:
+        line = text.count("\n", 0, nul) + 1
+        raise InputError(
+            f"{where}: binary file, not text (NUL character at line {line}); "
+            f"save it as {ENCODINGS_HELP} text"
+        )
+    return text
+
+
+def read_text(path: str | os.PathLike, what: str = "file") -> str:
+    """Read a text file in a supported encoding (see the module docstring).
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file.
+    what : str
+        What the file is, for the messages ("CSV file", "TOML file", ...).
+
+    Returns
+    -------
+    str
+        The decoded text (BOM removed; line endings untouched).
+
+    Raises
+    ------
+    InputError
+        Missing or unreadable file, a directory, a file over :data:`MAX_BYTES`,
+        or bytes that are not text in a supported encoding.
+    """
+    where = os.fspath(path)
+    p = Path(where)
+    try:
+        size = p.stat().st_size
+        if p.is_dir():
+            raise IsADirectoryError
+        if size > MAX_BYTES:
+            raise InputError(
+                f"{where}: {size / 2**20:.0f} MiB is larger than the {MAX_BYTES >> 20} MiB "
+                f"an input {what} may have; split or decimate it"
+            )
+        raw = p.read_bytes()
+    except FileNotFoundError:
+        raise InputError(f"{where}: file not found; check the path") from None
+    except IsADirectoryError:
+        raise InputError(f"{where}: is a directory, not a {what}; give the file path") from None
+    except OSError as exc:
+        raise InputError(
+            f"{where}: cannot read the {what} ({exc.strerror}); check the path and permissions"
+        ) from None
+    return decode(raw, where)
+
+
+def csv_rows(
+    lines: Iterable[str], where: str, linenos: Iterable[int] | None = None
+) -> Iterator[list[str]]:
+    """Split comma-separated lines into cells with the :mod:`csv` module.
+
+    Parameters
+    ----------
+    lines : iterable of str
+        One record a line (no embedded newlines).
+    where : str
+        File name for the messages.
+    linenos : iterable of int, optional
+        1-based line number of each line in the file (default 1, 2, ...).
+
+    Yields
+    ------
+    list of str
+        The cells of each line.
+
+    Raises
+    ------
+    InputError
+        A cell longer than :data:`MAX_FIELD` characters, or a line the csv
+        module cannot split.
+    """
+    numbers = iter(linenos) if linenos is not None else None
+    for k, line in enumerate(lines, start=1):
+        lineno = next(numbers, k) if numbers is not None else k
+        try:
+            # one reader per line: an unclosed quote must not swallow the following lines
+            yield next(csv.reader([line]), [])
+        except csv.Error as exc:
+            if "field larger than field limit" in str(exc):
+                raise InputError(
+                    f"{where}: line {lineno}: a cell is longer than {MAX_FIELD} characters; "
+                    "the file is damaged (no number or name is that long)"
+                ) from None
+            raise InputError(
+                f"{where}: line {lineno}: cannot split the line into cells ({exc}); "
+                "fix the quoting"
+            ) from None
