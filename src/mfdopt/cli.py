@@ -3,15 +3,22 @@
 Each sub-command is a thin wrapper: it parses arguments, calls library
 functions, prints and writes results. Errors that a user can fix
 (:class:`mfdopt.errors.MfdoptError`) end the program with exit code 2 and a
-one-line message, never a traceback.
+one-line message, never a traceback. Warnings raised with :func:`warnings.warn`
+(e.g. :class:`mfdopt.errors.InputWarning`) are printed once each, as one line
+``mfdopt: warning: ...`` on stderr; numpy's RuntimeWarnings are held back and
+printed only if the command succeeds (before an error they are noise from the
+bad value the error names). ``--json`` output goes through
+:func:`mfdopt.jsonout.dumps`, so it is always valid JSON.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
+import warnings
 from collections.abc import Sequence
+
+from mfdopt import jsonout
 
 
 def _cmd_data_check(args: argparse.Namespace) -> int:
@@ -19,7 +26,7 @@ def _cmd_data_check(args: argparse.Namespace) -> int:
 
     summaries = check_files(args.files)
     if args.json:
-        print(json.dumps({"files": summaries}, indent=2))
+        print(jsonout.dumps({"files": summaries}, indent=2))
     else:
         for s in summaries:
             print(format_summary(s))
@@ -58,14 +65,33 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     parser = build_parser()
     args = parser.parse_args(argv)
-    try:
-        return int(args.func(args) or 0)
-    except MfdoptError as exc:
-        print(f"mfdopt: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("mfdopt: interrupted; no partial output was written", file=sys.stderr)
-        return 130
+    shown: set[str] = set()
+    held: list[str] = []
+
+    def show(message, category, filename, lineno, file=None, line=None) -> None:
+        text = " ".join(str(message).split())  # one line, whatever the message holds
+        if text in shown:
+            return
+        shown.add(text)
+        if issubclass(category, RuntimeWarning):
+            held.append(text)
+        else:
+            print(f"mfdopt: warning: {text}", file=sys.stderr, flush=True)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("default")
+        warnings.showwarning = show
+        try:
+            code = int(args.func(args) or 0)
+        except MfdoptError as exc:
+            print(f"mfdopt: error: {' '.join(str(exc).split())}", file=sys.stderr)
+            return 2
+        except KeyboardInterrupt:
+            print("mfdopt: interrupted; no partial output was written", file=sys.stderr)
+            return 130
+    for text in held:
+        print(f"mfdopt: warning: {text}", file=sys.stderr)
+    return code
 
 
 if __name__ == "__main__":

@@ -70,7 +70,7 @@ def plain(obj: Any, path: str = "") -> Any:
     raise TypeError(f"{path or 'value'}: {type(obj).__name__} is not JSON data")
 
 
-def require_finite(obj: Any, where: str) -> None:
+def require_finite(obj: Any, where: str) -> Any:
     """Raise if any number in ``obj`` is NaN or infinite.
 
     For text printers of metrics (``simulate-test``, ``predict``): call it on
@@ -84,6 +84,11 @@ def require_finite(obj: Any, where: str) -> None:
     where : str
         The input the numbers came from (a test file), first word of the message.
 
+    Returns
+    -------
+    any
+        ``obj`` itself, unchanged.
+
     Raises
     ------
     SolverError
@@ -93,6 +98,7 @@ def require_finite(obj: Any, where: str) -> None:
         plain(obj)
     except SolverError as exc:
         raise SolverError(f"{where}: {exc}") from None
+    return obj
 
 
 def dumps(obj: Any, **kwargs: Any) -> str:

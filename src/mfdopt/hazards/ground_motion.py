@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import os
 import re
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,8 +33,9 @@ from numpy.typing import ArrayLike
 from scipy.fft import irfft, next_fast_len, rfft, rfftfreq
 from scipy.interpolate import CubicSpline
 
-from mfdopt.errors import InputError
+from mfdopt.errors import InputError, InputWarning
 from mfdopt.paths import data_dir
+from mfdopt.textio import read_text
 from mfdopt.units import ACCELERATION, G0, TIME
 
 #: names of the records shipped in ``data/ground_motions/`` (see its README)
@@ -46,6 +48,27 @@ SHIPPED = (
 
 #: fewest samples a record may have
 MIN_POINTS = 10
+
+#: most samples a record may have: 1e7 (80 MB of floats; a 1 h record at
+#: 1 kHz is 3.6e6). The AT2 NPTS header is checked against it before reading.
+MAX_POINTS = 10_000_000
+
+#: largest |ground acceleration| [m/s^2] a record may hold: 100 m/s^2 (about
+#: 10 g). The largest recorded peak ground accelerations are about 4 g
+#: (2008 Iwate-Miyagi, 4.36 g; Aoi et al. 2008, GRL 35, L16304); a bigger
+#: value is a wrong unit (cm/s^2 read as m/s^2) or a damaged file.
+MAX_ACCEL = 100.0
+
+#: range of the record time step [s]. Strong-motion records are sampled at
+#: 50-1000 Hz (dt 0.001-0.02 s). Below 1e-5 s (100 kHz) the step is a wrong
+#: time unit, and the engine would sub-step the load for every sample; above
+#: 1 s no structural mode is resolved at all.
+DT_RANGE = (1e-5, 1.0)
+
+#: a record step above this [s] is accepted with a warning: 0.05 s (20 Hz)
+#: resolves ground motion only up to its 10 Hz Nyquist frequency, below the
+#: 25 Hz that strong-motion processing keeps and coarser than the engine step
+COARSE_DT = 0.05
 
 #: relative tolerance on the spacing of a time column
 _DT_RTOL = 1e-2
@@ -117,6 +140,22 @@ def _unit_factor(unit: str, where: str) -> float:
     return ACCELERATION[unit]
 
 
+def _check_accel(accel: np.ndarray, where: str, line_of) -> None:
+    """Reject accelerations beyond :data:`MAX_ACCEL` or an all-zero record."""
+    out = np.flatnonzero(~(np.abs(accel) <= MAX_ACCEL))
+    if out.size:
+        k = int(out[0])
+        raise InputError(
+            f"{where}, {line_of(k)}: ground acceleration {accel[k]:.6g} m/s^2 is beyond "
+            f"{MAX_ACCEL:g} m/s^2 (about 10 g), more than any record holds; check the unit"
+        )
+    if not np.any(accel):
+        raise InputError(
+            f"{where}: every acceleration is zero; the record would not move the building, "
+            "check the file and the acceleration column"
+        )
+
+
 def _finish(
     name: str, accel: np.ndarray, dt: float, t0: float, source: str, where: str
 ) -> GroundMotion:
@@ -126,8 +165,50 @@ def _finish(
         )
     if not (np.isfinite(dt) and dt > 0):
         raise InputError(f"{where}: time step dt={dt!r} must be positive; pass --dt in s")
+    if not DT_RANGE[0] <= dt <= DT_RANGE[1]:
+        raise InputError(
+            f"{where}: time step {dt:.6g} s is outside {DT_RANGE[0]:g}..{DT_RANGE[1]:g} s, the "
+            "range of strong-motion records; check the time unit (time_ms?) or --dt"
+        )
+    if dt > COARSE_DT:
+        warnings.warn(
+            f"{where}: time step {dt:.6g} s is coarse (> {COARSE_DT:g} s): the record holds "
+            f"no ground motion above {0.5 / dt:.3g} Hz; the engine interpolates between samples",
+            InputWarning,
+            stacklevel=3,
+        )
     time = t0 + np.arange(accel.size) * dt
     return GroundMotion(name=name, time=time, accel=accel, dt=float(dt), source=source)
+
+
+def warn_if_shorter(record: GroundMotion, duration: float) -> bool:
+    """Warn if a run is longer than its record.
+
+    Parameters
+    ----------
+    record : GroundMotion
+        The record.
+    duration : float [s]
+        Requested length of the run.
+
+    Returns
+    -------
+    bool
+        True if a warning was issued (:class:`mfdopt.errors.InputWarning`):
+        after the record ends the engine applies zero ground acceleration,
+        so the rest of the run is free vibration.
+    """
+    length = record.duration
+    if duration > length + 0.5 * record.dt:
+        warnings.warn(
+            f"{record.source.split(';')[0]}: the record lasts {length:.4g} s but the run "
+            f"{duration:.4g} s; zero ground acceleration is assumed after its end "
+            "(free vibration)",
+            InputWarning,
+            stacklevel=2,
+        )
+        return True
+    return False
 
 
 def _read_at2(lines: list[str], path: Path, dt: float | None, units: str | None) -> GroundMotion:
@@ -139,6 +220,11 @@ def _read_at2(lines: list[str], path: Path, dt: float | None, units: str | None)
             f"{where}, line 4: AT2 header without NPTS and DT; expected 'NPTS= 5000, DT= .0050 SEC'"
         )
     npts = int(m.group(1))
+    if npts > MAX_POINTS:
+        raise InputError(
+            f"{where}, line 4: NPTS={npts} is more than the {MAX_POINTS} samples a record may "
+            "have; check the header"
+        )
     file_dt = float(m.group(2).replace("D", "E").replace("d", "e"))
     if dt is not None and abs(dt - file_dt) > 1e-9 * max(1.0, file_dt):
         raise InputError(f"{where}: dt={dt} conflicts with the header's DT={file_dt}; drop --dt")
@@ -158,7 +244,10 @@ def _read_at2(lines: list[str], path: Path, dt: float | None, units: str | None)
     if bad.size:
         raise InputError(f"{where}: value {bad[0] + 1} is not finite (NaN/inf); fix the file")
     factor = _unit_factor(units or "g", where)
-    return _finish(path.stem, a * factor, file_dt, 0.0, f"{where} (PEER AT2)", where)
+    with np.errstate(over="ignore"):
+        accel = a * factor
+    _check_accel(accel, where, lambda k: f"value {k + 1}")
+    return _finish(path.stem, accel, file_dt, 0.0, f"{where} (PEER AT2)", where)
 
 
 def _split(line: str) -> list[str]:
@@ -169,30 +258,52 @@ def _split(line: str) -> list[str]:
     return line.split()
 
 
-def _parse_header(names: list[str], where: str) -> tuple[float | None, str | None]:
-    """Time factor (None for one column) and acceleration unit from a header."""
+_TIME_NAME = re.compile(r"(?:t|time)_(\w+)")
+_ACCEL_NAME = re.compile(r"(?:a|acc|accel|acceleration)_(\w+)")
+
+
+def _parse_header(names: list[str], where: str) -> tuple[int | None, float | None, int, str]:
+    """Columns of a header: time index and factor (None: no time column), accel index, unit.
+
+    Columns named neither ``time_*`` nor ``accel_*`` (a velocity, a channel
+    label) are ignored.
+    """
     low = [n.strip().lower() for n in names]
-    if len(low) not in (1, 2):
+    times = [j for j, n in enumerate(low) if _TIME_NAME.fullmatch(n)]
+    accels = [j for j, n in enumerate(low) if _ACCEL_NAME.fullmatch(n)]
+    if len(times) > 1 or len(accels) > 1:
+        many = [names[j] for j in (times if len(times) > 1 else accels)]
         raise InputError(
-            f"{where}, line 1: {len(low)} columns; expected 'time_s,accel_<unit>' or 'accel_<unit>'"
+            f"{where}, line 1: columns {', '.join(repr(c) for c in many)} are the same "
+            "quantity; keep one time and one acceleration column"
         )
-    time_factor = None
-    if len(low) == 2:
-        m = re.fullmatch(r"(?:t|time)_(\w+)", low[0])
-        if m is None or m.group(1) not in TIME:
+    if not accels:
+        if len(low) == 2 and not times:
             raise InputError(
                 f"{where}, line 1: time column {names[0]!r} not understood; name it time_s"
             )
-        time_factor = TIME[m.group(1)]
-    m = re.fullmatch(r"(?:a|acc|accel|acceleration)_(\w+)", low[-1])
-    if m is None:
+        shown = names[-1] if len(names[-1]) <= 40 else names[-1][:37] + "..."
         raise InputError(
-            f"{where}, line 1: acceleration column {names[-1]!r} not understood; "
+            f"{where}, line 1: no acceleration column (last column {shown!r}); "
             f"name it accel_<unit> with unit one of {_UNITS_HELP}"
         )
-    unit = m.group(1)
+    ja = accels[0]
+    unit = _ACCEL_NAME.fullmatch(low[ja]).group(1)  # type: ignore[union-attr]
     _unit_factor(unit, f"{where}, line 1")
-    return time_factor, unit
+    if not times:
+        if len(low) == 2:
+            raise InputError(
+                f"{where}, line 1: time column {names[1 - ja]!r} not understood; name it time_s"
+            )
+        return None, None, ja, unit
+    jt = times[0]
+    tu = _TIME_NAME.fullmatch(low[jt]).group(1)  # type: ignore[union-attr]
+    if tu not in TIME:
+        raise InputError(
+            f"{where}, line 1: time column {names[jt]!r} not understood; name it time_s "
+            f"(or time_ms)"
+        )
+    return jt, TIME[tu], ja, unit
 
 
 def read_record(
@@ -237,13 +348,14 @@ def read_record(
         raise InputError(f"{where}: --dt {dt!r} must be a positive time step in s")
     if units is not None:
         _unit_factor(units, where)
-    lines = p.read_text(encoding="utf-8", errors="replace").splitlines()
+    lines = read_text(p, "ground-motion file").splitlines()
     if len(lines) >= 4 and "NPTS" in lines[3].upper():
         gm = _read_at2(lines, p, dt, units)
         return gm if name is None else GroundMotion(name, gm.time, gm.accel, gm.dt, gm.source)
 
     header_unit: str | None = None
     time_factor: float | None = None
+    cols: tuple[int | None, int] | None = None  # (time index, accel index)
     ncol: int | None = None
     rows: list[list[float]] = []
     row_lines: list[int] = []
@@ -253,30 +365,43 @@ def read_record(
             continue
         tokens = _split(line)
         if ncol is None:
-            try:
-                [float(t) for t in tokens]
-            except ValueError:
-                time_factor, header_unit = _parse_header(tokens, where)
-                ncol = len(tokens)
-                continue
             ncol = len(tokens)
+            if not all(_NUMBER.fullmatch(t) for t in tokens):
+                jt, time_factor, ja, header_unit = _parse_header(tokens, where)
+                cols = (jt, ja)
+                continue
             if ncol not in (1, 2):
                 raise InputError(
-                    f"{where}, line {ln}: {ncol} columns; expected 1 (accel) or 2 (time, accel)"
+                    f"{where}, line {ln}: {ncol} columns and no header; expected 1 (accel) or "
+                    "2 (time, accel), or a header naming time_s and accel_<unit>"
                 )
+            cols = (0 if ncol == 2 else None, ncol - 1)
         if len(tokens) != ncol:
             raise InputError(f"{where}, line {ln}: {len(tokens)} values, expected {ncol}")
-        try:
-            rows.append([float(t) for t in tokens])
-        except ValueError:
-            raise InputError(f"{where}, line {ln}: not a number: {line[:40]!r}") from None
+        if len(rows) >= MAX_POINTS:
+            raise InputError(
+                f"{where}, line {ln}: more than {MAX_POINTS} samples; decimate the record"
+            )
+        assert cols is not None  # set with ncol
+        picked = [tokens[j] for j in cols if j is not None]
+        bad = next((t for t in picked if not _NUMBER.fullmatch(t)), None)
+        if bad is not None:
+            if bad.lower().lstrip("+-") in ("nan", "inf", "infinity"):
+                raise InputError(
+                    f"{where}, line {ln}: value is not finite (NaN/inf): {bad!r}; fix the line"
+                )
+            shown = bad if len(bad) <= 40 else bad[:37] + "..."
+            raise InputError(f"{where}, line {ln}: not a number: {shown!r}; fix the line")
+        rows.append([float(t.replace("D", "E").replace("d", "e")) for t in picked])
         row_lines.append(ln)
     if ncol is None or not rows:
         raise InputError(f"{where}: no data rows; is this a ground-motion file?")
     data = np.asarray(rows, dtype=float)
-    bad = np.flatnonzero(~np.all(np.isfinite(data), axis=1))
-    if bad.size:
-        raise InputError(f"{where}, line {row_lines[bad[0]]}: value is not finite (NaN/inf)")
+    bad_rows = np.flatnonzero(~np.all(np.isfinite(data), axis=1))
+    if bad_rows.size:
+        raise InputError(
+            f"{where}, line {row_lines[bad_rows[0]]}: value overflows to inf; check the number"
+        )
 
     if header_unit is not None:
         if units is not None and units != header_unit:
@@ -292,17 +417,22 @@ def read_record(
             f"{where}: no header names the acceleration unit; pass --units ({_UNITS_HELP})"
         )
     factor = _unit_factor(unit, where)
-    accel = data[:, -1] * factor
+    with np.errstate(over="ignore"):
+        accel = data[:, -1] * factor
     if data.shape[0] < MIN_POINTS:
         raise InputError(f"{where}: only {data.shape[0]} samples; a record needs {MIN_POINTS}")
+    _check_accel(accel, where, lambda k: f"line {row_lines[k]}")
 
-    if ncol == 1:
+    if cols[0] is None:
         if dt is None:
             raise InputError(f"{where}: one column and no time step; pass --dt (seconds)")
         return _finish(name or p.stem, accel, dt, 0.0, where, where)
 
     t = data[:, 0] * (time_factor if time_factor is not None else 1.0)
-    steps = np.diff(t)
+    with np.errstate(over="ignore", invalid="ignore"):
+        steps = np.diff(t)
+    if not np.all(np.isfinite(steps)):
+        raise InputError(f"{where}: time values overflow; check the time column")
     if np.any(steps <= 0):
         i = int(np.flatnonzero(steps <= 0)[0]) + 1
         raise InputError(f"{where}, line {row_lines[i]}: time does not increase; sort the rows")
@@ -317,6 +447,11 @@ def read_record(
     file_dt = (t[-1] - t[0]) / (t.size - 1)
     if dt is not None and abs(dt - file_dt) > _DT_RTOL * file_dt:
         raise InputError(f"{where}: --dt {dt} conflicts with the time column ({file_dt:.6g} s)")
+    if not abs(t[0]) <= 1e6:
+        raise InputError(
+            f"{where}, line {row_lines[0]}: time starts at {t[0]:.6g} s; a record's time "
+            "column should start near 0 s"
+        )
     return _finish(name or p.stem, accel, file_dt, float(t[0]), where, where)
 
 

@@ -37,6 +37,7 @@ import scipy.linalg
 from mfdopt.errors import InputError
 
 __all__ = [
+    "MAX_STORIES",
     "Damping",
     "GivenDamping",
     "ModalDamping",
@@ -56,6 +57,37 @@ __all__ = [
 #: relative tolerance of the symmetry check on user matrices; FE exports
 #: written with ~10 significant digits pass, genuinely unsymmetric ones fail.
 SYMMETRY_RTOL = 1e-8
+
+#: most stories (degrees of freedom) a building may have. The tallest buildings
+#: have about 160 stories, and a shear model refined to sub-stories stays in the
+#: hundreds; 2,000 keeps the dense n x n matrices the engine uses at 32 MB each
+#: and a model load at a few seconds (the modes of a shear building come from a
+#: tridiagonal solve, :func:`_eig`).
+MAX_STORIES = 2000
+
+# Physical ranges of story data [SI], checked by the readers
+# (:mod:`mfdopt.models.building_io`). A value outside is a wrong unit or a
+# damaged file, never a building, and would overflow the modal analysis.
+#: floor mass [kg]: a 1 kg laboratory model floor up to 1e9 kg (a 1e6 m^2 floor
+#: plate at 1 t/m^2, far beyond any real floor)
+MASS_RANGE = (1.0, 1e9)
+#: story stiffness [N/m]: a soft laboratory model story (1 N/m) up to 1e13 N/m,
+#: orders of magnitude stiffer than a core-wall story (~1e10 N/m)
+STIFFNESS_RANGE = (1.0, 1e13)
+#: relative stiffness profile [-] (only the ratio of stories matters)
+PROFILE_RANGE = (1e-6, 1e6)
+#: story height [m]: a 1 cm model story up to a 1 km story
+HEIGHT_RANGE = (0.01, 1000.0)
+#: fundamental period [s]: 1 ms (a rigid lab model) to 100 s (a period no
+#: building has; the tallest are near 10 s)
+PERIOD_RANGE = (1e-3, 100.0)
+#: largest magnitude of an entry of a user M [kg], K [N/m] and C [N s/m]; K
+#: entries are sums of two story stiffnesses
+MATRIX_LIMITS = {
+    "M": (MASS_RANGE[1], "kg"),
+    "K": (2.0 * STIFFNESS_RANGE[1], "N/m"),
+    "C": (1e12, "N s/m"),
+}
 
 
 # --------------------------------------------------------------------------
@@ -162,6 +194,9 @@ class ShearBuilding:
         Where the numbers come from (sources, or "[OURS] representative ...").
     description : str
         Free text.
+    source : str
+        File the building was read from (``""`` if built in memory); errors
+        downstream name it.
     """
 
     name: str
@@ -174,6 +209,7 @@ class ShearBuilding:
     damping: Damping
     provenance: str = ""
     description: str = ""
+    source: str = ""
 
     @property
     def n_stories(self) -> int:
@@ -237,9 +273,40 @@ class Modal:
     damping_ratios: np.ndarray
 
 
-def _eig(M: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Generalised eigenproblem ``K phi = omega^2 M phi``, roof component > 0."""
-    lam, phi = scipy.linalg.eigh(K, M)
+def _shear_form(M: np.ndarray, K: np.ndarray) -> bool:
+    """True if ``M`` is diagonal and ``K`` tridiagonal (a shear building)."""
+    n = M.shape[0]
+    if n < 3:
+        return False
+    if np.count_nonzero(M) != np.count_nonzero(np.diag(M)):
+        return False
+    return not np.any(np.triu(K, 2)) and not np.any(np.tril(K, -2))
+
+
+def _eig(
+    M: np.ndarray, K: np.ndarray, modes: int | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Generalised eigenproblem ``K phi = omega^2 M phi``, roof component > 0.
+
+    A shear building (diagonal ``M``, tridiagonal ``K``) is solved as the
+    symmetric tridiagonal problem of the mass-normalised stiffness
+    ``M^-1/2 K M^-1/2`` (:func:`scipy.linalg.eigh_tridiagonal`), which takes
+    O(n^2) instead of the O(n^3) of a dense solve; ``modes`` limits the solve
+    to the lowest modes. Other matrices use the dense generalised solver.
+    """
+    n = M.shape[0]
+    sub = None if modes is None or modes >= n else (0, int(modes) - 1)
+    if _shear_form(M, K):
+        r = 1.0 / np.sqrt(np.diag(M))
+        d = np.diag(K) * r * r
+        e = np.diag(K, 1) * r[:-1] * r[1:]
+        if sub is None:
+            lam, v = scipy.linalg.eigh_tridiagonal(d, e)
+        else:
+            lam, v = scipy.linalg.eigh_tridiagonal(d, e, select="i", select_range=sub)
+        phi = v * r[:, np.newaxis]
+    else:
+        lam, phi = scipy.linalg.eigh(K, M, subset_by_index=sub)
     # eigh returns M-orthonormal vectors; fix the sign so shapes are reproducible
     signs = np.where(phi[-1, :] < 0.0, -1.0, 1.0)
     phi = phi * signs
@@ -419,11 +486,13 @@ def damping_matrix(M: np.ndarray, K: np.ndarray, damping: Damping) -> np.ndarray
     """
     n = M.shape[0]
     _check_damping(damping, n, "damping")
-    omegas, phi = _eig(M, K)
     if isinstance(damping, RayleighDamping):
+        # only the two anchor modes are needed
+        omegas, _ = _eig(M, K, modes=max(damping.modes))
         a0, a1 = rayleigh_coefficients(omegas, damping.ratio, damping.modes)
         C = a0 * M + a1 * K
     else:
+        omegas, phi = _eig(M, K)
         zeta = np.broadcast_to(np.asarray(damping.ratios, dtype=float), (n,))
         MP = M @ phi
         C = MP @ np.diag(2.0 * zeta * omegas) @ MP.T
@@ -448,13 +517,21 @@ def _vector(
         raise InputError(f"{where}: {key} must be a list of numbers [{unit}]") from None
     if a.ndim != 1 or a.size == 0:
         raise InputError(f"{where}: {key} must be a non-empty 1-D list of numbers [{unit}]")
-    for i, v in enumerate(a, start=1):
+    for i, v in enumerate(a.tolist(), start=1):
         if not np.isfinite(v) or (positive and v <= 0.0):
             raise InputError(
-                f"{where}: story {i}: {key} = {v!r} is not a positive number; "
+                f"{where}: story {i}: {key} = {v!r} is not a positive finite number; "
                 f"give a value > 0 [{unit}]"
             )
     return a
+
+
+def _check_size(n: int, where: str) -> None:
+    if n > MAX_STORIES:
+        raise InputError(
+            f"{where}: {n} stories; at most {MAX_STORIES} are supported (MAX_STORIES: dense "
+            "n x n matrices in the engine); model fewer, taller stories"
+        )
 
 
 def _check_lengths(where: str, **arrays: np.ndarray) -> int:
@@ -511,6 +588,7 @@ def shear_building(
     k = _vector(stiffnesses, "stiffness_N_m", "N/m", where)
     h = _vector(story_heights, "height_m", "m", where)
     n = _check_lengths(where, masses=m, stiffnesses=k, heights=h)
+    _check_size(n, where)
     if damping is None:
         damping = RayleighDamping() if n > 1 else ModalDamping((0.02,))
     _check_damping(damping, n, where)
@@ -528,6 +606,7 @@ def shear_building(
         damping=damping,
         provenance=provenance,
         description=description,
+        source=source or "",
     )
 
 
@@ -626,6 +705,7 @@ def building_from_matrices(
     where = _where(name, source)
     Mm = _matrix(M, "M", "kg", where, None)
     n = Mm.shape[0]
+    _check_size(n, where)
     Km = _matrix(K, "K", "N/m", where, n)
     _check_definite(Mm, "M", "masses", where, semi=False)
     _check_definite(Km, "K", "stiffnesses", where, semi=False)
@@ -668,6 +748,7 @@ def building_from_matrices(
         damping=damping,
         provenance=provenance,
         description=description,
+        source=source or "",
     )
 
 
@@ -702,6 +783,8 @@ def scale_to_period(
     _check_lengths(where, masses=m, stiffnesses=p)
     if not (np.isfinite(target_T1) and target_T1 > 0.0):
         raise InputError(f"{where}: target_T1 = {target_T1!r} s must be > 0; give the period [s]")
-    omegas, _ = _eig(np.diag(m), shear_stiffness_matrix(p))
+    if m.size > MAX_STORIES:
+        raise InputError(f"{where}: {m.size} stories; at most {MAX_STORIES} are supported")
+    omegas, _ = _eig(np.diag(m), shear_stiffness_matrix(p), modes=1)
     T1 = 2.0 * np.pi / omegas[0]
     return p * (T1 / target_T1) ** 2

@@ -56,6 +56,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -64,6 +65,13 @@ import numpy as np
 
 from mfdopt.errors import InputError
 from mfdopt.models.building import (
+    HEIGHT_RANGE,
+    MASS_RANGE,
+    MATRIX_LIMITS,
+    MAX_STORIES,
+    PERIOD_RANGE,
+    PROFILE_RANGE,
+    STIFFNESS_RANGE,
     Damping,
     GivenDamping,
     ModalDamping,
@@ -76,6 +84,7 @@ from mfdopt.models.building import (
 )
 from mfdopt.models.layout import BRACES, DamperPlacement, Layout
 from mfdopt.paths import data_dir as _data_dir
+from mfdopt.textio import read_text
 
 __all__ = [
     "building_summary",
@@ -89,6 +98,12 @@ __all__ = [
 ]
 
 LAYOUT_SUFFIX = ".layout.toml"
+
+#: most devices one [[damper]] table may lump (count): a story holds a few tens
+MAX_COUNT = 1000
+
+# a plain decimal number in a matrix CSV cell: no nan/inf words
+_NUMBER = re.compile(r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?", re.ASCII)
 
 _TOP_KEYS = {"building", "story", "stories", "matrices", "damping", "layout", "damper"}
 _BUILDING_KEYS = {"name", "description", "provenance", "target_T1_s"}
@@ -178,10 +193,7 @@ def resolve_building(name_or_path: str | Path) -> Path:
 
 
 def _read_toml(path: Path) -> dict[str, Any]:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read ({exc.strerror}); check the path") from None
+    text = read_text(path, "TOML file")
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -223,10 +235,17 @@ def _number(v: Any, key: str, unit: str, where: str) -> float:
     return float(v)
 
 
-def _positive(v: Any, key: str, unit: str, where: str) -> float:
+def _positive(
+    v: Any, key: str, unit: str, where: str, bounds: tuple[float, float] | None = None
+) -> float:
     x = _number(v, key, unit, where)
     if x <= 0.0:
         raise InputError(f"{where}: {key} = {v!r} must be > 0 [{unit}]; fix the value")
+    if bounds is not None and not bounds[0] <= x <= bounds[1]:
+        raise InputError(
+            f"{where}: {key} = {v!r} is outside {bounds[0]:g}..{bounds[1]:g} {unit}, the range "
+            "a building can have; check the value and its unit"
+        )
     return x
 
 
@@ -242,14 +261,30 @@ def _require(tbl: dict, key: str, where: str, label: str) -> Any:
     return tbl[key]
 
 
-def _positive_list(tbl: dict, key: str, unit: str, where: str, table: str) -> list[float]:
+def _positive_list(
+    tbl: dict,
+    key: str,
+    unit: str,
+    where: str,
+    table: str,
+    bounds: tuple[float, float] | None = None,
+) -> list[float]:
     v = _require(tbl, key, where, table)
     if not isinstance(v, list) or not v:
         raise InputError(f"{where}: {table} {key} must be a non-empty array of numbers [{unit}]")
+    _check_story_count(len(v), where, f"{table} {key}")
     out = []
     for i, x in enumerate(v, start=1):
-        out.append(_positive(x, f"{table} {key} story {i}", unit, where))
+        out.append(_positive(x, f"{table} {key} story {i}", unit, where, bounds))
     return out
+
+
+def _check_story_count(n: int, where: str, what: str) -> None:
+    if n > MAX_STORIES:
+        raise InputError(
+            f"{where}: {what} has {n} stories; at most {MAX_STORIES} are supported "
+            "(see mfdopt.models.building.MAX_STORIES)"
+        )
 
 
 # --------------------------------------------------------------------------
@@ -306,6 +341,7 @@ def _story_arrays(doc: dict, where: str, scaled: bool) -> tuple[list, list, list
         rows = _tables(doc, "story", where)
         if not rows:
             raise InputError(f"{where}: [[story]] has no entries; add one per story")
+        _check_story_count(len(rows), where, "[[story]]")
         m, k, h = [], [], []
         for i, row in enumerate(rows, start=1):
             label = f"[[story]] {i}"
@@ -322,12 +358,30 @@ def _story_arrays(doc: dict, where: str, scaled: bool) -> tuple[list, list, list
                     f"({'with' if scaled else 'without'} target_T1_s); {hint}"
                 )
             m.append(
-                _positive(_require(row, "mass_kg", where, label), f"story {i} mass_kg", "kg", where)
+                _positive(
+                    _require(row, "mass_kg", where, label),
+                    f"story {i} mass_kg",
+                    "kg",
+                    where,
+                    MASS_RANGE,
+                )
             )
-            k.append(_positive(_require(row, stk, where, label), f"story {i} {stk}", "N/m", where))
+            k.append(
+                _positive(
+                    _require(row, stk, where, label),
+                    f"story {i} {stk}",
+                    "N/m" if not scaled else "-",
+                    where,
+                    STIFFNESS_RANGE if not scaled else PROFILE_RANGE,
+                )
+            )
             h.append(
                 _positive(
-                    _require(row, "height_m", where, label), f"story {i} height_m", "m", where
+                    _require(row, "height_m", where, label),
+                    f"story {i} height_m",
+                    "m",
+                    where,
+                    HEIGHT_RANGE,
                 )
             )
         return m, k, h
@@ -345,9 +399,16 @@ def _story_arrays(doc: dict, where: str, scaled: bool) -> tuple[list, list, list
             f"{where}: [stories] {wrong} does not fit this file "
             f"({'with' if scaled else 'without'} target_T1_s); {hint}"
         )
-    m = _positive_list(tbl, "masses_kg", "kg", where, "[stories]")
-    k = _positive_list(tbl, key, "N/m" if not scaled else "-", where, "[stories]")
-    h = _positive_list(tbl, "story_heights_m", "m", where, "[stories]")
+    m = _positive_list(tbl, "masses_kg", "kg", where, "[stories]", MASS_RANGE)
+    k = _positive_list(
+        tbl,
+        key,
+        "N/m" if not scaled else "-",
+        where,
+        "[stories]",
+        STIFFNESS_RANGE if not scaled else PROFILE_RANGE,
+    )
+    h = _positive_list(tbl, "story_heights_m", "m", where, "[stories]", HEIGHT_RANGE)
     if not len(m) == len(k) == len(h):
         raise InputError(
             f"{where}: [stories] inconsistent story counts ({len(m)} masses_kg, {len(k)} {key}, "
@@ -357,33 +418,49 @@ def _story_arrays(doc: dict, where: str, scaled: bool) -> tuple[list, list, list
 
 
 def _read_csv_matrix(path: Path, key: str, where: str) -> np.ndarray:
-    try:
-        lines = path.read_text(encoding="utf-8").splitlines()
-    except OSError as exc:
+    if not path.is_file():
         raise InputError(
-            f"{where}: [matrices] {key} = {path.name!r}: cannot read ({exc.strerror}); "
+            f"{where}: [matrices] {key} = {path.name!r}: no such file next to the TOML file; "
             "give a CSV path relative to the TOML file"
-        ) from None
+        )
+    lines = read_text(path, "matrix CSV file").splitlines()
+    limit = MATRIX_LIMITS[key]
     rows: list[list[float]] = []
     for lineno, line in enumerate(lines, start=1):
         text = line.split("#", 1)[0].strip()
         if not text:
             continue
+        cells = text.split(",")
+        if len(cells) > MAX_STORIES:
+            raise InputError(
+                f"{path}: line {lineno}: {len(cells)} values; matrix {key} may have at most "
+                f"{MAX_STORIES} columns (one per story)"
+            )
         row = []
-        for col, cell in enumerate(text.split(","), start=1):
-            try:
-                row.append(float(cell))
-            except ValueError:
+        for col, cell in enumerate(cells, start=1):
+            c = cell.strip()
+            x = float(c) if _NUMBER.fullmatch(c) else math.nan
+            if not abs(x) <= limit[0]:
+                shown = c if len(c) <= 40 else c[:37] + "..."
+                what = (
+                    "is not a number" if not _NUMBER.fullmatch(c)
+                    else f"is beyond the {limit[0]:g} {limit[1]} an entry of {key} can be"
+                )
                 raise InputError(
-                    f"{path}: line {lineno}, column {col}: {cell.strip()!r} is not a number; "
-                    f"fix matrix {key}"
-                ) from None
+                    f"{path}: line {lineno}, column {col}: {shown!r} {what}; fix matrix {key}"
+                )
+            row.append(x)
         if rows and len(row) != len(rows[0]):
             raise InputError(
                 f"{path}: line {lineno}: {len(row)} values but the first row has "
                 f"{len(rows[0])}; matrix {key} must be rectangular"
             )
         rows.append(row)
+        if len(rows) > len(rows[0]):
+            raise InputError(
+                f"{path}: line {lineno}: more rows than the {len(rows[0])} columns; "
+                f"matrix {key} must be square (n x n)"
+            )
     if not rows:
         raise InputError(f"{path}: no numbers found; matrix {key} must have n rows of n values")
     a = np.array(rows)
@@ -398,9 +475,16 @@ def _matrix_value(v: Any, key: str, base: Path, where: str) -> np.ndarray:
     if isinstance(v, str):
         return _read_csv_matrix(base / v, key, where)
     if isinstance(v, list) and v and all(isinstance(r, list) for r in v):
+        _check_story_count(len(v), where, f"[matrices] {key}")
+        limit, unit = MATRIX_LIMITS[key]
         for i, r in enumerate(v, start=1):
             for j, x in enumerate(r, start=1):
-                _number(x, f"[matrices] {key}[{i}][{j}]", "SI", where)
+                y = _number(x, f"[matrices] {key}[{i}][{j}]", unit, where)
+                if abs(y) > limit:
+                    raise InputError(
+                        f"{where}: [matrices] {key}[{i}][{j}] = {x!r} is beyond the {limit:g} "
+                        f"{unit} an entry of {key} can be; check the value and its unit"
+                    )
         if len({len(r) for r in v}) != 1:
             raise InputError(f"{where}: [matrices] {key} rows differ in length; give n rows of n")
         return np.array(v, dtype=float)
@@ -420,7 +504,7 @@ def _building_from_doc(doc: dict, path: Path) -> ShearBuilding:
     provenance = _string(info.get("provenance", ""), "[building] provenance", where)
     target = info.get("target_T1_s")
     if target is not None:
-        target = _positive(target, "[building] target_T1_s", "s", where)
+        target = _positive(target, "[building] target_T1_s", "s", where, PERIOD_RANGE)
 
     mats = _table(doc, "matrices", where, required=False)
     if mats is not None:
@@ -462,6 +546,13 @@ def _building_from_doc(doc: dict, path: Path) -> ShearBuilding:
                 "give one value per story"
             )
         k = list(scale_to_period(m, k, target))
+        for i, ki in enumerate(k, start=1):
+            if not STIFFNESS_RANGE[0] <= ki <= STIFFNESS_RANGE[1]:
+                raise InputError(
+                    f"{where}: [building] target_T1_s = {target:g} s gives story {i} a stiffness "
+                    f"of {ki:.4g} N/m, outside {STIFFNESS_RANGE[0]:g}..{STIFFNESS_RANGE[1]:g} "
+                    "N/m; check target_T1_s, the masses and the stiffness profile"
+                )
     damping = _damping(doc, where, has_c=False)
     return shear_building(
         name,
@@ -491,6 +582,19 @@ def _angle(row: dict, base: str, where: str, label: str) -> float | None:
     return None
 
 
+def _check_params(params: str, where: str, label: str) -> None:
+    """A [[damper]] params value must name a shipped parameter set or a JSON file."""
+    from mfdopt.models.parameters import available_parameter_sets
+
+    shipped = available_parameter_sets()
+    if params in shipped or (params.endswith(".json") and Path(params).expanduser().is_file()):
+        return
+    raise InputError(
+        f"{where}: {label}: params = {params!r} is not a known device parameter set; use one "
+        f"of {', '.join(shipped)} or the path of a parameter JSON file"
+    )
+
+
 def _placements(row: dict, where: str, label: str) -> list[DamperPlacement]:
     _no_unknown(row, _DAMPER_KEYS, where, label)
     if ("story" in row) == ("stories" in row):
@@ -499,17 +603,22 @@ def _placements(row: dict, where: str, label: str) -> list[DamperPlacement]:
     if not isinstance(stories, list) or not stories:
         raise InputError(f"{where}: {label}: stories must be a non-empty array of story numbers")
     for s in stories:
-        if isinstance(s, bool) or not isinstance(s, int) or s < 1:
-            raise InputError(f"{where}: {label}: story {s!r} must be an integer >= 1")
+        if isinstance(s, bool) or not isinstance(s, int) or not 1 <= s <= MAX_STORIES:
+            raise InputError(
+                f"{where}: {label}: story {s!r} must be an integer in 1..{MAX_STORIES}"
+            )
     brace = _string(_require(row, "brace", where, label), f"{label} brace", where)
     if brace not in BRACES:
         raise InputError(
             f"{where}: {label}: unknown brace {brace!r}; use one of {', '.join(BRACES)}"
         )
     count = row.get("count", 1)
-    if isinstance(count, bool) or not isinstance(count, int) or count < 1:
-        raise InputError(f"{where}: {label}: count = {count!r} must be an integer >= 1")
+    if isinstance(count, bool) or not isinstance(count, int) or not 1 <= count <= MAX_COUNT:
+        raise InputError(
+            f"{where}: {label}: count = {count!r} must be an integer in 1..{MAX_COUNT}"
+        )
     params = _string(row.get("params", "mfd-200kN"), f"{label} params", where)
+    _check_params(params, where, label)
     t1 = _angle(row, "theta1", where, label)
     t2 = _angle(row, "theta2", where, label)
     th = _angle(row, "theta", where, label)
@@ -527,6 +636,10 @@ def _placements(row: dict, where: str, label: str) -> list[DamperPlacement]:
 
 def _layout_from_doc(doc: dict, where: str, n_stories: int | None) -> Layout | None:
     rows = _tables(doc, "damper", where)
+    if len(rows) > MAX_STORIES:
+        raise InputError(
+            f"{where}: {len(rows)} [[damper]] tables; at most {MAX_STORIES} are supported"
+        )
     info = _table(doc, "layout", where, required=False) or {}
     _no_unknown(info, _LAYOUT_KEYS, where, "[layout]")
     if not rows:
@@ -540,6 +653,7 @@ def _layout_from_doc(doc: dict, where: str, n_stories: int | None) -> Layout | N
         tuple(placements),
         name=_string(info.get("name", ""), "[layout] name", where),
         description=_string(info.get("description", ""), "[layout] description", where),
+        source=where,
     )
     if n_stories is not None:
         layout.check(n_stories, where)

@@ -41,7 +41,6 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -51,7 +50,6 @@ __all__ = [
     "BRACES",
     "DamperPlacement",
     "Layout",
-    "load_layout",
     "toggle_magnification",
     "uniform_layout",
 ]
@@ -184,11 +182,18 @@ class Layout:
         Identifier, e.g. ``"short-all-stories"``.
     description : str
         Free text (how the layout was chosen).
+    source : str
+        File the layout was read from (``""`` if built in memory); errors
+        downstream name it.
+
+    The TOML reader is :func:`mfdopt.models.building_io.load_layout`; this
+    module holds only the data types, so that it imports no reader.
     """
 
     placements: tuple[DamperPlacement, ...]
     name: str = ""
     description: str = ""
+    source: str = ""
 
     def __post_init__(self) -> None:
         pl = tuple(self.placements)
@@ -316,10 +321,3 @@ def uniform_layout(
         ),
         name=name,
     )
-
-
-def load_layout(path: str | Path, n_stories: int | None = None) -> Layout:
-    """Read a layout TOML file; see :func:`mfdopt.models.building_io.load_layout`."""
-    from mfdopt.models.building_io import load_layout as _load
-
-    return _load(path, n_stories=n_stories)

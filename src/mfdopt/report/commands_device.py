@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import tempfile
@@ -12,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mfdopt import jsonout
 from mfdopt.errors import InputError
 
 
@@ -110,11 +110,12 @@ def cmd_simulate_test(args: argparse.Namespace) -> int:
                "wall_s": wall, "peak_force_N": float(np.max(np.abs(resp.force)))}
     if measured is not None:
         summary.update(fit_metrics(measured, resp.force).to_dict())
+    jsonout.require_finite(summary, args.csv or "simulate-test")
     if args.plot:
         plot_hysteresis([LoopData(label, resp.time, resp.displacement, resp.velocity,
                                   resp.force, measured)], args.plot)
     if args.json:
-        print(json.dumps(summary))
+        print(jsonout.dumps(summary))
     else:
         print(f"{label}: {summary['samples']} samples in {wall:.3f} s -> {args.out}")
         if measured is not None:

@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from mfdopt import jsonout
 from mfdopt.errors import InputError
 
 
@@ -44,6 +44,7 @@ def _predict_rows(params, files, plot_dir=None, align_lag=None):
         m = fit_metrics(test.force, resp.force)
         rows.append({"file": str(f), "rmse_N": m.rmse_N, "nrmse": m.nrmse, "mae_N": m.mae_N,
                      "trac": m.trac, **extra})
+        jsonout.require_finite(rows[-1], str(f))
         if plot_dir:
             loops.append(LoopData(Path(f).name, test.time, test.displacement, resp.velocity,
                                   resp.force, np.asarray(test.force)))
@@ -61,7 +62,7 @@ def cmd_predict(args: argparse.Namespace) -> int:
     params = load_parameter_set(args.params)
     rows = _predict_rows(params, args.files, args.plot, args.align_lag)
     if args.json:
-        print(json.dumps({"tests": rows}))
+        print(jsonout.dumps({"tests": rows}))
     else:
         lag = args.align_lag is not None
         print(f"{'file':50s} {'RMSE [N]':>10s} {'NRMSE':>8s} {'MAE [N]':>10s} {'TRAC':>7s}"
@@ -122,7 +123,7 @@ def cmd_fit(args: argparse.Namespace) -> int:
                             for n, e in res.estimates.items() if e.free},
             "warnings": res.warnings,
         }
-        print(json.dumps(out))
+        print(jsonout.dumps(out))
     else:
         print(f"model {res.model}: {res.status} ({res.message}) in {res.wall_s:.1f} s, "
               f"cost {res.cost:.6g}")

@@ -65,6 +65,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mfdopt import jsonout
 from mfdopt.errors import InputError
 
 __all__ = ["SITES", "Site", "add_parsers", "hazard_excitation", "site_of"]
@@ -312,7 +313,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                   f"{pk.energy_dissipated / 1e3:.4g} kJ")
         print(f"  wrote {out}")
     else:
-        print(json.dumps({
+        print(jsonout.dumps({
             "indices": ind.as_dict(),
             "peak_drift_ratio": pk.peak_drift_ratio,
             "peak_accel_m_s2": pk.peak_accel,
@@ -332,7 +333,7 @@ def cmd_building_show(args: argparse.Namespace) -> int:
 
     b, layout = load_building(args.building)
     if args.json:
-        print(json.dumps(building_summary(b)))
+        print(jsonout.dumps(building_summary(b)))
     else:
         print(format_building(b, layout), end="")
     return 0

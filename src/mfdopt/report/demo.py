@@ -16,13 +16,13 @@ Steps, each printed as it runs:
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
+from mfdopt import jsonout
 from mfdopt.errors import InputError
 
 
@@ -153,5 +153,5 @@ def cmd_demo(args: argparse.Namespace) -> int:
     tmp.write_text("\n".join(lines) + "\n", encoding="utf-8")
     tmp.replace(out / "summary.txt")
     _say(f"done in {result['wall_s']:.1f} s: figures and summary in {out}")
-    print(json.dumps({"out": str(out), "wall_s": result["wall_s"]}), file=sys.stderr)
+    print(jsonout.dumps({"out": str(out), "wall_s": result["wall_s"]}), file=sys.stderr)
     return 0
