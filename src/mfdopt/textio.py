@@ -81,8 +81,15 @@ def decode(raw: bytes, where: str) -> str:
             break
     nul = raw.find(b"\x00") if label != "UTF-16" else -1
     if nul >= 0:
+        # every other byte NUL: UTF-16 that lost its byte-order mark
+        half = raw[:2000]
+        zeros = max(half[0::2].count(0), half[1::2].count(0))
+        kind = (
+            "UTF-16 text without a byte-order mark"
+            if zeros >= 0.4 * len(half) else "binary file, not text"
+        )
         raise InputError(
-            f"{where}: binary file, not text (NUL byte at line {_line_of(raw, nul)}, byte "
+            f"{where}: {kind} (NUL byte at line {_line_of(raw, nul)}, byte "
             f"{nul}); save it as {ENCODINGS_HELP} text"
         )
     try:

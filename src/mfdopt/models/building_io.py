@@ -199,6 +199,11 @@ def _read_toml(path: Path) -> dict[str, Any]:
     except tomllib.TOMLDecodeError as exc:
         msg = str(exc).splitlines()[0]
         raise InputError(f"{path}: TOML syntax error: {msg}; fix the file") from None
+    except ValueError as exc:  # an integer of more than 4300 digits
+        msg = " ".join(str(exc).split())[:120]
+        raise InputError(f"{path}: TOML value not readable ({msg}); fix the file") from None
+    except RecursionError:
+        raise InputError(f"{path}: TOML arrays or tables nested too deeply; fix the file") from None
 
 
 def _table(doc: dict, key: str, where: str, required: bool) -> dict | None:
