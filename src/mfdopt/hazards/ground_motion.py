@@ -17,7 +17,16 @@ File formats read by :func:`read_record`:
   either as ``NPTS=  5000, DT=   .0050 SEC`` or as ``5000   .0050   NPTS, DT``
   (older files); values in g, any number per line.
 
-Lines starting with ``#`` or ``%`` are comments in text files.
+Lines starting with ``#`` or ``%`` are comments in text files. A header may
+name further columns (a velocity, a channel number); they are ignored. Files
+are decoded by :mod:`mfdopt.textio` (UTF-8 with or without BOM, UTF-16 with
+BOM).
+
+Limits (see their docstrings for why): |acceleration| <= :data:`MAX_ACCEL`,
+time step in :data:`DT_RANGE`, at most :data:`MAX_POINTS` samples, not all
+zero. A step above :data:`COARSE_DT` is accepted with an
+:class:`mfdopt.errors.InputWarning`; :func:`warn_if_shorter` warns when a run
+outlasts its record.
 """
 
 from __future__ import annotations
@@ -94,7 +103,8 @@ class GroundMotion:
     dt : float [s]
         Time step.
     source : str
-        Where the record came from (file path and provenance note).
+        Where the record came from (file path and provenance note); errors
+        downstream name it.
     """
 
     name: str

@@ -48,6 +48,14 @@ Story properties, one of three forms:
 A layout file for :func:`load_layout` holds only ``[layout]`` (with an
 optional ``building = "NAME"``) and ``[[damper]]`` tables.
 
+Files are decoded by :mod:`mfdopt.textio` (UTF-8 with or without BOM,
+UTF-16 with BOM). Values must lie in the physical ranges of
+:mod:`mfdopt.models.building` (``MASS_RANGE`` 1..1e9 kg, ``STIFFNESS_RANGE``
+1..1e13 N/m, ``HEIGHT_RANGE`` 0.01..1000 m, ``PERIOD_RANGE`` 1e-3..100 s,
+``MATRIX_LIMITS``), a building may have at most ``MAX_STORIES`` (2000)
+stories, a ``[[damper]]`` at most :data:`MAX_COUNT` devices, and its
+``params`` must name a shipped parameter set or a JSON file.
+
 Every problem raises :class:`mfdopt.errors.InputError` with one line naming
 the file, the table/field or story, and the fix.
 """
