@@ -615,6 +615,10 @@ def _placements(row: dict, where: str, label: str) -> list[DamperPlacement]:
     stories = [row["story"]] if "story" in row else row["stories"]
     if not isinstance(stories, list) or not stories:
         raise InputError(f"{where}: {label}: stories must be a non-empty array of story numbers")
+    if len(stories) > MAX_STORIES:
+        raise InputError(
+            f"{where}: {label}: {len(stories)} stories listed; at most {MAX_STORIES}"
+        )
     for s in stories:
         if isinstance(s, bool) or not isinstance(s, int) or not 1 <= s <= MAX_STORIES:
             raise InputError(
