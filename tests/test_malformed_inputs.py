@@ -377,3 +377,26 @@ def test_cli_simulate_bad_inputs_one_line(tmp_path):
         proc = run_cli("simulate", *args, "--control", "uncontrolled", "--out",
                        str(tmp_path / "o.parquet"), "--quiet")
         assert needle in _cli_error(proc)
+
+
+def test_cli_names_inputs_of_a_solver_failure_and_formats_warnings(monkeypatch, capsys):
+    from mfdopt import cli
+    from mfdopt.report import commands_sim
+
+    def diverges(args):
+        warnings.warn("overflow encountered in multiply", RuntimeWarning, stacklevel=1)
+        warnings.warn("record shorter\nthan the run", InputWarning, stacklevel=1)
+        warnings.warn("record shorter\nthan the run", InputWarning, stacklevel=1)
+        raise SolverError("step 120 diverged (status: diverged)")
+
+    monkeypatch.setattr(commands_sim, "cmd_simulate", diverges)
+    code = cli.main(["simulate", "--building", "b.toml", "--hazard", "eq:r.csv", "--control",
+                     "uncontrolled", "--out", "o.parquet"])
+    err = capsys.readouterr().err.splitlines()
+    assert code == 2
+    # the input warning once, on one line; numpy's RuntimeWarning dropped before an error
+    assert err == [
+        "mfdopt: warning: record shorter than the run",
+        "mfdopt: error: step 120 diverged (status: diverged) (inputs: --building b.toml, "
+        "--hazard eq:r.csv, --control uncontrolled)",
+    ]

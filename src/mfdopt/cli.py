@@ -59,9 +59,28 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+#: arguments that name a command's inputs, as the user typed them
+_INPUT_ARGS = (("building", "--building"), ("hazard", "--hazard"), ("control", "--control"),
+               ("csv", ""), ("files", ""), ("params", "--params"))
+
+
+def _inputs_note(args: argparse.Namespace, text: str) -> str:
+    """`` (inputs: --building X, --hazard Y)`` for a solver failure that names none of them."""
+    parts = []
+    for attr, flag in _INPUT_ARGS:
+        value = getattr(args, attr, None)
+        if value is None:
+            continue
+        values = value if isinstance(value, list) else [value]
+        shown = [str(v) for v in values if str(v) not in text]
+        if shown:
+            parts.append(f"{flag} {' '.join(shown)}".strip())
+    return f" (inputs: {', '.join(parts)})" if parts else ""
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit code."""
-    from mfdopt.errors import MfdoptError
+    from mfdopt.errors import MfdoptError, SolverError
 
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -84,7 +103,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         try:
             code = int(args.func(args) or 0)
         except MfdoptError as exc:
-            print(f"mfdopt: error: {' '.join(str(exc).split())}", file=sys.stderr)
+            text = " ".join(str(exc).split())
+            if isinstance(exc, SolverError):
+                text += _inputs_note(args, text)
+            print(f"mfdopt: error: {text}", file=sys.stderr)
             return 2
         except KeyboardInterrupt:
             print("mfdopt: interrupted; no partial output was written", file=sys.stderr)
