@@ -75,6 +75,8 @@ MALFORMED_EXPECTED: dict[str, list[str]] = {
     "header_only.csv": ["header only", "no data rows"],
     "binary.csv": ["binary file", "NUL byte", "UTF-8"],
     "not_utf8.csv": ["not text in a supported encoding", "line 1", "0xfc", "UTF-16 with BOM"],
+    "utf16_without_bom.csv": ["UTF-16 text without a byte-order mark", "UTF-16 with BOM"],
+    "absurd_displacement.csv": ["line 10", "'displacement_m'", "1e308 m", "beyond the 10 m"],
     "bad_actuation_header.csv": ["line 2", "'# pressure_psi: high'", "number"],
     "actuation_header_unknown_unit.csv": ["line 1", "'pressure_bar'", "pressure_psi"],
     "actuation_conflict.csv": ["line 3", "'pressure_psi'", "disagrees", "(line 1, 300 psi)"],
