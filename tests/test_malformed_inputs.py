@@ -400,3 +400,20 @@ def test_cli_names_inputs_of_a_solver_failure_and_formats_warnings(monkeypatch, 
         "mfdopt: error: step 120 diverged (status: diverged) (inputs: --building b.toml, "
         "--hazard eq:r.csv, --control uncontrolled)",
     ]
+
+
+def test_textio_encodings_devices_and_size(tmp_path, monkeypatch):
+    from mfdopt import textio
+
+    text = "time_s,accel_g\n0.0,0.1\n"
+    for enc in ("utf-8", "utf-8-sig", "utf-16", "utf-16-le", "utf-16-be"):
+        bom = {"utf-16-le": b"\xff\xfe", "utf-16-be": b"\xfe\xff"}.get(enc, b"")
+        (tmp_path / "t.csv").write_bytes(bom + text.encode(enc))
+        assert textio.read_text(tmp_path / "t.csv") == text, enc
+    with pytest.raises(InputError, match="a device"):
+        textio.read_text("/dev/zero")
+    with pytest.raises(InputError, match="is a directory"):
+        textio.read_text(tmp_path)
+    monkeypatch.setattr(textio, "MAX_BYTES", 10)
+    with pytest.raises(InputError, match="larger than"):
+        textio.read_text(tmp_path / "t.csv")

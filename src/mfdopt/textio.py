@@ -22,6 +22,7 @@ from __future__ import annotations
 import codecs
 import csv
 import os
+import stat as statmod
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
@@ -136,16 +137,22 @@ def read_text(path: str | os.PathLike, what: str = "file") -> str:
     """
     where = os.fspath(path)
     p = Path(where)
+    too_big = (
+        f"{where}: larger than the {MAX_BYTES >> 20} MiB an input {what} may have; "
+        "split or decimate it"
+    )
     try:
-        size = p.stat().st_size
-        if p.is_dir():
+        st = p.stat()
+        if statmod.S_ISDIR(st.st_mode):
             raise IsADirectoryError
-        if size > MAX_BYTES:
-            raise InputError(
-                f"{where}: {size / 2**20:.0f} MiB is larger than the {MAX_BYTES >> 20} MiB "
-                f"an input {what} may have; split or decimate it"
-            )
-        raw = p.read_bytes()
+        if statmod.S_ISCHR(st.st_mode) or statmod.S_ISBLK(st.st_mode):
+            raise InputError(f"{where}: a device, not a {what}; give the file path")
+        if st.st_size > MAX_BYTES:
+            raise InputError(too_big)
+        with open(p, "rb") as fh:  # bounded read: a pipe has no size to check first
+            raw = fh.read(MAX_BYTES + 1)
+        if len(raw) > MAX_BYTES:
+            raise InputError(too_big)
     except FileNotFoundError:
         raise InputError(f"{where}: file not found; check the path") from None
     except IsADirectoryError:
