@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mfdopt import jsonout
 from mfdopt.errors import InputError
 from mfdopt.fileio import atomic_write
 from mfdopt.simulate.scenarios import (
@@ -150,7 +151,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                   f"{pk.energy_dissipated / 1e3:.4g} kJ")
         print(f"  wrote {out}")
     else:
-        print(json.dumps({
+        print(jsonout.dumps({
             "indices": ind.as_dict(),
             "peak_drift_ratio": pk.peak_drift_ratio,
             "peak_accel_m_s2": pk.peak_accel,
@@ -170,7 +171,7 @@ def cmd_building_show(args: argparse.Namespace) -> int:
 
     b, layout = load_building(args.building)
     if args.json:
-        print(json.dumps(building_summary(b)))
+        print(jsonout.dumps(building_summary(b)))
     else:
         print(format_building(b, layout), end="")
     return 0
