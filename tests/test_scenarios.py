@@ -160,3 +160,19 @@ def test_viscous_design_strokes_are_peak_absolute_strokes():
     np.testing.assert_array_equal(X, [0.006, 0.002, MIN_DESIGN_STROKE])
     with pytest.raises(InputError, match="no device strokes"):
         viscous_design_strokes(SimpleNamespace(stroke=np.zeros((3, 0))))
+
+
+def test_earthquake_run_longer_than_its_record_warns_once():
+    import warnings
+
+    from mfdopt.errors import InputWarning
+    from mfdopt.models.building_io import load_building
+    from mfdopt.simulate.scenarios import hazard_excitation
+
+    b, _ = load_building("short")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        hazard_excitation("eq:elcentro1940_ns", b, duration=60.0)
+        hazard_excitation("eq:elcentro1940_ns", b, duration=10.0)
+    msgs = [str(w.message) for w in caught if issubclass(w.category, InputWarning)]
+    assert len(msgs) == 1 and "free vibration" in msgs[0]

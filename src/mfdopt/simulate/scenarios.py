@@ -236,6 +236,7 @@ def hazard_scenario(spec: str, building: ShearBuilding, *, duration: float | Non
         tributary_areas,
         wind_floor_forces,
     )
+    from mfdopt.hazards.ground_motion import warn_if_shorter
     from mfdopt.models.building import modal_analysis
 
     site = site_of(building)
@@ -274,6 +275,7 @@ def hazard_scenario(spec: str, building: ShearBuilding, *, duration: float | Non
             rec = rec.scaled(factor)
         exc = _excitation(rec.time - rec.time[0], ground_accel=rec.accel, name=rec.name)
         T = float(duration) if duration is not None else float(rec.time[-1] - rec.time[0])
+        warn_if_shorter(rec, T)
         info = {"hazard": "earthquake", "record": rec.name, "scale_factor": factor,
                 "Ss_g": site.Ss, "S1_g": site.S1, "site_class": site.site_class}
         return HazardScenario(exc, T, info, rec)
