@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from dataclasses import replace
 
 import numpy as np
@@ -27,7 +28,6 @@ from mfdopt.simulate.sensors import Sensors
 from mfdopt.simulate.structure import (
     build_structure,
     device_friction_levels,
-    equivalent_viscous_coefficients,
 )
 
 
@@ -66,28 +66,49 @@ def _harmonic(amplitude, freq, ramp=0.5):
 # ---------------------------------------------------------------------------
 
 
-def test_passive_on_matches_radau_reference(dyke_structure):
-    st = dyke_structure
-    ag = _harmonic(2.0, 4.0)
-    T = 2.5
-    eng = Engine(st, EngineOptions(jit=False))
-    h, _ = eng.step_sizes()
-    t = np.arange(0.0, T + 1e-12, h)
-    res = eng.run(Excitation(t, ground_accel=ag(t)), PassiveController(st.actuation_max))
+def _history_errors(st, res, ag, actuation):
+    """Max abs error of drift, acceleration and device force over the run, / the reference peak."""
     Mi = st.building.M @ np.ones(st.n)
-    ref = reference_response(
-        st, lambda tt: -Mi * ag(tt), res.time, st.actuation_max, rtol=1e-9, atol=1e-12
-    )
-    assert ref["n_events"] >= 10  # reversals were handled as events
-    p = np.array([-Mi * ag(tt) for tt in res.time])
+    ref = reference_response(st, lambda tt: -Mi * ag(tt), res.time, actuation, rtol=1e-9,
+                             atol=1e-12)
+    p = -np.outer(ag(res.time), Mi)
     acc_ref = st.absolute_acceleration(ref["x"], ref["xd"], p, ref["f_nl"], ag(res.time))
     drift_ref = ref["x"] @ st.drift_matrix.T
-    e_drift = np.abs(res.drift).max() / np.abs(drift_ref).max() - 1
-    e_acc = np.abs(res.acceleration).max() / np.abs(acc_ref).max() - 1
-    assert abs(e_drift) < 0.005
-    assert abs(e_acc) < 0.005
+
+    def err(a, b):
+        return float(np.abs(a - b).max() / np.abs(b).max())
+
+    return ref, (err(res.drift, drift_ref), err(res.acceleration, acc_ref),
+                 err(res.device_force[:, st.nonlinear], ref["f_nl"]))
+
+
+@pytest.mark.parametrize(("scale", "bounds"), [
+    (1.0, (0.02, 0.07, 0.07)),
+    pytest.param(0.5, (5e-4, 4e-3, 5e-3), marks=pytest.mark.slow),
+], ids=["default-step", "half-step"])
+def test_passive_on_histories_match_radau_reference(dyke_structure, scale, bounds):
+    """Whole drift, acceleration and force histories against solve_ivp (Radau, rtol 1e-9).
+
+    Measured (max error over 1.2 s / peak): default step (0.83 ms, h * omega_dev = 0.1)
+    drift 1.4%, acceleration 5.6%, force 5.9% (one short stroke reversal near
+    t = 0.3 s falls inside a step and is missed); half the step 0.03%, 0.26%, 0.36%.
+    """
+    st = dyke_structure
+    ag = _harmonic(2.0, 4.0)
+    T = 1.2
+    h0, _ = Engine(st, EngineOptions(jit=False)).step_sizes()
+    h = h0 * scale
+    eng = Engine(st, EngineOptions(jit=False, dt=h, dt_control=0.01))
+    t = np.arange(0.0, T + 1e-12, h)
+    res = eng.run(Excitation(t, ground_accel=ag(t)), PassiveController(st.actuation_max))
+    assert res.success
+    ref, errs = _history_errors(st, res, ag, st.actuation_max)
+    assert ref["n_events"] >= 10  # reversals were handled as events
+    for e, b in zip(errs, bounds, strict=True):
+        assert e < b, errs
     # the devices did slide (friction level reached), so this is not a linear check
-    assert np.abs(res.device_force).max() > 0.9 * np.abs(ref["f_nl"]).max()
+    on = device_friction_levels(st.params[0], st.actuation_max[0])
+    assert np.abs(ref["f_nl"]).max() > 0.9 * on
 
 
 def test_linear_part_is_exact_for_any_step():
@@ -194,10 +215,27 @@ def test_viscous_equivalent_runs_on_the_same_engine(short_quake):
     X = response_peaks(on).peak_stroke
     vst, ctrl = passive_case("viscous", st, X)
     assert ctrl is None and vst.n_nonlinear == 0
-    c = equivalent_viscous_coefficients(st, X)
-    np.testing.assert_allclose(vst.viscous_c, c)
+    # energy equivalence per cycle at the first mode: pi c w X^2 = 4 F X
+    w1 = modal_analysis(st.building).omegas[0]
+    F = np.array([device_friction_levels(ps, ps.actuation_max) for ps in st.params])
+    np.testing.assert_allclose(np.pi * vst.viscous_c * w1 * X**2, 4 * F * X, rtol=1e-12)
     r = Engine(vst, EngineOptions(jit=False)).run(exc, duration=12.0)
-    np.testing.assert_allclose(r.device_force, r.stroke_rate * c[None, :])
+    # independent reference: M xdd + (C + S^T diag(count c) S) xd + K x = -M 1 ag, scipy
+    b, lay = st.building, st.layout
+    S = lay.stroke_matrix(b.n_stories)
+    C = b.C + S.T @ np.diag(lay.multiplicity * vst.viscous_c) @ S
+    n = b.n_stories
+    Minv = np.linalg.inv(b.M)
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ b.K, -Minv @ C]])
+    from scipy.integrate import solve_ivp
+
+    def rhs(t, s):
+        return A @ s - np.r_[np.zeros(n), np.ones(n)] * np.interp(t, exc.time, exc.ground_accel)
+
+    sol = solve_ivp(rhs, (0, r.time[-1]), np.zeros(2 * n), t_eval=r.time, rtol=1e-10,
+                    atol=1e-12, max_step=exc.dt)
+    drift_ref = sol.y[:n].T @ st.drift_matrix.T
+    assert np.abs(r.drift - drift_ref).max() < 1e-4 * np.abs(drift_ref).max()
     assert response_peaks(r).energy_dissipated > 0
     assert performance_indices(r, unc).J1 < 1.0
 
@@ -321,10 +359,10 @@ def test_symbolic_law_with_history_matches_its_python_evaluation(dyke_structure)
     # the delayed feedback: command k uses the measurement of call k-2
     y = r.measurements[:, 0]
     np.testing.assert_allclose(r.commands[2:, 0], 5e9 * np.abs(y[:-2]), rtol=1e-12)
-    # the same controller evaluated numerically (Python path) gives the same commands
-    ctrl.reset(1, r.dt_control)
-    cmds = np.array([ctrl.command(0.0, [yy])[0] for yy in y])
-    np.testing.assert_allclose(cmds, r.commands[:, 0], rtol=1e-12)
+    np.testing.assert_array_equal(r.commands[:2, 0], 0.0)  # empty window at the start
+    # and the measurement is the drift the run recorded at the call times
+    k = np.round(r.command_time / r.dt).astype(int)
+    np.testing.assert_allclose(y, r.drift[k, 0], rtol=1e-9, atol=1e-15)
 
 
 def test_measurement_history_buffer():
@@ -382,25 +420,57 @@ def test_sensor_channels_are_the_structure_outputs(dyke_structure):
 # ---------------------------------------------------------------------------
 
 
-def test_divergence_raises_solver_error_naming_the_time():
+def test_divergence_returns_the_history_up_to_the_failure():
     b, _ = load_building("dyke3")
     st = build_structure(b)
-    exc = Excitation.ground(0.001, np.r_[np.zeros(200), np.full(800, 1e4)])
+    exc = Excitation.ground(0.001, np.r_[np.zeros(200), np.full(800, 1e4)], name="step.csv")
+    opts = EngineOptions(jit=False, dt=0.001, dt_control=0.01)
+    r = Engine(st, opts).run(exc)
+    assert r.status == "diverged" and not r.success
+    assert re.search(r"'step\.csv' diverged at t = 0\.2\d* s: story \d", r.message), r.message
+    # the history stops at the first sample over the drift limit, all of it finite
+    n_kept = r.time.size
+    assert 200 < n_kept < 1000
+    assert np.all(np.isfinite(r.displacement)) and np.all(np.isfinite(r.acceleration))
+    dr = np.abs(r.drift_ratio)
+    assert dr[-1].max() > opts.drift_ratio_limit
+    assert dr[:-1].max() <= opts.drift_ratio_limit
+    # up to the failure it is the run a longer limit would give
+    r_long = Engine(st, EngineOptions(jit=False, dt=0.001, dt_control=0.01,
+                                      drift_ratio_limit=1e30)).run(exc, duration=r.time[-1])
+    np.testing.assert_allclose(r.displacement, r_long.displacement[:n_kept], rtol=1e-12)
+    assert r.command_time[-1] <= r.time[-1]
+    assert r.measurements.shape[0] == r.command_time.size
     with pytest.raises(SolverError, match=r"diverged at t = 0\.2\d* s"):
-        Engine(st, EngineOptions(jit=False)).run(exc)
+        Engine(st, replace(opts, raise_on_failure=True)).run(exc)
 
 
-def test_nonfinite_controller_command_raises(dyke_structure):
+@pytest.mark.filterwarnings("ignore:overflow:RuntimeWarning")
+def test_nonfinite_state_is_reported_not_recorded():
+    """A state that overflows to inf/NaN ends the run as "nonfinite", history finite."""
+    b, _ = load_building("dyke3")
+    st = build_structure(b)
+    exc = Excitation.ground(0.001, np.r_[np.zeros(50), np.full(50, 1e308)], name="huge")
+    r = Engine(st, EngineOptions(jit=False, dt=0.001, dt_control=0.01,
+                                 drift_ratio_limit=np.inf)).run(exc)
+    assert r.status == "nonfinite" and not r.success
+    assert "became non-finite" in r.message and "'huge'" in r.message
+    assert np.all(np.isfinite(r.displacement)) and 40 < r.time.size <= 60
+
+
+def test_nonfinite_controller_command_stops_the_run(dyke_structure):
     class Bad(CountingController):
         def command(self, t, y):
             return np.full(self.n, np.nan if t > 0.05 else 0.0)
 
     ag = _harmonic(1.0, 4.0)
     t = np.arange(0, 0.2, 0.001)
-    with pytest.raises(SolverError, match=r"t = 0\.06"):
-        Engine(dyke_structure, EngineOptions(jit=False)).run(
-            Excitation(t, ground_accel=ag(t)), Bad(0, 0)
-        )
+    eng = Engine(dyke_structure, EngineOptions(jit=False, dt_control=0.01))
+    r = eng.run(Excitation(t, ground_accel=ag(t), name="sine"), Bad(0, 0))
+    assert r.status == "controller_error" and not r.success
+    assert re.search(r"t = 0\.06 s: controller 'counting'", r.message), r.message
+    assert r.time[-1] == pytest.approx(0.06) and np.all(np.isfinite(r.displacement))
+    assert np.isnan(r.commands[-1, 0]) and np.all(r.commands[:-1, 0] == 0)
 
 
 def test_bad_excitation_and_layout():
@@ -414,22 +484,37 @@ def test_bad_excitation_and_layout():
 
 
 def test_configuration_is_built_once(dyke_structure):
-    from mfdopt.simulate import engine as eng_mod
+    from mfdopt.simulate import graph
 
     ag = _harmonic(1.0, 4.0)
     t = np.arange(0, 0.2, 0.001)
     exc = Excitation(t, ground_accel=ag(t))
     Engine(dyke_structure, EngineOptions(jit=False)).run(exc, PassiveController(0.0))
-    n = len(eng_mod._CACHE)
+    built = graph.CONFIGS.misses, graph.CHUNKS.misses, len(graph.CONFIGS)
     for _ in range(3):
         Engine(dyke_structure, EngineOptions(jit=False)).run(exc, PassiveController(0.0))
-    assert len(eng_mod._CACHE) == n
+    assert (graph.CONFIGS.misses, graph.CHUNKS.misses, len(graph.CONFIGS)) == built
+    # a different step is a different configuration
+    Engine(dyke_structure, EngineOptions(jit=False, dt=0.002)).run(exc, PassiveController(0.0))
+    assert graph.CONFIGS.misses == built[0] + 1
+
+
+def test_lru_cache_is_bounded():
+    from mfdopt.simulate.compile import LRUCache
+
+    c = LRUCache(2)
+    c.get("a", lambda: 1)
+    c.get("b", lambda: 2)
+    c.get("a", lambda: 0)  # hit: "a" becomes the most recent
+    c.get("c", lambda: 3)  # drops "b"
+    assert (c.hits, c.misses) == (1, 3)
+    assert len(c) == 2 and "b" not in c and c.peek("a") == 1
 
 
 def test_compiled_step_matches_the_virtual_machine(dyke_structure, tmp_path, monkeypatch):
-    from mfdopt.simulate import engine as eng_mod
+    from mfdopt.simulate.compile import find_compiler
 
-    if eng_mod._compiler() is None:
+    if find_compiler() is None:
         pytest.skip("no C compiler")
     monkeypatch.setenv("MFDOPT_CACHE", str(tmp_path))
     ag = _harmonic(2.0, 4.0)

@@ -1,10 +1,15 @@
-"""Reference solutions of the device models with scipy ``solve_ivp``.
+"""Reference solutions with scipy ``solve_ivp``: one device, and the closed loop.
 
 Used to check the fixed-step integrators. The right-hand side, the force and
 the reversal update are the model's own CasADi Functions (nothing is
 re-derived): only the time stepping differs. Reversals are located as events
-(zero crossings of the analytic velocity); the latch is updated there and the
+(zero crossings of the velocity); the latch is updated there and the
 integration restarts.
+
+* :func:`reference_device_response`: one device driven by an analytic stroke;
+* :func:`reference_response`: the building with its model devices under a
+  load and a piecewise-constant actuation history (what the engine's
+  :mod:`mfdopt.simulate.engine` integrates at fixed step).
 """
 
 from __future__ import annotations
@@ -15,8 +20,12 @@ import casadi as ca
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from mfdopt.errors import SolverError
+from mfdopt.errors import InputError, SolverError
 from mfdopt.models.friction import DeviceModel
+from mfdopt.simulate.device import build_initial_state
+from mfdopt.simulate.structure import Structure
+
+__all__ = ["reference_device_response", "reference_response"]
 
 
 def _functions(model: DeviceModel) -> tuple[ca.Function, ca.Function, ca.Function]:
@@ -126,3 +135,236 @@ def _init_io(model: DeviceModel):
     th = ca.SX.sym("theta", model.np)
     st = ca.vertcat(model.initial_z(f0, th, u0), model.initial_latch(x0, f0, d0, th))
     return [x0, f0, d0, u0, th], [st]
+
+
+# ---------------------------------------------------------------------------
+# the closed loop: building plus model devices
+# ---------------------------------------------------------------------------
+
+
+def _loop_functions(st: Structure):
+    """RHS, Jacobian, force and reversal Functions of building plus devices (SX).
+
+    Every Function takes the actuation ``u`` (one value per model device) as
+    an input, so one build serves any actuation history.
+    """
+    n, mm = st.n, st.n_nonlinear
+    models = {g.model: DeviceModel(g.model) for g in st.groups}
+    nz = [0] * mm
+    nl = [0] * mm
+    theta = [None] * mm
+    mdl = [None] * mm
+    for g in st.groups:
+        for c, j in enumerate(g.index):
+            mdl[j] = models[g.model]
+            theta[j] = ca.DM(g.theta[:, c])
+            nz[j] = mdl[j].nz
+            nl[j] = mdl[j].nlatch
+    s = ca.SX.sym("s", 2 * n)
+    z = ca.SX.sym("z", sum(nz))
+    latch = ca.SX.sym("latch", sum(nl))
+    p = ca.SX.sym("p", n)
+    u = ca.SX.sym("u", mm)
+    Snl = ca.DM(st.S[st.nonlinear])
+    xd_ = ca.mtimes(Snl, s[:n])
+    vd_ = ca.mtimes(Snl, s[n:])
+    F, zdot = [], []
+    oz = ol = 0
+    for j in range(mm):
+        zj = z[oz : oz + nz[j]]
+        lj = latch[ol : ol + nl[j]]
+        oz += nz[j]
+        ol += nl[j]
+        F.append(mdl[j].force(zj, xd_[j], vd_[j], lj, theta[j], u[j]))
+        zdot.append(mdl[j].zdot(zj, vd_[j], theta[j], u[j]))
+    Fv = ca.vertcat(*F) if mm else ca.SX(0, 1)
+    g = p + (ca.mtimes(ca.DM(st.lam_nl), Fv) if mm else 0)
+    sdot = ca.mtimes(ca.DM(st.A), s) + ca.mtimes(ca.DM(st.B), g)
+    y = ca.vertcat(s, z)
+    ydot = ca.vertcat(sdot, *zdot) if mm else sdot
+    rhs = ca.Function("ref_rhs", [y, latch, p, u], [ydot])
+    jac = ca.Function("ref_jac", [y, latch, p, u], [ca.jacobian(ydot, y)])
+    force = ca.Function("ref_force", [y, latch, u], [Fv])
+    # reversal of device j: its latch after the reversal (others unchanged)
+    nd = ca.SX.sym("new_dir")
+    revs = []
+    oz = ol = 0
+    for j in range(mm):
+        zj = z[oz : oz + nz[j]]
+        lj = latch[ol : ol + nl[j]]
+        new = mdl[j].on_reversal(zj, xd_[j], vd_[j], lj, theta[j], u[j], nd)
+        revs.append((ol, nl[j], ca.Function(f"ref_rev{j}", [y, latch, u, nd], [new])))
+        oz += nz[j]
+        ol += nl[j]
+    d_idx = [mdl[j].latch_names.index("d_r") for j in range(mm)]
+    lat_off = np.cumsum([0] + nl[:-1]).astype(int) if mm else np.zeros(0, int)
+    inits = [build_initial_state(mdl[j]) for j in range(mm)]
+    return rhs, jac, force, revs, d_idx, lat_off, nz, inits, theta
+
+
+def _actuation_schedule(actuation, mm: int, t_end: float):
+    """``(breaks, values)``: ``values[i]`` holds on ``[breaks[i], breaks[i+1])``."""
+    if isinstance(actuation, tuple):
+        tk = np.asarray(actuation[0], dtype=float).ravel()
+        uk = np.asarray(actuation[1], dtype=float).reshape(tk.size, -1)
+        if uk.shape[1] == 1 and mm != 1:
+            uk = np.repeat(uk, mm, axis=1)
+        if tk.size == 0 or uk.shape[1] != mm or np.any(np.diff(tk) <= 0) or not (
+            np.all(np.isfinite(tk)) and np.all(np.isfinite(uk))
+        ):
+            raise InputError("actuation: give (times (k,), values (k, n_model_devices)) with "
+                             "increasing finite times [s] and finite values [Pa or N]")
+        if tk[0] > 0:
+            raise InputError("actuation: the first switching time must be <= 0 s")
+    else:
+        tk = np.zeros(1)
+        uk = np.broadcast_to(np.asarray(actuation, dtype=float), (mm,)).reshape(1, mm).copy()
+    keep = tk < t_end
+    keep[0] = True
+    return np.append(tk[keep], np.inf), uk[keep]
+
+
+def reference_response(
+    structure: Structure,
+    load: Callable[[float], np.ndarray],
+    times: np.ndarray,
+    actuation: np.ndarray | float | tuple[np.ndarray, np.ndarray] = 0.0,
+    *,
+    method: str = "Radau",
+    rtol: float = 1e-9,
+    atol: float | None = None,
+    initial_state: np.ndarray | None = None,
+    max_step: float = np.inf,
+) -> dict[str, np.ndarray]:
+    """Tight ``solve_ivp`` integration of building plus model devices.
+
+    The right-hand side is built from the model's own expressions
+    (``DeviceModel.zdot``, ``force``, ``on_reversal``) and the structure's
+    ``A``, ``B``; the Jacobian comes from CasADi. A reversal of device ``j``
+    is a terminal event on its stroke velocity (crossing against the latched
+    direction); the latch is updated there with ``on_reversal`` and the
+    integration restarts. The integration also restarts at every switch of
+    the actuation, which is piecewise constant (no rate limit: give the
+    engine's applied history if it used one).
+
+    Parameters
+    ----------
+    structure : Structure
+    load : callable
+        ``load(t) -> p`` floor forces [N] at time ``t`` [s], ground term included.
+    times : array [s]
+        Output times, starting at 0.
+    actuation : float, array (n_model_devices,) or tuple (times, values)
+        Actuation of the model devices [Pa or N]: constant, or a schedule
+        ``(t_k (k,), u_k (k, n_model_devices))`` with ``u_k`` held on
+        ``[t_k, t_k+1)`` (``t_0 <= 0``).
+    method : str
+        ``solve_ivp`` method ("Radau", "LSODA", "BDF").
+    rtol, atol : float
+        Tolerances; ``atol`` default ``1e-12``.
+    initial_state : array (2n,), optional
+        Initial ``[x; xd]`` [m, m/s]; default at rest. The devices start with
+        zero held force, latched at their initial stroke (as the engine does).
+    max_step : float [s]
+        Largest solver step (e.g. the load's sample interval).
+
+    Returns
+    -------
+    dict
+        ``time``, ``x`` (nt, n) [m], ``xd`` (nt, n) [m/s], ``f_nl`` (nt,
+        n_model_devices) [N], ``actuation`` (nt, n_model_devices) [Pa or N]
+        (the value held over the interval ending at each output time, as the
+        engine records it), ``n_events``
+        (reversals), ``nfev``.
+    """
+    st = structure
+    n, mm = st.n, st.n_nonlinear
+    rhs, jac, force, revs, d_idx, lat_off, nz, inits, theta = _loop_functions(st)
+    times = np.asarray(times, dtype=float)
+    t0, tend = float(times[0]), float(times[-1])
+    breaks, uvals = _actuation_schedule(actuation, mm, tend)
+    s0 = np.zeros(2 * n) if initial_state is None else np.asarray(initial_state, float).ravel()
+    Snl = st.S[st.nonlinear]
+    x_dev, v_dev = Snl @ s0[:n], Snl @ s0[n:]
+    init = [np.asarray(inits[j](x_dev[j], 0.0, -1.0 if v_dev[j] < 0 else 1.0, uvals[0, j],
+                                theta[j])).ravel() for j in range(mm)]
+    z0 = np.concatenate([v[: nz[j]] for j, v in enumerate(init)]) if mm else np.zeros(0)
+    latch = np.concatenate([v[nz[j] :] for j, v in enumerate(init)]) if mm else np.zeros(0)
+    y = np.concatenate([s0, z0])
+    if atol is None:
+        atol = 1e-12
+    out_y = np.zeros((times.size, y.size))
+    out_f = np.zeros((times.size, mm))
+    out_u = np.zeros((times.size, mm))
+    k = 0
+    n_events = 0
+    nfev = 0
+    seg = 0  # actuation piece in force
+    t = t0
+    while True:
+        while breaks[seg + 1] <= t + 1e-13:
+            seg += 1
+        u = uvals[seg]
+        t_seg = min(tend, float(breaks[seg + 1]))
+        events = []
+        for j in range(mm):
+            dj = float(latch[lat_off[j] + d_idx[j]])
+
+            def ev(tt, yy, j=j, dj=dj):
+                return dj * float(Snl[j] @ yy[n : 2 * n])
+
+            ev.terminal = True
+            ev.direction = -1
+            events.append(ev)
+
+        def f_rhs(tt, yy, u=u, latch=latch):
+            return np.asarray(rhs(yy, latch, load(tt), u)).ravel()
+
+        def f_jac(tt, yy, u=u, latch=latch):
+            return np.asarray(jac(yy, latch, load(tt), u))
+
+        if t_seg > t:
+            sol = solve_ivp(f_rhs, (t, t_seg), y, method=method, rtol=rtol, atol=atol,
+                            jac=f_jac, events=events or None, dense_output=True,
+                            max_step=max_step)
+            nfev += sol.nfev
+            if sol.status < 0:
+                raise SolverError(f"reference integration failed at t = {sol.t[-1]:.4g} s: "
+                                  f"{sol.message}")
+            status = sol.status
+        else:
+            sol, status = None, 0
+        t_stop = t_seg
+        hit = None
+        if status == 1:
+            for j, te in enumerate(sol.t_events):
+                if te.size and te[0] <= t_stop:
+                    t_stop, hit = float(te[0]), j
+        # outputs up to the stop; at a switch the value before it (the samples the
+        # engine records at a control time are the end of the previous period)
+        while k < times.size and times[k] <= t_stop + 1e-13:
+            yk = sol.sol(times[k]) if (sol is not None and times[k] > t) else y
+            out_y[k] = yk
+            if mm:
+                out_f[k] = np.asarray(force(yk, latch, u)).ravel()
+                out_u[k] = u
+            k += 1
+        if k >= times.size or t_stop >= tend:
+            break
+        y = sol.sol(t_stop) if sol is not None else y
+        if hit is not None:
+            ol, nl_j, fr = revs[hit]
+            dj = float(latch[lat_off[hit] + d_idx[hit]])
+            latch = latch.copy()
+            latch[ol : ol + nl_j] = np.asarray(fr(y, latch, u, -dj)).ravel()
+            n_events += 1
+        t = t_stop
+    return {
+        "time": times,
+        "x": out_y[:, :n],
+        "xd": out_y[:, n : 2 * n],
+        "f_nl": out_f,
+        "actuation": out_u,
+        "n_events": n_events,
+        "nfev": nfev,
+    }

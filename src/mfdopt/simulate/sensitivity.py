@@ -9,7 +9,7 @@ forward sensitivity, in SX,
     dF[k]  = (d F / d state) S[k] + d F / d theta,
 
 and the augmented step is mapped over the history. The steps are compiled to
-native code (:mod:`mfdopt.simulate.compiled`, cached on disk), about 5x faster
+native code (:mod:`mfdopt.simulate.compile`, cached on disk), about 5x faster
 than the SX virtual machine; without a compiler we fall back to the virtual
 machine and say so.
 """
@@ -20,7 +20,7 @@ import casadi as ca
 import numpy as np
 
 from mfdopt.models.friction import DeviceModel
-from mfdopt.simulate.compiled import compile_functions
+from mfdopt.simulate.compile import compile_functions
 from mfdopt.simulate.device import DriveInput, build_step
 
 

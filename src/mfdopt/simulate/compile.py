@@ -1,0 +1,175 @@
+"""Compile CasADi Functions to native code once, cache them on disk and in memory.
+
+CasADi's own JIT writes its C sources into the working directory and
+recompiles in every process. Here the Functions are turned into C with
+``CodeGenerator``, compiled by the system C compiler into a shared library
+named by the hash of the generated code (with the compiler, its flags and the
+CasADi version), installed atomically (compiled in a temporary folder inside
+the cache, then renamed, so concurrent processes never load half a library)
+and loaded back with ``casadi.external``. The cache folder is
+:func:`cache_dir`. Without a working compiler the Functions stay on CasADi's
+virtual machine (slower, same results) and a ``RuntimeWarning`` says so.
+
+The in-memory side is :class:`LRUCache`: a bounded least-recently-used map
+whose keys are named tuples saying what an entry holds.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import warnings
+from collections import OrderedDict
+from collections.abc import Callable, Hashable
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+
+__all__ = ["LRUCache", "cache_dir", "compile_function", "compile_functions", "find_compiler"]
+
+
+def cache_dir() -> Path:
+    """Folder of the compiled libraries: ``$MFDOPT_CACHE`` or ``~/.cache/mfdopt``.
+
+    One sub-folder per CasADi version (generated code differs between versions).
+    """
+    root = os.environ.get("MFDOPT_CACHE")
+    base = Path(root) if root else Path.home() / ".cache" / "mfdopt"
+    return base / f"casadi-{ca.__version__}"
+
+
+def find_compiler() -> str | None:
+    """Path of the C compiler: ``$CC`` if set and found, else ``gcc`` or ``cc``; None if none."""
+    cc = os.environ.get("CC")
+    if cc:
+        return shutil.which(cc)
+    return shutil.which("gcc") or shutil.which("cc")
+
+
+def _fallback(functions: list[ca.Function], why: str) -> tuple[list[ca.Function], bool]:
+    names = ", ".join(f.name() for f in functions)
+    warnings.warn(f"{why}: {names} run on CasADi's virtual machine (slower, same results)",
+                  RuntimeWarning, stacklevel=3)
+    return functions, False
+
+
+def compile_functions(functions: list[ca.Function], *, flags: tuple[str, ...] = ("-O2",)
+                      ) -> tuple[list[ca.Function], bool]:
+    """Native versions of ``functions`` (same names and signatures), cached on disk.
+
+    Parameters
+    ----------
+    functions : list of casadi.Function
+        Code-generatable Functions; they go into one shared library.
+    flags : tuple of str
+        Compiler flags (part of the cache key).
+
+    Returns
+    -------
+    functions : list of casadi.Function
+        ``casadi.external`` Functions, or the originals when no compiler was
+        found or compilation failed (a ``RuntimeWarning`` says which).
+    compiled : bool
+        False when the originals are returned.
+    """
+    cc = find_compiler()
+    cg = ca.CodeGenerator("mfdopt_gen.c", {"with_header": False})
+    for f in functions:
+        cg.add(f)
+    code = cg.dump()
+    key = hashlib.sha256(
+        "\n".join([code, str(cc), " ".join(flags), ca.__version__]).encode()
+    ).hexdigest()[:20]
+    folder = cache_dir()
+    lib = folder / f"mfdopt_{functions[0].name()}_{key}.so"
+    if not lib.exists():
+        if cc is None:
+            return _fallback(functions, "no C compiler ($CC, gcc or cc) found")
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            with tempfile.TemporaryDirectory(dir=folder) as tmp:
+                src = Path(tmp) / "gen.c"
+                src.write_text(code, encoding="utf-8")
+                out = Path(tmp) / "gen.so"
+                proc = subprocess.run(
+                    [cc, *flags, "-shared", "-fPIC", "-o", str(out), str(src), "-lm"],
+                    capture_output=True, text=True, timeout=1800,
+                )
+                if proc.returncode != 0:
+                    last = (proc.stderr.strip().splitlines() or ["?"])[-1]
+                    return _fallback(functions, f"compiling with {cc} failed ({last})")
+                os.replace(out, lib)  # atomic install
+        except (OSError, subprocess.SubprocessError) as exc:
+            return _fallback(functions, f"compiling with {cc} failed ({exc})")
+    try:
+        return [ca.external(f.name(), str(lib)) for f in functions], True
+    except RuntimeError as exc:
+        return _fallback(functions, f"loading {lib} failed ({exc})")
+
+
+def compile_function(f: ca.Function, flags: tuple[str, ...] = ("-O1",)) -> ca.Function:
+    """Native copy of one Function (:func:`compile_functions` of ``[f]``); ``f`` on fallback."""
+    (g,), _ = compile_functions([f], flags=flags)
+    return g
+
+
+class LRUCache:
+    """Bounded least-recently-used map.
+
+    Parameters
+    ----------
+    maxsize : int
+        Entries kept; the least recently used one is dropped beyond it.
+
+    Attributes
+    ----------
+    hits, misses : int
+        Look-ups (:meth:`get`, :meth:`peek`) answered from the cache, and not.
+    """
+
+    def __init__(self, maxsize: int) -> None:
+        self.maxsize = int(maxsize)
+        self._data: OrderedDict[Hashable, Any] = OrderedDict()
+        self.hits = 0
+        self.misses = 0
+
+    def __len__(self) -> int:
+        return len(self._data)
+
+    def __contains__(self, key: Hashable) -> bool:
+        return key in self._data
+
+    def peek(self, key: Hashable) -> Any:
+        """The entry of ``key`` or None (counted as a hit or a miss), without building it."""
+        value = self._data.get(key)
+        if value is None:
+            self.misses += 1
+        else:
+            self.hits += 1
+            self._data.move_to_end(key)
+        return value
+
+    def put(self, key: Hashable, value: Any) -> Any:
+        """Store ``value`` under ``key`` (dropping the oldest entry beyond ``maxsize``)."""
+        self._data[key] = value
+        self._data.move_to_end(key)
+        while len(self._data) > self.maxsize:
+            self._data.popitem(last=False)
+        return value
+
+    def get(self, key: Hashable, build: Callable[[], Any]) -> Any:
+        """The entry of ``key``, built with ``build()`` and stored when missing."""
+        if key in self._data:
+            self.hits += 1
+            self._data.move_to_end(key)
+            return self._data[key]
+        self.misses += 1
+        return self.put(key, build())
+
+    def clear(self) -> None:
+        """Drop every entry."""
+        self._data.clear()
