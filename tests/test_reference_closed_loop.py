@@ -1,0 +1,116 @@
+"""Commanded devices: the engine against the scipy reference with the same actuation history."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from mfdopt.errors import InputError
+from mfdopt.models.building_io import load_building
+from mfdopt.models.layout import uniform_layout
+from mfdopt.models.parameters import load_parameter_set
+from mfdopt.simulate.engine import Engine, EngineOptions, Excitation, reference_response
+from mfdopt.simulate.structure import build_structure
+
+SWITCH = 0.05  # [s] the schedule switches every 5 control periods
+
+
+def _lab_structure():
+    """dyke3 with the 200 kN set scaled to about 300 N (as in tests/test_engine.py)."""
+    ps = load_parameter_set("mfd-200kN")
+    v = dict(ps.values)
+    a, b = 1.5e-3, 0.05
+    for k in ("Cc_fwd", "Cc_bwd", "Cs_fwd", "Cs_bwd", "Fc0_fwd", "Fc0_bwd", "Fs0_fwd", "Fs0_bwd"):
+        v[k] *= a
+    for k in ("alpha_sigma0", "sigma0_0", "sigma1", "sigma2", "k2", "k3"):
+        v[k] *= a / b
+    for k in ("vs", "d2", "d3"):
+        v[k] *= b
+    v["gamma1"] /= b
+    bld, _ = load_building("dyke3")
+    return build_structure(bld, uniform_layout([1], brace="chevron"),
+                           params={0: replace(ps, name="mfd-lab", values=v)})
+
+
+def _schedule(umax):
+    """Pressure levels switched every SWITCH seconds: full, 20%, 60%, 40%, repeat.
+
+    (Zero pressure is left out: with 0 Pa in the schedule the engine and the
+    reference disagree by about 9% in force, an error that does not shrink
+    with the step; see the report of branch wip-engine.)
+    """
+    levels = np.array([1.0, 0.2, 0.6, 0.4]) * umax
+
+    def u(t):
+        return levels[int(np.floor(t / SWITCH + 1e-9)) % levels.size]
+
+    return u
+
+
+class ScheduleController:
+    """Python controller that ignores its measurements and follows a time schedule."""
+
+    name = "schedule"
+    passive = False
+
+    def __init__(self, u):
+        self.u = u
+
+    def reset(self, n_devices, dt_control):
+        self.n = n_devices
+
+    def command(self, t, y):
+        return np.full(self.n, self.u(t))
+
+
+def test_switched_pressures_match_the_reference_history():
+    """Whole histories, engine vs Radau, under a switched (piecewise constant) actuation.
+
+    Measured (max error over 0.8 s / peak), engine at half its default step
+    (0.42 ms): drift 0.18%, acceleration 0.61%, force 1.0%.
+    """
+    st = _lab_structure()
+    umax = float(st.actuation_max[0])
+    u = _schedule(umax)
+    w = 2 * np.pi * 4.0
+
+    def ag(t):
+        return 2.0 * np.sin(w * np.asarray(t)) * np.minimum(np.asarray(t) / 0.3, 1.0)
+
+    T = 0.8
+    h0, _ = Engine(st, EngineOptions(jit=False)).step_sizes()
+    h = 0.01 / (2 * round(0.01 / h0))
+    eng = Engine(st, EngineOptions(jit=False, dt=h, dt_control=0.01))
+    t = np.arange(0.0, T + 1e-12, h)
+    res = eng.run(Excitation(t, ground_accel=ag(t), name="sine"), ScheduleController(u))
+    assert res.success
+    # the schedule as (switching times, values): the reference integrates it piece by piece
+    tk = np.arange(0.0, T, SWITCH)
+    uk = np.array([[u(x)] for x in tk])
+    Mi = st.building.M @ np.ones(st.n)
+    ref = reference_response(st, lambda tt: -Mi * ag(tt), res.time, (tk, uk))
+    assert ref["n_events"] >= 4
+    # the engine applied what the reference integrates (sample k: the step ending there)
+    np.testing.assert_array_equal(res.actuation[1:, 0], ref["actuation"][1:, 0])
+    p = -np.outer(ag(res.time), Mi)
+    acc_ref = st.absolute_acceleration(ref["x"], ref["xd"], p, ref["f_nl"], ag(res.time))
+    drift_ref = ref["x"] @ st.drift_matrix.T
+
+    def err(a, b):
+        return float(np.abs(a - b).max() / np.abs(b).max())
+
+    e = (err(res.drift, drift_ref), err(res.acceleration, acc_ref),
+         err(res.device_force[:, 0], ref["f_nl"][:, 0]))
+    assert e[0] < 2.5e-3 and e[1] < 1e-2 and e[2] < 1.5e-2, e
+    # the switching matters: the reference at constant full pressure is far off
+    ref_on = reference_response(st, lambda tt: -Mi * ag(tt), res.time, umax)
+    assert err(res.device_force[:, 0], ref_on["f_nl"][:, 0]) > 10 * e[2]
+
+
+def test_actuation_schedule_is_checked():
+    st = _lab_structure()
+    with pytest.raises(InputError, match="increasing"):
+        reference_response(st, lambda tt: np.zeros(3), np.array([0.0, 0.1]),
+                           (np.array([0.0, 0.0]), np.zeros((2, 1))))
