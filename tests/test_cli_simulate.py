@@ -1,13 +1,10 @@
 """``mfdopt simulate``, ``building show`` and ``hazard show`` run as a user runs them.
 
-The commands are subprocesses. Until :mod:`mfdopt.cli` registers them, the
-same ``add_parsers`` is driven by a small harness that maps errors exactly as
-``mfdopt.cli.main`` does (exit code 2, one line, no traceback).
+The commands are subprocesses of ``python -m mfdopt``.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import subprocess
 import sys
@@ -15,33 +12,11 @@ import sys
 import numpy as np
 import pytest
 
-HARNESS = """
-import argparse, sys
-from mfdopt.errors import MfdoptError
-from mfdopt.report.commands_sim import add_parsers
-p = argparse.ArgumentParser(prog="mfdopt")
-add_parsers(p.add_subparsers(dest="command", required=True))
-a = p.parse_args(sys.argv[1:])
-try:
-    sys.exit(int(a.func(a) or 0))
-except MfdoptError as exc:
-    print(f"mfdopt: error: {exc}", file=sys.stderr)
-    sys.exit(2)
-"""
-
-
-def _wired() -> bool:
-    from mfdopt.cli import build_parser
-
-    p = build_parser()
-    sub = next(a for a in p._actions if isinstance(a, argparse._SubParsersAction))
-    return "simulate" in sub.choices
-
 
 def run(*args):
-    head = ["-m", "mfdopt"] if _wired() else ["-c", HARNESS]
     return subprocess.run(
-        [sys.executable, *head, *map(str, args)], capture_output=True, text=True, timeout=600
+        [sys.executable, "-m", "mfdopt", *map(str, args)], capture_output=True, text=True,
+        timeout=600,
     )
 
 
@@ -78,12 +53,35 @@ def test_simulate_earthquake_passive_on_json_parquet_plots(tmp_path):
     assert not list(tmp_path.glob(".*tmp"))
 
 
-def test_simulate_uncontrolled_is_its_own_reference(tmp_path):
+def test_simulate_uncontrolled_matches_an_independent_linear_solution(tmp_path):
+    """The bare building is linear: its peak drift ratio from scipy's lsim on M, C, K."""
+    import pyarrow.parquet as pq
+    from scipy.signal import lsim
+
+    from mfdopt.hazards import load_shipped
+    from mfdopt.models.building_io import load_building
+
+    out = tmp_path / "u.parquet"
     r = run("simulate", "--building", "dyke3", "--hazard", "eq:elcentro1940_ns", "--control",
-            "uncontrolled", "--duration", "2", "--out", tmp_path / "u.parquet", "--json")
+            "uncontrolled", "--duration", "2", "--out", out, "--json")
     assert r.returncode == 0, r.stderr
-    ind = _json(r)["indices"]
-    assert ind["J1"] == ind["J2"] == ind["J3"] == 1.0 and ind["J4"] == 0.0
+    b, _ = load_building("dyke3")
+    gm = load_shipped("elcentro1940_ns")
+    n = b.n_stories
+    Minv = np.linalg.inv(b.M)
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ b.K, -Minv @ b.C]])
+    Bg = np.r_[np.zeros(n), -np.ones(n)][:, None]
+    D = np.eye(n) - np.eye(n, k=-1)
+    Cd = np.hstack([D, np.zeros((n, n))])
+    t = np.arange(0.0, 2.0 + 1e-9, 1e-4)
+    ag = np.interp(t, gm.time - gm.time[0], gm.accel, right=0.0)
+    _, drift, _ = lsim((A, Bg, Cd, np.zeros((n, 1))), ag, t)
+    peak = np.max(np.abs(drift) / b.heights[None, :])
+    assert _json(r)["peak_drift_ratio"] == pytest.approx(peak, rel=2e-3)
+    cols = pq.read_table(out)
+    d1 = cols.column("drift1_m").to_numpy()
+    tt = cols.column("time_s").to_numpy()
+    assert np.max(np.abs(d1 - np.interp(tt, t, drift[:, 0]))) < 5e-3 * np.max(np.abs(d1))
 
 
 def test_simulate_wind_and_blast_run(tmp_path):

@@ -543,3 +543,17 @@ def test_buffer_call_accepts_strided_arrays():
     _call(f, [src], [out])
     np.testing.assert_allclose(dst[::2], [0.0, 4.0, 8.0])
     np.testing.assert_allclose(dst[1::2], 0.0)
+
+
+def test_missing_compiler_falls_back_with_a_warning(monkeypatch, tmp_path):
+    import casadi as ca
+
+    from mfdopt.simulate.compiled import compile_functions  # the re-export still works
+
+    monkeypatch.setenv("MFDOPT_CACHE", str(tmp_path))
+    monkeypatch.setenv("CC", "no-such-compiler-xyz")
+    x = ca.SX.sym("x")
+    f = ca.Function("fallback_probe", [x], [3 * x])
+    with pytest.warns(RuntimeWarning, match="no C compiler"):
+        (g,), compiled = compile_functions([f])
+    assert not compiled and g is f

@@ -240,7 +240,7 @@ def _run(structure, excitation, controller, duration, label, progress):
     if progress:
         print(f"mfdopt simulate: {label}: {steps} steps of {h * 1e3:.3g} ms", file=sys.stderr,
               flush=True)
-    opts = EngineOptions(progress=show)
+    opts = EngineOptions(progress=show, raise_on_failure=True)  # exit 2 on divergence
     r = Engine(structure, opts).run(excitation, controller, duration=duration)
     return replace(r, controller=label)
 

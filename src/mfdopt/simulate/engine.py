@@ -126,8 +126,10 @@ __all__ = [
     "simulate",
 ]
 
-#: default step is ``ACCURACY_STEP / omega_dev`` (see the module docstring);
-#: the whole-history errors it gives are measured in tests/test_engine.py
+#: default step is ``ACCURACY_STEP / omega_dev`` (see the module docstring).
+#: tests/test_engine.py measures what it gives on the laboratory model: max
+#: error over the run / peak of 1.4% (drift), 5.6% (acceleration), 5.9% (device
+#: force); half the step gives 0.03%, 0.26%, 0.36%
 ACCURACY_STEP = 0.1
 
 # names kept for callers of the former single module

@@ -120,7 +120,7 @@ def discretize(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, ...]
 
 
 def device_functions(structure: Structure) -> list[tuple[ca.Function, ca.Function, DeviceModel]]:
-    """``(step, init, model)`` of each device group: the velocity-mode step and the initial state."""
+    """``(step, init, model)`` per device group: velocity-mode step, initial state."""
     out = []
     for g in structure.groups:
         def build(name=g.model):

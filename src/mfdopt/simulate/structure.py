@@ -244,8 +244,8 @@ class Structure:
         ``sqrt(max eig(M^-1 S^T diag(count k) S))`` with ``k`` the stiffest
         branch of each model device at maximum actuation (bristle ``sigma0``
         from the model's actuation law, or the stage-3 stiffness ``k3``). The
-        engine's explicit device coupling needs ``dt * omega`` below about 1
-        (see :mod:`mfdopt.simulate.engine`).
+        engine's default step is ``ACCURACY_STEP / omega`` (see
+        :mod:`mfdopt.simulate.engine`).
         """
         if not self.n_nonlinear:
             return 0.0
