@@ -274,8 +274,8 @@ def reference_response(
         ``time``, ``x`` (nt, n) [m], ``xd`` (nt, n) [m/s], ``f_nl`` (nt,
         n_model_devices) [N], ``actuation`` (nt, n_model_devices) [Pa or N]
         (the value held over the interval ending at each output time, as the
-        engine records it), ``n_events``
-        (reversals), ``nfev``.
+        engine records it), ``n_events`` (reversals), ``event_times`` [s]
+        (their times), ``nfev``.
     """
     st = structure
     n, mm = st.n, st.n_nonlinear
@@ -299,6 +299,7 @@ def reference_response(
     k = 0
     n_events = 0
     nfev = 0
+    event_times: list[float] = []
     seg = 0  # actuation piece in force
     t = t0
     while True:
@@ -358,6 +359,7 @@ def reference_response(
             latch = latch.copy()
             latch[ol : ol + nl_j] = np.asarray(fr(y, latch, u, -dj)).ravel()
             n_events += 1
+            event_times.append(t_stop)
         t = t_stop
     return {
         "time": times,
@@ -366,5 +368,6 @@ def reference_response(
         "f_nl": out_f,
         "actuation": out_u,
         "n_events": n_events,
+        "event_times": np.array(event_times),
         "nfev": nfev,
     }
