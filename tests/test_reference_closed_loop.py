@@ -37,10 +37,10 @@ def _lab_structure():
 def _schedule(umax):
     """Pressure levels switched every SWITCH seconds: full, 20%, 60%, 40%, repeat.
 
-    (Zero pressure is left out: at each switch to 0 Pa the force the engine
-    and the reference give just after it differ by about 2.7 N of 150 N, and
-    the stroke difference it leaves, 1.3e-5 m, does not shrink with the step
-    (0.42, 0.21, 0.10 ms); unresolved, see the report of branch wip-engine.)
+    (Zero pressure is left out. At a drop to 0 Pa the bristle state collapses
+    within microseconds, and the model's bristle damping ``sigma1 zdot``
+    delivers an impulse ``sigma1 * dz`` that the reference integrates and the
+    engine's end-of-step device force misses, whatever the step.)
     """
     levels = np.array([1.0, 0.2, 0.6, 0.4]) * umax
 

@@ -272,7 +272,7 @@ def reference_response(
     -------
     dict
         ``time``, ``x`` (nt, n) [m], ``xd`` (nt, n) [m/s], ``f_nl`` (nt,
-        n_model_devices) [N], ``actuation`` (nt, n_model_devices) [Pa or N]
+        n_model_devices) [N], ``z`` (nt, nz) [m] the bristle states, ``actuation`` (nt, n_model_devices) [Pa or N]
         (the value held over the interval ending at each output time, as the
         engine records it), ``n_events`` (reversals), ``event_times`` [s]
         (their times), ``nfev``.
@@ -366,6 +366,7 @@ def reference_response(
         "x": out_y[:, :n],
         "xd": out_y[:, n : 2 * n],
         "f_nl": out_f,
+        "z": out_y[:, 2 * n :],
         "actuation": out_u,
         "n_events": n_events,
         "event_times": np.array(event_times),
