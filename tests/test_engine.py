@@ -16,7 +16,6 @@ from mfdopt.hazards import load_shipped
 from mfdopt.models.building import ModalDamping, modal_analysis, shear_building
 from mfdopt.models.building_io import load_building
 from mfdopt.models.layout import uniform_layout
-from mfdopt.models.parameters import load_parameter_set
 from mfdopt.simulate.engine import (
     Engine,
     EngineOptions,
@@ -31,25 +30,9 @@ from mfdopt.simulate.structure import (
 )
 
 
-def lab_device(force_scale: float = 1.5e-3, travel_scale: float = 0.05):
-    """The 200 kN set scaled to the Dyke three-story model (about 300 N, 0.5 mm gap)."""
-    ps = load_parameter_set("mfd-200kN")
-    v = dict(ps.values)
-    a, b = force_scale, travel_scale
-    for k in ("Cc_fwd", "Cc_bwd", "Cs_fwd", "Cs_bwd", "Fc0_fwd", "Fc0_bwd", "Fs0_fwd", "Fs0_bwd"):
-        v[k] *= a
-    for k in ("alpha_sigma0", "sigma0_0", "sigma1", "sigma2", "k2", "k3"):
-        v[k] *= a / b
-    for k in ("vs", "d2", "d3"):
-        v[k] *= b
-    v["gamma1"] /= b
-    return replace(ps, name="mfd-lab", values=v)
-
-
 @pytest.fixture(scope="module")
-def dyke_structure():
-    b, _ = load_building("dyke3")
-    return build_structure(b, uniform_layout([1], brace="chevron"), params={0: lab_device()})
+def dyke_structure(lab_structure):
+    return lab_structure
 
 
 def _harmonic(amplitude, freq, ramp=0.5):
@@ -90,8 +73,9 @@ def test_passive_on_histories_match_radau_reference(dyke_structure, scale, bound
     """Whole drift, acceleration and force histories against solve_ivp (Radau, rtol 1e-9).
 
     Measured (max error over 1.2 s / peak): default step (0.83 ms, h * omega_dev = 0.1)
-    drift 1.4%, acceleration 5.6%, force 5.9% (one short stroke reversal near
-    t = 0.3 s falls inside a step and is missed); half the step 0.03%, 0.26%, 0.36%.
+    drift 1.4%, acceleration 5.6%, force 5.9% (a pair of stroke reversals 1.1 ms
+    apart near t = 0.295 s falls inside one step and is missed); half the step
+    drift 0.03%, acceleration 0.26%, force 0.36%.
     """
     st = dyke_structure
     ag = _harmonic(2.0, 4.0)

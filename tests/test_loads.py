@@ -13,7 +13,7 @@ from mfdopt.models.building_io import load_building
 from mfdopt.models.layout import uniform_layout
 from mfdopt.simulate.engine import Engine, EngineOptions, Excitation
 from mfdopt.simulate.loads import MAX_SAMPLES_PER_STEP
-from mfdopt.simulate.structure import build_structure
+from mfdopt.simulate.structure import build_structure, device_friction_levels
 
 
 def _three_story(zeta=0.02):
@@ -117,6 +117,36 @@ def test_wind_peak_does_not_depend_on_the_start_up():
     p_long, p_late, p_rest = peak(long, 20.0), peak(late), peak(from_rest)
     assert p_late == pytest.approx(p_long, rel=0.03)
     assert p_rest > 1.4 * p_long  # the old start: the step response dominates the peak
+
+
+def test_wind_peak_with_friction_devices_does_not_depend_on_the_start_up(lab_structure):
+    """Passive-on friction device: the same record 15 s later gives the same peak.
+
+    The devices start with zero held force at the static position; after the
+    first reversals they forget it, so the late start matches the long run.
+    Measured: peaks over the common 15 s within 0.02%; from rest 42% higher.
+    """
+    from mfdopt.control.passive import PassiveController
+
+    st = lab_structure
+    mean = np.array([600.0, 800.0, 1000.0])
+    dt = 0.005
+    t = np.arange(0.0, 30.0 + 1e-9, dt)
+    f = mean[None, :] * (1.0 + 3.0 * (_stationary_wind(t, mean) / mean[None, :] - 1.0))
+    eng = Engine(st, EngineOptions(jit=False))
+    on = PassiveController(st.actuation_max)
+    long = eng.run(Excitation(t, floor_forces=f, static_floor_forces=mean), on)
+    i0 = int(round(15.0 / dt))
+    tail = t[: t.size - i0]
+    late = eng.run(Excitation(tail, floor_forces=f[i0:], static_floor_forces=mean), on)
+    rest = eng.run(Excitation(tail, floor_forces=f[i0:]), on)
+    p_long = np.abs(long.drift[long.time >= 15.0 - 1e-9]).max()
+    p_late, p_rest = np.abs(late.drift).max(), np.abs(rest.drift).max()
+    # the devices slid (friction level reached), so the memory of the start is real
+    level = device_friction_levels(st.params[0], st.actuation_max[0])
+    assert np.abs(long.device_force).max() > 0.9 * level
+    assert p_late == pytest.approx(p_long, rel=2e-3)
+    assert p_rest > 1.3 * p_long
 
 
 def test_constant_load_from_the_static_state_stays_at_rest():

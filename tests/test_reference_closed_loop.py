@@ -2,36 +2,13 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
 
 from mfdopt.errors import InputError
-from mfdopt.models.building_io import load_building
-from mfdopt.models.layout import uniform_layout
-from mfdopt.models.parameters import load_parameter_set
 from mfdopt.simulate.engine import Engine, EngineOptions, Excitation, reference_response
-from mfdopt.simulate.structure import build_structure
 
 SWITCH = 0.05  # [s] the schedule switches every 5 control periods
-
-
-def _lab_structure():
-    """dyke3 with the 200 kN set scaled to about 300 N (as in tests/test_engine.py)."""
-    ps = load_parameter_set("mfd-200kN")
-    v = dict(ps.values)
-    a, b = 1.5e-3, 0.05
-    for k in ("Cc_fwd", "Cc_bwd", "Cs_fwd", "Cs_bwd", "Fc0_fwd", "Fc0_bwd", "Fs0_fwd", "Fs0_bwd"):
-        v[k] *= a
-    for k in ("alpha_sigma0", "sigma0_0", "sigma1", "sigma2", "k2", "k3"):
-        v[k] *= a / b
-    for k in ("vs", "d2", "d3"):
-        v[k] *= b
-    v["gamma1"] /= b
-    bld, _ = load_building("dyke3")
-    return build_structure(bld, uniform_layout([1], brace="chevron"),
-                           params={0: replace(ps, name="mfd-lab", values=v)})
 
 
 def _schedule(umax):
@@ -66,13 +43,13 @@ class ScheduleController:
         return np.full(self.n, self.u(t))
 
 
-def test_switched_pressures_match_the_reference_history():
+def test_switched_pressures_match_the_reference_history(lab_structure):
     """Whole histories, engine vs Radau, under a switched (piecewise constant) actuation.
 
     Measured (max error over 0.8 s / peak), engine at half its default step
     (0.42 ms): drift 0.18%, acceleration 0.61%, force 1.0%.
     """
-    st = _lab_structure()
+    st = lab_structure
     umax = float(st.actuation_max[0])
     u = _schedule(umax)
     w = 2 * np.pi * 4.0
@@ -110,8 +87,8 @@ def test_switched_pressures_match_the_reference_history():
     assert err(res.device_force[:, 0], ref_on["f_nl"][:, 0]) > 10 * e[2]
 
 
-def test_actuation_schedule_is_checked():
-    st = _lab_structure()
+def test_actuation_schedule_is_checked(lab_structure):
+    st = lab_structure
     with pytest.raises(InputError, match="increasing"):
         reference_response(st, lambda tt: np.zeros(3), np.array([0.0, 0.1]),
                            (np.array([0.0, 0.0]), np.zeros((2, 1))))

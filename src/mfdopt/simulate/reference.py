@@ -272,9 +272,9 @@ def reference_response(
     -------
     dict
         ``time``, ``x`` (nt, n) [m], ``xd`` (nt, n) [m/s], ``f_nl`` (nt,
-        n_model_devices) [N], ``z`` (nt, nz) [m] the bristle states, ``actuation`` (nt, n_model_devices) [Pa or N]
-        (the value held over the interval ending at each output time, as the
-        engine records it), ``n_events`` (reversals), ``event_times`` [s]
+        n_model_devices) [N], ``z`` (nt, nz) [m] the bristle states,
+        ``actuation`` (nt, n_model_devices) [Pa or N] (the value held over
+        the interval ending at each output time, as the engine records it), ``n_events`` (reversals), ``event_times`` [s]
         (their times), ``nfev``.
     """
     st = structure
