@@ -274,8 +274,8 @@ def reference_response(
         ``time``, ``x`` (nt, n) [m], ``xd`` (nt, n) [m/s], ``f_nl`` (nt,
         n_model_devices) [N], ``z`` (nt, nz) [m] the bristle states,
         ``actuation`` (nt, n_model_devices) [Pa or N] (the value held over
-        the interval ending at each output time, as the engine records it), ``n_events`` (reversals), ``event_times`` [s]
-        (their times), ``nfev``.
+        the interval ending at each output time, as the engine records it),
+        ``n_events`` (reversals), ``event_times`` [s] (their times), ``nfev``.
     """
     st = structure
     n, mm = st.n, st.n_nonlinear
