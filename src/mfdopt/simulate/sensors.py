@@ -164,7 +164,7 @@ def measurement_matrices(structure, sensors: Sensors):
     Returns
     -------
     Cy : ndarray (ny, 2n)
-    DyF : ndarray (ny, m_nl)
+    DyF : ndarray (ny, n_model_devices)
     Dyp : ndarray (ny, n)
     Dyg : ndarray (ny,)
         ``y = Cy s + DyF F_nl + Dyp p + Dyg ag`` (see the module docstring).

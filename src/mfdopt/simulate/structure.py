@@ -153,8 +153,13 @@ class Structure:
         return 2 * self.n
 
     @property
-    def n_nonlinear(self) -> int:
+    def n_model_devices(self) -> int:
         """Number of model (nonlinear) device blocks."""
+        return int(self.nonlinear.size)
+
+    @property
+    def n_nonlinear(self) -> int:
+        """Same as :attr:`n_model_devices` (former name)."""
         return int(self.nonlinear.size)
 
     @property
@@ -184,7 +189,7 @@ class Structure:
 
     @property
     def lam_nl(self) -> np.ndarray:
-        """Location matrix of the model devices only, (n, m_nl)."""
+        """Location matrix of the model devices only, (n, n_model_devices)."""
         return self.Lam[:, self.nonlinear]
 
     # -- loads and outputs ---------------------------------------------------
@@ -215,7 +220,7 @@ class Structure:
             Relative floor displacements and velocities.
         p : ndarray (nt, n) [N]
             External floor forces (ground term included).
-        f_nl : ndarray (nt, m_nl) [N]
+        f_nl : ndarray (nt, n_model_devices) [N]
             Model device forces.
         ag : ndarray (nt,) [m/s^2], optional
             Ground acceleration (added back to make the acceleration absolute).
