@@ -45,9 +45,12 @@ def test_simulate_earthquake_passive_on_json_parquet_plots(tmp_path):
     assert time[0] == 0 and time[-1] >= 4.0 - 1e-9
     meta = json.loads(t.schema.metadata[b"mfdopt"])
     assert meta["building"] == "short" and meta["control"] == "passive-on"
-    assert np.max(np.abs(t.column("drift3_m").to_numpy())) / 4.0 == pytest.approx(
-        res["peak_drift_ratio"], rel=0.3
-    )
+    from mfdopt.models.building_io import load_building
+
+    heights = load_building("short")[0].heights
+    ratios = [np.max(np.abs(t.column(f"drift{i + 1}_m").to_numpy())) / heights[i]
+              for i in range(heights.size)]
+    assert max(ratios) == pytest.approx(res["peak_drift_ratio"], rel=1e-9)
     for f in ("time_histories.png", "peak_profiles.png", "hysteresis.png"):
         assert (plots / f).stat().st_size > 10_000
     assert not list(tmp_path.glob(".*tmp"))
