@@ -58,24 +58,30 @@ def _history_errors(st, res, ag, actuation):
     acc_ref = st.absolute_acceleration(ref["x"], ref["xd"], p, ref["f_nl"], ag(res.time))
     drift_ref = ref["x"] @ st.drift_matrix.T
 
-    def err(a, b):
-        return float(np.abs(a - b).max() / np.abs(b).max())
+    def err(a, b, k):
+        return float(np.abs(a[k] - b[k]).max() / np.abs(b).max())
 
-    return ref, (err(res.drift, drift_ref), err(res.acceleration, acc_ref),
-                 err(res.device_force[:, st.nonlinear], ref["f_nl"]))
+    def errs(t_end):
+        k = res.time <= t_end
+        return (err(res.drift, drift_ref, k), err(res.acceleration, acc_ref, k),
+                err(res.device_force[:, st.nonlinear], ref["f_nl"], k))
+
+    return ref, errs
 
 
-@pytest.mark.parametrize(("scale", "bounds"), [
-    (1.0, (0.02, 0.07, 0.07)),
-    pytest.param(0.5, (5e-4, 4e-3, 5e-3), marks=pytest.mark.slow),
+@pytest.mark.parametrize(("scale", "bounds", "bounds_early"), [
+    (1.0, (0.02, 0.07, 0.07), (1e-3, 3e-3, 3e-3)),
+    pytest.param(0.5, (5e-4, 4e-3, 5e-3), (5e-4, 2e-3, 2e-3), marks=pytest.mark.slow),
 ], ids=["default-step", "half-step"])
-def test_passive_on_histories_match_radau_reference(dyke_structure, scale, bounds):
+def test_passive_on_histories_match_radau_reference(dyke_structure, scale, bounds,
+                                                    bounds_early):
     """Whole drift, acceleration and force histories against solve_ivp (Radau, rtol 1e-9).
 
-    Measured (max error over 1.2 s / peak): default step (0.83 ms, h * omega_dev = 0.1)
-    drift 1.4%, acceleration 5.6%, force 5.9% (a pair of stroke reversals 1.1 ms
-    apart near t = 0.295 s falls inside one step and is missed); half the step
-    drift 0.03%, acceleration 0.26%, force 0.36%.
+    Measured (max error / peak of the run), default step (0.83 ms, h * omega_dev
+    = 0.1): over 1.2 s drift 1.4%, acceleration 5.6%, force 5.9%, because a pair
+    of stroke reversals 1.1 ms apart near t = 0.295 s falls inside one step and
+    is missed; up to t = 0.29 s drift 0.03%, acceleration 0.11%, force 0.14%.
+    Half the step, over 1.2 s: drift 0.03%, acceleration 0.26%, force 0.36%.
     """
     st = dyke_structure
     ag = _harmonic(2.0, 4.0)
@@ -88,8 +94,9 @@ def test_passive_on_histories_match_radau_reference(dyke_structure, scale, bound
     assert res.success
     ref, errs = _history_errors(st, res, ag, st.actuation_max)
     assert ref["n_events"] >= 10  # reversals were handled as events
-    for e, b in zip(errs, bounds, strict=True):
-        assert e < b, errs
+    whole, early = errs(T), errs(0.29)
+    for e, b in zip(whole + early, bounds + bounds_early, strict=True):
+        assert e < b, (whole, early)
     # the devices did slide (friction level reached), so this is not a linear check
     on = device_friction_levels(st.params[0], st.actuation_max[0])
     assert np.abs(ref["f_nl"]).max() > 0.9 * on

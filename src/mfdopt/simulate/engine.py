@@ -127,9 +127,11 @@ __all__ = [
 ]
 
 #: default step is ``ACCURACY_STEP / omega_dev`` (see the module docstring).
-#: tests/test_engine.py measures what it gives on the laboratory model: max
-#: error over the run / peak of 1.4% (drift), 5.6% (acceleration), 5.9% (device
-#: force); half the step gives 0.03%, 0.26%, 0.36%
+#: tests/test_engine.py measures what it gives on the laboratory model (max
+#: error over the run / peak): 1.4% (drift), 5.6% (acceleration), 5.9% (device
+#: force) over 1.2 s, set by a pair of stroke reversals 1.1 ms apart that falls
+#: inside one step; 0.03%, 0.11%, 0.14% before it. Half the step: 0.03%, 0.26%,
+#: 0.36% over the run.
 ACCURACY_STEP = 0.1
 
 # names kept for callers of the former single module
