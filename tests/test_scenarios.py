@@ -12,7 +12,7 @@ import pytest
 import mfdopt
 from mfdopt.errors import InputError
 from mfdopt.models.building_io import load_building
-from mfdopt.simulate import engine, scenarios
+from mfdopt.simulate import scenarios
 from mfdopt.simulate.scenarios import (
     PASSIVE_CASES,
     SITES,
@@ -62,17 +62,9 @@ def test_sites_and_facades(short):
     assert facade_width(other) == pytest.approx(np.sqrt(np.mean(building.masses) / 1000.0))
 
 
-def test_wind_carries_its_mean_floor_forces_as_static_load(short, monkeypatch):
+def test_wind_carries_its_mean_floor_forces_as_static_load(short):
     building, _ = short
-
-    @dataclasses.dataclass(frozen=True, eq=False)
-    class WithStatic(engine.Excitation):
-        static_floor_forces: np.ndarray | None = None
-
-    # the engine's Excitation gains this field; until then a stand-in that has it
-    monkeypatch.setattr(engine, "Excitation", WithStatic)
     s = hazard_scenario("wind", building, duration=20.0, seed=3)
-    assert isinstance(s.excitation, WithStatic)
     np.testing.assert_array_equal(s.excitation.floor_forces, s.load.force)
     mean = s.load.force.mean(axis=0)
     np.testing.assert_allclose(s.excitation.static_floor_forces, mean)
@@ -83,7 +75,7 @@ def test_wind_carries_its_mean_floor_forces_as_static_load(short, monkeypatch):
         assert hazard_scenario(spec, building).excitation.static_floor_forces is None
 
 
-def test_excitation_without_the_field_still_builds(short):
+def test_hazard_excitation_tuple_form(short):
     building, _ = short
     exc, duration, info, load = hazard_excitation("wind", building, duration=20.0, seed=3)
     assert duration == pytest.approx(20.0, abs=0.2)

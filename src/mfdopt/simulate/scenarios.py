@@ -65,7 +65,6 @@ in the passive-on run under the same hazard (:func:`viscous_design_strokes`).
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple
@@ -194,15 +193,9 @@ class HazardScenario:
     load: Any
 
 
-def _excitation(time: np.ndarray, *, static_floor_forces: np.ndarray | None = None,
-                **kw) -> Excitation:
-    from mfdopt.simulate.engine import Excitation
+def _excitation(time: np.ndarray, **kw) -> Excitation:
+    from mfdopt.simulate.loads import Excitation
 
-    # static_floor_forces is new in Excitation; pass it where the engine knows it
-    if static_floor_forces is not None and "static_floor_forces" in {
-        f.name for f in dataclasses.fields(Excitation)
-    }:
-        kw["static_floor_forces"] = static_floor_forces
     return Excitation(time, **kw)
 
 
