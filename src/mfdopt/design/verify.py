@@ -1,0 +1,262 @@
+"""Stage 4 of the design: re-simulate a design and check its limits on true peaks.
+
+Each hazard is run twice on the closed-loop engine
+(:class:`mfdopt.simulate.engine.Engine`): the bare building and the design
+(dashpots for a viscous design; model devices held at a constant actuation
+for a friction design). The peaks of the design run
+(:func:`mfdopt.design.indices.response_peaks`) are compared with the limits
+that apply to the hazard (:func:`mfdopt.design.limits.limits_for`):
+
+================  ===========================================================
+limit key         peak compared
+================  ===========================================================
+``drift_ratio``   largest story drift over story height [-]
+``accel_m_s2``    largest absolute floor acceleration [m/s^2]
+``stroke_m``      largest device stroke [m] (after brace magnification)
+``force_ratio``   largest force of one device over the seismic weight [-] (J4)
+================  ===========================================================
+
+The verdict is feasible when every check holds; the *binding* check is the
+one with the largest ``value / limit`` over all hazards (the one to relax, or
+the first to fail). J1-J4 (:func:`mfdopt.design.indices.performance_indices`)
+are reported per hazard against the bare building.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mfdopt.design.indices import (
+    PerformanceIndices,
+    ResponsePeaks,
+    performance_indices,
+    response_peaks,
+)
+from mfdopt.design.limits import Limits, limits_for
+from mfdopt.errors import InputError, SolverError
+from mfdopt.models.building import ShearBuilding
+from mfdopt.models.layout import Layout
+from mfdopt.simulate.engine import Engine, EngineOptions, Excitation, SimulationResult
+from mfdopt.simulate.structure import build_structure
+
+__all__ = ["HazardCheck", "LimitCheck", "Verification", "verify_design"]
+
+
+@dataclass(frozen=True)
+class LimitCheck:
+    """One limit under one hazard.
+
+    Attributes
+    ----------
+    hazard : str
+    key : str
+        ``drift_ratio``, ``accel_m_s2``, ``stroke_m`` or ``force_ratio``.
+    limit : float
+        In the key's unit.
+    value : float
+        True peak of the re-simulation, same unit.
+    where : str
+        Story, floor or device block (1-based) of the peak.
+    ratio : float [-]
+        ``value / limit``.
+    ok : bool
+        ``value <= limit``.
+    """
+
+    hazard: str
+    key: str
+    limit: float
+    value: float
+    where: str
+    ratio: float
+    ok: bool
+
+
+@dataclass(frozen=True, eq=False)
+class HazardCheck:
+    """Re-simulation of one hazard.
+
+    Attributes
+    ----------
+    hazard : str
+    peaks, uncontrolled : ResponsePeaks or None
+        Design and bare-building runs (None when the run failed).
+    indices : PerformanceIndices or None
+        J1-J4 of the design against the bare building.
+    checks : list of LimitCheck
+    result : SimulationResult or None
+        The design run.
+    status : str
+        ``"ok"`` or ``"failed"`` (the engine raised).
+    message : str
+    """
+
+    hazard: str
+    peaks: ResponsePeaks | None
+    uncontrolled: ResponsePeaks | None
+    indices: PerformanceIndices | None
+    checks: list[LimitCheck]
+    result: SimulationResult | None = field(repr=False, default=None)
+    status: str = "ok"
+    message: str = ""
+
+
+@dataclass(frozen=True, eq=False)
+class Verification:
+    """Verdict of a design over every hazard.
+
+    Attributes
+    ----------
+    hazards : dict of str to HazardCheck
+    feasible : bool
+        Every run succeeded and every check holds.
+    binding : LimitCheck or None
+        Check with the largest ``value / limit`` (None without limits).
+    failed : list of LimitCheck
+        Checks that do not hold.
+    status : str
+        ``"feasible"``, ``"infeasible"`` or ``"failed"`` (a run failed).
+    message : str
+    success : bool
+        True when every run completed (whatever the verdict).
+    """
+
+    hazards: dict
+    feasible: bool
+    binding: LimitCheck | None
+    failed: list
+    status: str
+    message: str
+    success: bool
+
+
+class _Hold:
+    """Constant command on every model device (a passive case)."""
+
+    name = "hold"
+
+    def __init__(self, actuation: np.ndarray) -> None:
+        self.actuation = np.asarray(actuation, dtype=float)
+
+    def reset(self, n_devices: int, dt_control: float) -> None:
+        if n_devices != self.actuation.size:
+            raise InputError(f"actuation has {self.actuation.size} values for {n_devices} "
+                             "model devices")
+
+    def command(self, t: float, measurements: np.ndarray) -> np.ndarray:
+        return self.actuation
+
+
+def _checks(hazard: str, lim: Limits | None, pk: ResponsePeaks) -> list[LimitCheck]:
+    if lim is None:
+        return []
+    out = []
+    W = pk.seismic_weight
+    for key, limit in lim.items():
+        if key == "drift_ratio":
+            arr, what = pk.peak_drift_ratio_per_story, "story"
+        elif key == "accel_m_s2":
+            arr, what = pk.peak_accel_per_floor, "floor"
+        elif key == "stroke_m":
+            arr, what = pk.peak_stroke, "device block"
+        else:
+            arr, what = pk.peak_device_force / W, "device block"
+        if arr.size == 0:
+            v, where = 0.0, "no devices"
+        else:
+            i = int(np.argmax(arr))
+            v, where = float(arr[i]), f"{what} {i + 1}"
+        out.append(LimitCheck(hazard, key, float(limit), v, where, v / float(limit),
+                              v <= float(limit)))
+    return out
+
+
+def verify_design(
+    building: ShearBuilding,
+    layout: Layout | None,
+    excitations: Mapping[str, Excitation],
+    limits: Sequence[Limits] = (),
+    *,
+    viscous_c: np.ndarray | None = None,
+    actuation: str | np.ndarray = "max",
+    durations: Mapping[str, float] | None = None,
+    options: EngineOptions | None = None,
+) -> Verification:
+    """Re-simulate a design under each hazard and check its limits.
+
+    Parameters
+    ----------
+    building : ShearBuilding
+    layout : Layout or None
+        The design (None: the bare building is checked against the limits).
+    excitations : mapping of str to Excitation
+        Hazard spec -> loads (e.g. from
+        :func:`mfdopt.simulate.scenarios.hazard_excitation`).
+    limits : sequence of Limits
+    viscous_c : array (m,) [N s/m], optional
+        Coefficient of one device per block: a viscous design.
+    actuation : "max", "zero" or array (m_nl,) [Pa or N]
+        Constant command of the model devices of a friction design.
+    durations : mapping of str to float [s], optional
+        Run length per hazard (default the excitation's).
+    options : EngineOptions, optional
+
+    Returns
+    -------
+    Verification
+    """
+    if not excitations:
+        raise InputError("verify_design needs at least one excitation")
+    st = build_structure(building, layout, viscous_c=viscous_c)
+    bare = build_structure(building, None)
+    controller = None
+    if st.n_nonlinear:
+        if isinstance(actuation, str):
+            if actuation not in ("max", "zero"):
+                raise InputError(f"actuation {actuation!r}: use 'max', 'zero' or an array")
+            a = st.actuation_max if actuation == "max" else np.zeros(st.n_nonlinear)
+        else:
+            a = np.asarray(actuation, dtype=float).ravel()
+        controller = _Hold(a)
+    durations = dict(durations or {})
+    eng, eng0 = Engine(st, options), Engine(bare, options)
+    hazards: dict[str, HazardCheck] = {}
+    all_checks: list[LimitCheck] = []
+    any_failed = False
+    for hz, exc in excitations.items():
+        T = durations.get(hz)
+        try:
+            res = eng.run(exc, controller, duration=T)
+            res0 = eng0.run(exc, None, duration=T)
+        except SolverError as exc_err:
+            any_failed = True
+            hazards[hz] = HazardCheck(hz, None, None, None, [], None, "failed", str(exc_err))
+            continue
+        pk, pk0 = response_peaks(res), response_peaks(res0)
+        try:
+            idx = performance_indices(pk, pk0)
+        except InputError:
+            idx = None  # a bare building at rest (no load reaches it)
+        chk = _checks(hz, limits_for(hz, limits), pk)
+        all_checks += chk
+        hazards[hz] = HazardCheck(hz, pk, pk0, idx, chk, res)
+    failed = [c for c in all_checks if not c.ok]
+    binding = max(all_checks, key=lambda c: c.ratio) if all_checks else None
+    if any_failed:
+        status = "failed"
+        bad = [h for h, v in hazards.items() if v.status == "failed"]
+        msg = f"re-simulation failed under {', '.join(bad)}"
+    elif failed:
+        status = "infeasible"
+        b = binding
+        msg = (f"infeasible: {b.key} = {b.value:.4g} > {b.limit:.4g} under {b.hazard} "
+               f"({b.where}); {len(failed)} check(s) fail")
+    else:
+        status = "feasible"
+        msg = ("feasible" + (f"; binding {binding.key} under {binding.hazard} at "
+                             f"{100 * binding.ratio:.1f}% of its limit" if binding else ""))
+    return Verification(hazards, status == "feasible", binding, failed, status, msg,
+                        not any_failed)
