@@ -1,0 +1,249 @@
+"""The design file: what ``mfdopt design`` sizes, under which hazards, within which limits.
+
+A design TOML file (all quantities SI, every key carries its unit)::
+
+    [design]
+    name = "short-viscous"            # default: the file stem
+    building = "short"                # shipped name or path to a building TOML
+    hazards = ["eq:elcentro1940_ns"]  # hazard specs (mfdopt.simulate.scenarios)
+    scale = "design"                  # optional: scale records to the design spectrum
+    duration_s = 20.0                 # optional: run length of every hazard [s]
+    seed = 0                          # optional: wind phases
+
+    [device]
+    kind = "viscous"                  # "viscous" or "friction"
+    c_N_s_m = 5.0e6                   # viscous: coefficient of ONE device [N s/m]
+    # params = "mfd-200kN"            # friction: device parameter set
+    # stroke_m = 0.02                 # friction: design stroke of c_eq = 4F/(pi w1 X) [m]
+    brace = "toggle"                  # "toggle" | "chevron" | "diagonal"
+    theta1_deg = 31.9                 # toggle angles (or theta1_rad, theta2_rad)
+    theta2_deg = 43.2
+    # theta_deg = 35.0                # diagonal
+
+    [placement]
+    stories = [1, 2, 3]               # candidate stories (default every story)
+    max_per_story = 4                 # most devices per story
+    budget = 20                       # optional: most devices in total
+    objective = "count"               # "count" or "deviation"
+    modes = 3                         # optional: modes whose damping the MILP matches
+
+    [[limit]]                         # see mfdopt.design.limits
+    hazard = "*"
+    drift_ratio = 0.004
+
+:func:`read_design_spec` checks every key and raises
+:class:`mfdopt.errors.InputError` with one line naming the file, the table
+and the key.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from mfdopt.design.limits import Limits, read_limits
+from mfdopt.design.placement import OBJECTIVES
+from mfdopt.errors import InputError
+from mfdopt.models.layout import BRACES
+
+__all__ = ["DesignSpec", "read_design_spec"]
+
+_KEYS = {
+    "design": {"name", "building", "hazards", "scale", "duration_s", "seed"},
+    "device": {"kind", "c_N_s_m", "params", "stroke_m", "brace", "theta1_deg", "theta2_deg",
+               "theta1_rad", "theta2_rad", "theta_deg", "theta_rad"},
+    "placement": {"stories", "max_per_story", "budget", "objective", "modes"},
+}
+
+
+@dataclass(frozen=True)
+class DesignSpec:
+    """A parsed design file (see the module docstring).
+
+    Attributes
+    ----------
+    name, building : str
+    hazards : tuple of str
+    scale : str or None
+    duration : float or None [s]
+    seed : int
+    kind : {"viscous", "friction"}
+    c_device : float or None [N s/m]
+        Viscous device coefficient.
+    params : str
+        Device parameter set ("viscous" for a viscous design).
+    stroke : float or None [m]
+        Friction design stroke.
+    brace : str
+    angles : tuple of two float or None [rad]
+    theta : float or None [rad]
+    stories : tuple of int or None
+    max_per_story : int
+    budget : int or None
+    objective : str
+    modes : int or None
+    limits : tuple of Limits
+    source : str
+        The file.
+    """
+
+    name: str
+    building: str
+    hazards: tuple[str, ...]
+    scale: str | None
+    duration: float | None
+    seed: int
+    kind: str
+    c_device: float | None
+    params: str
+    stroke: float | None
+    brace: str
+    angles: tuple[float, float] | None
+    theta: float | None
+    stories: tuple[int, ...] | None
+    max_per_story: int
+    budget: int | None
+    objective: str
+    modes: int | None
+    limits: tuple[Limits, ...]
+    source: str = ""
+
+
+def _pos(v, key: str, unit: str, where: str) -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
+        raise InputError(f"{where}: {key} = {v!r} must be a positive number [{unit}]")
+    return float(v)
+
+
+def _int(v, key: str, where: str, low: int) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or v < low:
+        raise InputError(f"{where}: {key} = {v!r} must be an integer >= {low}")
+    return int(v)
+
+
+def _angle(tbl: dict, base: str, where: str) -> float | None:
+    deg, rad = f"{base}_deg", f"{base}_rad"
+    if deg in tbl and rad in tbl:
+        raise InputError(f"{where}: both {deg} and {rad} given; keep one")
+    if deg in tbl:
+        return math.radians(_pos(tbl[deg], deg, "deg", where))
+    if rad in tbl:
+        return _pos(tbl[rad], rad, "rad", where)
+    return None
+
+
+def read_design_spec(path: str | Path) -> DesignSpec:
+    """Read and check a design file.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    DesignSpec
+
+    Raises
+    ------
+    InputError
+        Unreadable file, syntax error, missing or unknown keys, bad values.
+    """
+    p = Path(path).expanduser()
+    try:
+        doc = tomllib.loads(p.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise InputError(f"{p}: cannot read ({exc.strerror}); check the path") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{p}: TOML syntax error: {str(exc).splitlines()[0]}; fix the file") \
+            from None
+    for k in doc:
+        if k not in (*_KEYS, "limit"):
+            raise InputError(f"{p}: unknown table {k!r}; expected design, device, placement, "
+                             "limit")
+    tabs = {}
+    for t, keys in _KEYS.items():
+        tbl = doc.get(t, {})
+        if not isinstance(tbl, dict):
+            raise InputError(f"{p}: {t} must be a table [{t}]")
+        for k in tbl:
+            if k not in keys:
+                raise InputError(f"{p}: [{t}]: unknown key {k!r}; expected one of "
+                                 f"{', '.join(sorted(keys))}")
+        tabs[t] = tbl
+    d, dv, pl = tabs["design"], tabs["device"], tabs["placement"]
+    w = f"{p}: [design]"
+    if "building" not in d or not isinstance(d["building"], str) or not d["building"]:
+        raise InputError(f"{w}: building = NAME_OR_PATH is missing; e.g. building = \"short\"")
+    hz = d.get("hazards")
+    if not isinstance(hz, list) or not hz or not all(isinstance(h, str) and h for h in hz):
+        raise InputError(f"{w}: hazards must be a non-empty list of hazard specs, e.g. "
+                         "[\"eq:elcentro1940_ns\", \"wind\"]")
+    if len(set(hz)) != len(hz):
+        raise InputError(f"{w}: hazards lists a hazard twice; keep one")
+    scale = d.get("scale")
+    if scale not in (None, "design"):
+        raise InputError(f"{w}: scale = {scale!r}: only \"design\" is supported")
+    dur = _pos(d["duration_s"], "duration_s", "s", w) if "duration_s" in d else None
+    seed = _int(d.get("seed", 0), "seed", w, 0)
+    w = f"{p}: [device]"
+    kind = dv.get("kind")
+    if kind not in ("viscous", "friction"):
+        raise InputError(f"{w}: kind = {kind!r}: use \"viscous\" or \"friction\"")
+    c = stroke = None
+    if kind == "viscous":
+        if "c_N_s_m" not in dv:
+            raise InputError(f"{w}: a viscous device needs c_N_s_m (one device) [N s/m]")
+        for k in ("params", "stroke_m"):
+            if k in dv:
+                raise InputError(f"{w}: {k} is for friction devices; remove it")
+        c = _pos(dv["c_N_s_m"], "c_N_s_m", "N s/m", w)
+        params = "viscous"
+    else:
+        if "c_N_s_m" in dv:
+            raise InputError(f"{w}: c_N_s_m is for viscous devices; a friction device gets "
+                             "its c_eq from params and stroke_m")
+        params = dv.get("params")
+        if not isinstance(params, str) or not params:
+            raise InputError(f"{w}: a friction device needs params, e.g. \"mfd-200kN\"")
+        if "stroke_m" not in dv:
+            raise InputError(f"{w}: a friction device needs stroke_m, the design stroke [m]")
+        stroke = _pos(dv["stroke_m"], "stroke_m", "m", w)
+    brace = dv.get("brace", "toggle")
+    if brace not in BRACES:
+        raise InputError(f"{w}: brace = {brace!r}: use one of {', '.join(BRACES)}")
+    t1, t2, th = _angle(dv, "theta1", w), _angle(dv, "theta2", w), _angle(dv, "theta", w)
+    angles = None
+    extra = {"toggle": th is not None, "diagonal": t1 is not None or t2 is not None,
+             "chevron": t1 is not None or t2 is not None or th is not None}[brace]
+    if extra:
+        raise InputError(f"{w}: angles given that a {brace} brace does not take; remove them")
+    if brace == "toggle":
+        if t1 is None or t2 is None:
+            raise InputError(f"{w}: a toggle brace needs theta1_deg and theta2_deg")
+        angles = (t1, t2)
+    elif brace == "diagonal" and th is None:
+        raise InputError(f"{w}: a diagonal brace needs theta_deg")
+    w = f"{p}: [placement]"
+    stories = pl.get("stories")
+    if stories is not None:
+        if not isinstance(stories, list) or not stories:
+            raise InputError(f"{w}: stories must be a non-empty list of story numbers")
+        stories = tuple(_int(s, "story", w, 1) for s in stories)
+        if len(set(stories)) != len(stories):
+            raise InputError(f"{w}: stories lists a story twice; keep one")
+    mx = _int(pl.get("max_per_story", 4), "max_per_story", w, 1)
+    budget = _int(pl["budget"], "budget", w, 1) if "budget" in pl else None
+    obj = pl.get("objective", "count")
+    if obj not in OBJECTIVES:
+        raise InputError(f"{w}: objective = {obj!r}: use one of {', '.join(OBJECTIVES)}")
+    modes = _int(pl["modes"], "modes", w, 1) if "modes" in pl else None
+    limits = tuple(read_limits(p))
+    stem = p.name[:-5] if p.name.endswith(".toml") else p.stem
+    name = d.get("name", stem)
+    if not isinstance(name, str):
+        raise InputError(f"{p}: [design] name = {name!r} must be a string")
+    return DesignSpec(name, d["building"], tuple(hz), scale, dur, seed, kind, c, params, stroke,
+                      brace, angles, th if brace == "diagonal" else None, stories, mx, budget,
+                      obj, modes, limits, str(p))

@@ -1,0 +1,88 @@
+"""Design files and the staged pipeline (size, place, verify, write) on the short building."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mfdopt.design.layout_io import read_design
+from mfdopt.design.pipeline import run_design, write_result
+from mfdopt.design.spec import read_design_spec
+from mfdopt.errors import InputError
+
+SPEC = """
+[design]
+name = "short-visc"
+building = "short"
+hazards = ["eq:elcentro1940_ns"]
+duration_s = 6.0
+
+[device]
+kind = "viscous"
+c_N_s_m = 2.0e6
+brace = "toggle"
+theta1_deg = 31.9
+theta2_deg = 43.2
+
+[placement]
+stories = [1, 2, 3, 4, 5, 6]
+max_per_story = 6
+budget = BUDGET
+
+[[limit]]
+hazard = "*"
+drift_ratio = 0.004
+"""
+
+
+def test_pipeline_sizes_places_verifies_and_writes(tmp_path):
+    p = tmp_path / "short.design.toml"
+    p.write_text(SPEC.replace("BUDGET", "30"))
+    spec = read_design_spec(p)
+    assert spec.kind == "viscous" and spec.stories == (1, 2, 3, 4, 5, 6)
+    res = run_design(spec)
+    assert res.sizing.success and res.placement.success
+    pl = res.placement
+    assert pl.total_devices <= 30 and np.all(pl.counts <= 6)
+    # the integer design has at least the continuous design's damping on every mode
+    assert np.all(pl.zeta >= res.sizing.zeta - 1e-8)
+    ver = res.verification
+    assert ver.success and ver.status in ("feasible", "infeasible")
+    h = ver.hazards["eq:elcentro1940_ns"]
+    assert ver.feasible == (h.peaks.peak_drift_ratio <= 0.004)
+    assert res.status == ver.status
+    out = write_result(res, tmp_path / "short-visc.layout.toml")
+    lay, c, info = read_design(out)
+    assert lay.placements == res.layout.placements
+    assert np.array_equal(c, res.viscous_c)
+    assert info["total_devices"] == pl.total_devices and info["status"] == res.status
+
+
+def test_pipeline_reports_a_binding_budget(tmp_path):
+    p = tmp_path / "tight.design.toml"
+    p.write_text(SPEC.replace("BUDGET", "3"))
+    res = run_design(read_design_spec(p))
+    assert res.status == "placement_failed" and not res.success
+    assert res.placement is None and "budget binds" in res.message
+    with pytest.raises(InputError, match="no placed layout"):
+        write_result(res, tmp_path / "x.toml")
+
+
+@pytest.mark.parametrize(("old", "new", "match"), [
+    ('kind = "viscous"', 'kind = "magic"', "kind = 'magic'"),
+    ("c_N_s_m = 2.0e6\n", "", "needs c_N_s_m"),
+    ('hazards = ["eq:elcentro1940_ns"]', "hazards = []", "non-empty list"),
+    ("max_per_story = 6", "max_per_story = 0", "max_per_story = 0 must be an integer >= 1"),
+    ("theta2_deg = 43.2\n", "", "needs theta1_deg and theta2_deg"),
+    ('brace = "toggle"', 'brace = "chevron"', "does not take"),
+    ("[placement]", "[placement]\nbudjet = 3", "unknown key 'budjet'"),
+    ("drift_ratio = 0.004", "drift_ratio = 4", "not a percentage"),
+])
+def test_bad_design_files(tmp_path, old, new, match):
+    p = tmp_path / "bad.toml"
+    text = SPEC.replace("BUDGET", "30")
+    assert old in text
+    p.write_text(text.replace(old, new))
+    with pytest.raises(InputError, match=match) as err:
+        read_design_spec(p)
+    assert str(p) in str(err.value) and "\n" not in str(err.value)
