@@ -50,6 +50,10 @@ def test_pipeline_sizes_places_verifies_and_writes(tmp_path):
     assert ver.success and ver.status in ("feasible", "infeasible")
     h = ver.hazards["eq:elcentro1940_ns"]
     assert ver.feasible == (h.peaks.peak_drift_ratio <= 0.004)
+    # the verified run is the placed design: the file's 2e6 N s/m per device, the counts
+    st = h.result.structure
+    assert np.all(st.viscous_c == 2.0e6)
+    assert list(st.layout.multiplicity) == [k for k in pl.counts if k > 0]
     assert res.status == ver.status
     out = write_result(res, tmp_path / "short-visc.layout.toml")
     lay, c, info = read_design(out)
