@@ -12,6 +12,7 @@ from mfdopt.design.convex import (
     DampingTarget,
     modal_damping,
     modal_demand,
+    modal_response_estimate,
     size_viscous,
 )
 from mfdopt.design.limits import Limits
@@ -162,3 +163,50 @@ def test_damping_target_lp(frame):
     ok = (z[0] >= 0.15) & (z[1] >= 0.10)
     best = np.min(np.where(ok, c1 + c2, np.inf))
     assert res.objective == pytest.approx(best, abs=2 * (cg[1] - cg[0]))
+
+
+def test_static_load_and_free_vibration(frame):
+    """Mean load: static drift exactly; load ending early: peaks include free vibration."""
+    from types import SimpleNamespace
+
+    b, cand, _ = frame
+    md = modal_damping(b, cand)
+    F = np.array([1.0e5, 2.0e5])
+    t = np.arange(0.0, 2.0, 0.01)
+    const = SimpleNamespace(time=t, floor_forces=np.tile(F, (t.size, 1)), ground_accel=None,
+                            static_floor_forces=F, name="mean")
+    dem = modal_demand(b, md, const)
+    assert np.max(dem.peak) < 1e-12 * np.max(np.abs(dem.static))
+    est = modal_response_estimate(b, md, dem, np.zeros(2), "drift_ratio")
+    x = np.linalg.solve(b.K, F)
+    assert est == pytest.approx(np.abs(np.diff(np.r_[0.0, x])) / b.heights, rel=1e-9)
+    # a 0.1 s pulse run for 3 s: the modal peak comes after the load ends
+    tp = np.arange(0.0, 0.1 + 1e-9, 0.01)
+    pulse = Excitation(tp, floor_forces=np.outer(np.sin(np.pi * tp / 0.1), F), name="pulse")
+    dem = modal_demand(b, md, pulse, duration=3.0, grid=(0.0, 0.2))
+    P = np.zeros(301)
+    P[:tp.size] = np.sin(np.pi * tp / 0.1)
+    for j in range(2):
+        ref = _lsim_peak(P * (md.shapes[:, j] @ F), 0.01, md.omegas[j], dem.zeta[j, 0])
+        assert dem.peak[j, 0] == pytest.approx(ref, rel=1e-6)
+
+
+def test_accel_and_stroke_estimates(frame):
+    b, cand, exc = frame
+    md = modal_damping(b, cand)
+    dem = modal_demand(b, md, exc, grid=FINE)
+    c = np.array([2.0e6, 1.0e6])
+    w, phi = _modes(b)
+    D = dem.model(md.zeta(c))
+    acc = np.sqrt(((phi * w**2) ** 2) @ D**2)
+    assert modal_response_estimate(b, md, dem, c, "accel_m_s2") == pytest.approx(acc, rel=1e-9)
+    # chevron braces (f = 1): stroke = story drift
+    dr = modal_response_estimate(b, md, dem, c, "drift_ratio")
+    st = modal_response_estimate(b, md, dem, c, "stroke_m")
+    assert st == pytest.approx(dr * b.heights, rel=1e-12)
+    # an acceleration limit is met with equality at the optimum
+    a0 = float(np.max(modal_response_estimate(b, md, dem, np.zeros(2), "accel_m_s2")))
+    res = size_viscous(b, cand, excitations={"eq": exc},
+                       limits=[Limits(accel_m_s2=0.7 * a0)], options=ConvexOptions(grid=FINE))
+    assert res.success
+    assert np.max(res.estimates["eq"]["accel_m_s2"]) == pytest.approx(0.7 * a0, rel=1e-4)
