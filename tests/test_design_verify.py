@@ -86,3 +86,23 @@ def test_verdict_and_binding(case):
     v = verify_design(b, design, hz, lims, viscous_c=c, durations={k: 4.0 for k in hz})
     assert v.feasible and v.status == "feasible"
     assert v.binding.hazard == "eq:elc2" and v.binding.ratio == pytest.approx(1 / 1.01)
+
+
+def test_friction_design_held_at_full_actuation(case):
+    b, _, _, hz, _ = case
+    from mfdopt.models.building_io import load_building
+
+    _, lay = load_building("short")
+    design = uniform_layout([1, 2, 3], count=2, angles=lay.placements[0].angles,
+                            params="mfd-200kN")
+    elc = {"eq:elc": hz["eq:elc"]}
+    on = verify_design(b, design, elc, [Limits(drift_ratio=0.01)], durations={"eq:elc": 4.0})
+    off = verify_design(b, design, elc, [Limits(drift_ratio=0.01)], actuation="zero",
+                        durations={"eq:elc": 4.0})
+    h_on, h_off = on.hazards["eq:elc"], off.hazards["eq:elc"]
+    st = h_on.result.structure
+    assert np.all(h_on.result.actuation[1:] == st.actuation_max[None, :])
+    assert np.all(h_off.result.actuation == 0.0)
+    # friction at full pressure takes more force and leaves less drift than at zero pressure
+    assert h_on.peaks.peak_device_force.max() > 5 * h_off.peaks.peak_device_force.max()
+    assert h_on.peaks.peak_drift_ratio < h_off.peaks.peak_drift_ratio
