@@ -50,12 +50,12 @@ def _lsim_peak(force, dt, w, z):
     return float(np.max(np.abs(y)))
 
 
-def _brute_force(b, exc, limit, model=None):
+def _brute_force(b, exc, limit, demand=None):
     """Least c1 + c2 with SRSS modal drift estimate <= limit, by grid search.
 
-    Modal peaks from lsim on a fine damping grid (linear between grid points), or from
-    ``model(zeta (2, ...)) -> peaks`` when given; modal damping from the engine's assembled
-    damping matrix.
+    Modal peaks from lsim on a fine damping grid (linear between grid points), or from the
+    convex model of ``demand`` when given; modal damping from the engine's assembled damping
+    matrix.
     """
     w, phi = _modes(b)
     gamma = phi.T @ b.M @ np.ones(2)
@@ -68,13 +68,15 @@ def _brute_force(b, exc, limit, model=None):
     cg = np.linspace(0.0, hi, 401)
     c1, c2 = np.meshgrid(cg, cg, indexing="ij")
     zeta = z0[:, None, None] + Gj[:, 0, None, None] * c1 + Gj[:, 1, None, None] * c2
-    if model is None:
-        zg = np.linspace(0.0, 0.7, 141)
+    if demand is None:
+        zg = np.linspace(0.0, 0.7, 71)
         D = np.array([[_lsim_peak(-gamma[j] * exc.ground_accel, exc.dt, w[j], z0[j] + z)
                        for z in zg] for j in range(2)])
         Dm = np.stack([np.interp(zeta[j], z0[j] + zg, D[j]) for j in range(2)])
     else:
-        Dm = np.apply_along_axis(model, 0, zeta)
+        Dm = np.stack([np.maximum(np.max(h[:, 0, None, None] * zeta[j] + h[:, 1, None, None],
+                                         axis=0), demand.floor[j])
+                       for j, h in enumerate(demand.hull)])
     drift = np.sqrt(np.einsum("ij,jab->iab", dphi**2, Dm**2)) / b.heights[:, None, None]
     ok = np.max(drift, axis=0) <= limit
     return float(np.min(np.where(ok, c1 + c2, np.inf))), cg[1] - cg[0]
@@ -91,7 +93,7 @@ def test_convex_optimum_matches_brute_force(frame):
     assert res.status.status == "optimal" and res.success
     assert np.max(res.estimates["eq"]["drift_ratio"]) == pytest.approx(limit, rel=1e-4)
     # same modal-peak model, independent damping assembly and search: one grid step
-    best, step = _brute_force(b, exc, limit, model=res.demands["eq"].model)
+    best, step = _brute_force(b, exc, limit, demand=res.demands["eq"])
     assert best - step <= res.objective <= best + 1e-6 * best
     # modal peaks straight from lsim: the convex hull of the peak curve costs 1.2 % here
     best_true, step = _brute_force(b, exc, limit)
