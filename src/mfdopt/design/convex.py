@@ -275,7 +275,7 @@ def modal_demand(
     if ag is not None:
         P -= np.outer(ag, phi.T @ building.M @ np.ones(building.n_stories))
     static = np.zeros(r)
-    fs = getattr(excitation, "static_floor_forces", None)
+    fs = excitation.static_floor_forces
     if fs is not None:
         Ps = np.asarray(fs, dtype=float) @ phi
         static = Ps / modal.omegas**2
