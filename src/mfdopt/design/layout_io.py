@@ -31,13 +31,11 @@ import numpy as np
 
 from mfdopt.errors import InputError
 from mfdopt.fileio import write_text_atomic
-from mfdopt.models.building_io import load_layout
+from mfdopt.models.building_io import VISCOUS_PARAMS, load_layout
 from mfdopt.models.layout import Layout
 
 __all__ = ["VISCOUS_PARAMS", "read_design", "write_design"]
 
-#: ``params`` name of a viscous block
-VISCOUS_PARAMS = "viscous"
 
 
 def _toml_str(s: str) -> str:

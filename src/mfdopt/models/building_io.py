@@ -595,12 +595,21 @@ def _angle(row: dict, base: str, where: str, label: str) -> float | None:
     return None
 
 
+#: ``params`` of a dashpot block in a viscous design file
+VISCOUS_PARAMS = "viscous"
+
+
 def _check_params(params: str, where: str, label: str) -> None:
-    """A [[damper]] params value must name a shipped parameter set or a JSON file."""
+    """A [[damper]] params value must name a shipped parameter set or a JSON file.
+
+    ``"viscous"`` is reserved for the dashpot blocks of a viscous design, whose
+    coefficients a design file carries in its ``[viscous]`` table
+    (:func:`mfdopt.design.layout_io.read_design`).
+    """
     from mfdopt.models.parameters import available_parameter_sets
 
     shipped = available_parameter_sets()
-    if params in shipped or (params.endswith(".json") and Path(params).expanduser().is_file()):
+    if params == VISCOUS_PARAMS or params in shipped or (params.endswith(".json") and Path(params).expanduser().is_file()):
         return
     raise InputError(
         f"{where}: {label}: params = {params!r} is not a known device parameter set; use one "
