@@ -1,0 +1,321 @@
+"""Stability of linear delayed feedback: rightmost roots of the characteristic quasi-polynomial.
+
+A multi-delay controller feeds back ``u = sum_i g_i x(t - i tau) + h_i xd(t - i tau)``
+(``i = 0 .. d-1``). On a linear plant ``z' = A0 z + sum_k A_k z(t - tau_k)`` the
+characteristic equation is ``det(s I - A0 - sum_k A_k exp(-s tau_k)) = 0``; for
+an SDOF ``m x'' + c x' + k x = u`` it is the quasi-polynomial
+``m s^2 + c s + k - sum_i (g_i + h_i s) exp(-i tau s) = 0``.
+
+Rightmost roots are computed by the spectral discretisation of the
+infinitesimal generator (Breda, Maset and Vermiglio, SIAM J. Sci. Comput. 27,
+2005; the method of their TRACE-DDE / eigTMNpw codes): the state (the solution
+segment on ``[-tau_max, 0]``) is collocated at ``N + 1`` Chebyshev extremal
+points, the generator becomes a matrix of size ``(N + 1) n`` whose rightmost
+eigenvalues converge spectrally to the rightmost characteristic roots. Each
+eigenvalue is then refined by Newton's method on ``det Delta(s)`` (step
+``1 / trace(Delta^{-1} Delta')``), so the returned roots solve the exact
+characteristic equation to ``|det|`` round-off. Only retarded systems (no delayed
+highest derivative) are handled, which covers displacement and velocity
+feedback on a mass.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.linalg import eigvals
+
+from mfdopt.errors import InputError
+
+__all__ = [
+    "DelaySystem",
+    "StabilityResult",
+    "characteristic_matrix",
+    "delay_stability",
+    "refine_root",
+    "sdof_delay_system",
+    "state_feedback_delay_system",
+]
+
+
+@dataclass(frozen=True)
+class DelaySystem:
+    """Linear retarded system ``z' = A0 z + sum_k A_k z(t - tau_k)``.
+
+    Attributes
+    ----------
+    A0 : ndarray (n, n) [1/s]
+    A : tuple of ndarray (n, n) [1/s]
+        Delayed matrices, one per delay.
+    delays : tuple of float [s]
+        ``tau_k > 0``.
+    """
+
+    A0: np.ndarray
+    A: tuple = field(default_factory=tuple)
+    delays: tuple = field(default_factory=tuple)
+
+    def __post_init__(self) -> None:
+        a0 = np.atleast_2d(np.asarray(self.A0, dtype=float))
+        n = a0.shape[0]
+        if a0.shape != (n, n) or not np.all(np.isfinite(a0)):
+            raise InputError(f"DelaySystem: A0 must be a finite square matrix, got {a0.shape}")
+        mats = tuple(np.atleast_2d(np.asarray(m, dtype=float)) for m in self.A)
+        taus = tuple(float(t) for t in self.delays)
+        if len(mats) != len(taus):
+            raise InputError(f"DelaySystem: {len(mats)} delayed matrices for {len(taus)} delays")
+        for m, t in zip(mats, taus):
+            if m.shape != (n, n) or not np.all(np.isfinite(m)):
+                raise InputError(f"DelaySystem: delayed matrix of shape {m.shape}, expected {(n, n)}")
+            if not t > 0:
+                raise InputError(f"DelaySystem: delay {t!r} [s] must be > 0")
+        object.__setattr__(self, "A0", a0)
+        object.__setattr__(self, "A", mats)
+        object.__setattr__(self, "delays", taus)
+
+    @property
+    def n(self) -> int:
+        """State size."""
+        return int(self.A0.shape[0])
+
+    @property
+    def tau_max(self) -> float:
+        """Largest delay [s] (0 without delays)."""
+        return max(self.delays, default=0.0)
+
+
+def characteristic_matrix(system: DelaySystem, s: complex) -> tuple[np.ndarray, np.ndarray]:
+    """``Delta(s) = s I - A0 - sum A_k e^{-s tau_k}`` and its derivative in ``s``."""
+    n = system.n
+    d = s * np.eye(n, dtype=complex) - system.A0
+    dd = np.eye(n, dtype=complex)
+    for m, t in zip(system.A, system.delays):
+        e = np.exp(-s * t)
+        d = d - m * e
+        dd = dd + m * (t * e)
+    return d, dd
+
+
+def refine_root(system: DelaySystem, s0: complex, tol: float = 1e-12, max_iter: int = 30):
+    """Newton's method on ``det Delta(s)`` from ``s0``.
+
+    Returns
+    -------
+    s : complex
+        The refined root.
+    converged : bool
+        True when the last step was below ``tol * max(1, |s|)``.
+    """
+    s = complex(s0)
+    for _ in range(max_iter):
+        d, dd = characteristic_matrix(system, s)
+        try:
+            tr = np.trace(np.linalg.solve(d, dd))
+        except np.linalg.LinAlgError:
+            return s, True  # Delta exactly singular: s is a root
+        if tr == 0 or not np.isfinite(tr):
+            return s, False
+        step = 1.0 / tr
+        s -= step
+        if abs(step) < tol * max(1.0, abs(s)):
+            return s, True
+    return s, False
+
+
+def _cheb(N: int) -> tuple[np.ndarray, np.ndarray]:
+    # Chebyshev extremal points on [-1, 1] (x_0 = 1) and differentiation matrix (Trefethen)
+    x = np.cos(np.pi * np.arange(N + 1) / N)
+    c = np.ones(N + 1)
+    c[0] = c[-1] = 2.0
+    c *= (-1.0) ** np.arange(N + 1)
+    X = np.tile(x, (N + 1, 1)).T
+    dX = X - X.T
+    D = np.outer(c, 1.0 / c) / (dX + np.eye(N + 1))
+    D -= np.diag(D.sum(axis=1))
+    return x, D
+
+
+def _lagrange_row(nodes: np.ndarray, t: float) -> np.ndarray:
+    """Barycentric weights interpolating at ``t`` from values at ``nodes`` (Chebyshev extremal)."""
+    N = nodes.size - 1
+    w = (-1.0) ** np.arange(N + 1)
+    w[0] *= 0.5
+    w[-1] *= 0.5
+    diff = t - nodes
+    hit = np.isclose(diff, 0.0, atol=1e-14)
+    if hit.any():
+        row = np.zeros(N + 1)
+        row[np.argmax(hit)] = 1.0
+        return row
+    r = w / diff
+    return r / r.sum()
+
+
+def _generator(system: DelaySystem, N: int) -> np.ndarray:
+    n, r = system.n, system.tau_max
+    x, D = _cheb(N)
+    theta = 0.5 * r * (x - 1.0)  # nodes on [-r, 0], theta_0 = 0
+    G = np.zeros(((N + 1) * n, (N + 1) * n))
+    G[n:, :] = np.kron(D[1:, :] * (2.0 / r), np.eye(n))
+    top = np.zeros((n, (N + 1) * n))
+    top[:, :n] += system.A0
+    for m, t in zip(system.A, system.delays):
+        top += np.kron(_lagrange_row(theta, -t), m)
+    G[:n, :] = top
+    return G
+
+
+@dataclass
+class StabilityResult:
+    """Rightmost characteristic roots and the verdict.
+
+    Attributes
+    ----------
+    roots : ndarray of complex [1/s]
+        Refined roots, rightmost first (complex-conjugate pairs both listed).
+    abscissa : float [1/s]
+        Spectral abscissa, ``max Re(roots)``.
+    stable : bool
+        ``abscissa < -margin``.
+    status : str
+        ``"stable"``, ``"unstable"`` or ``"unconverged"``.
+    message : str
+    success : bool
+        True when every reported root converged under Newton refinement.
+    """
+
+    roots: np.ndarray
+    abscissa: float
+    stable: bool
+    status: str
+    message: str
+    success: bool
+
+
+def delay_stability(
+    system: DelaySystem,
+    n_nodes: int = 40,
+    n_roots: int = 12,
+    margin: float = 0.0,
+) -> StabilityResult:
+    """Spectral abscissa of a delay system and its stability verdict.
+
+    Parameters
+    ----------
+    system : DelaySystem
+    n_nodes : int
+        Chebyshev degree ``N`` of the generator discretisation (matrix size
+        ``(N + 1) n``); 40 resolves the rightmost roots of the cases tested to
+        the Newton tolerance.
+    n_roots : int
+        Rightmost eigenvalues refined and returned.
+    margin : float [1/s]
+        Required decay rate: stable when the abscissa is below ``-margin``.
+
+    Returns
+    -------
+    StabilityResult
+    """
+    if int(n_nodes) < 4:
+        raise InputError(f"n_nodes = {n_nodes!r}: use at least 4 Chebyshev nodes")
+    if system.tau_max == 0.0:
+        ev = eigvals(system.A0)
+        roots, ok = ev, True
+    else:
+        ev = eigvals(_generator(system, int(n_nodes)))
+        ev = ev[np.argsort(-ev.real)][: max(int(n_roots), 1)]
+        ref = [refine_root(system, e) for e in ev]
+        ok = all(c for _, c in ref)
+        # several eigenvalues may refine to the same root: keep distinct ones
+        roots = []
+        for r, _ in ref:
+            if all(abs(r - q) > 1e-8 * max(1.0, abs(r)) for q in roots):
+                roots.append(r)
+        roots = np.array(roots)
+    roots = roots[np.argsort(-roots.real)]
+    absc = float(roots.real.max())
+    stable = absc < -float(margin)
+    if not ok:
+        status, msg = "unconverged", "Newton refinement did not converge for every root"
+    else:
+        status = "stable" if stable else "unstable"
+        msg = f"spectral abscissa {absc:.6g} 1/s"
+    return StabilityResult(roots, absc, stable, status, msg, ok)
+
+
+def sdof_delay_system(
+    m: float,
+    c: float,
+    k: float,
+    tau: float,
+    gains,
+    velocity_gains=None,
+) -> DelaySystem:
+    """SDOF ``m x'' + c x' + k x = sum_i g_i x(t - i tau) + h_i x'(t - i tau)``.
+
+    Parameters
+    ----------
+    m, c, k : float [kg, N s/m, N/m]
+    tau : float [s]
+        Delay step; term ``i`` is delayed by ``i tau`` (``i = 0`` is instantaneous).
+    gains : array (d,) [N/m]
+        Displacement gains ``g_i``.
+    velocity_gains : array (d,) [N s/m], optional
+        Velocity gains ``h_i``.
+
+    Returns
+    -------
+    DelaySystem
+        State ``[x, x']``.
+    """
+    if not (m > 0 and c >= 0 and k >= 0):
+        raise InputError(f"SDOF: m = {m}, c = {c}, k = {k}; need m > 0, c >= 0, k >= 0")
+    g = np.atleast_1d(np.asarray(gains, dtype=float))
+    h = np.zeros_like(g) if velocity_gains is None else np.atleast_1d(np.asarray(velocity_gains, float))
+    if h.shape != g.shape:
+        raise InputError(f"SDOF: {g.size} displacement gains and {h.size} velocity gains")
+    A = np.array([[0.0, 1.0], [-k / m, -c / m]])
+    B = np.array([[0.0], [1.0 / m]])
+    C = np.array([[1.0, 0.0], [0.0, 1.0]])
+    K = [np.array([[gi, hi]]) for gi, hi in zip(g, h)]
+    return state_feedback_delay_system(A, B, C, K, tau)
+
+
+def state_feedback_delay_system(A, B, C, K, tau: float) -> DelaySystem:
+    """Plant ``z' = A z + B u``, ``y = C z``, with ``u = sum_i K_i y(t - i tau)``.
+
+    Parameters
+    ----------
+    A : array (n, n), B : array (n, p), C : array (q, n)
+        State space of the structure (e.g. the ``ControllerContext`` matrices
+        with ``B @ Lam`` as input matrix of the device forces).
+    K : sequence of array (p, q)
+        Gain matrix of each delay step ``i = 0 .. d-1``.
+    tau : float [s]
+        Delay step.
+
+    Returns
+    -------
+    DelaySystem
+    """
+    A = np.atleast_2d(np.asarray(A, dtype=float))
+    B = np.atleast_2d(np.asarray(B, dtype=float))
+    C = np.atleast_2d(np.asarray(C, dtype=float))
+    Ks = [np.atleast_2d(np.asarray(k, dtype=float)) for k in K]
+    if not Ks:
+        raise InputError("delayed feedback: give at least one gain matrix")
+    for k in Ks:
+        if k.shape != (B.shape[1], C.shape[0]):
+            raise InputError(
+                f"delayed feedback: gain of shape {k.shape}, expected {(B.shape[1], C.shape[0])}"
+            )
+    if len(Ks) > 1 and not tau > 0:
+        raise InputError(f"delayed feedback: tau = {tau!r} [s] must be > 0")
+    A0 = A + B @ Ks[0] @ C
+    mats, taus = [], []
+    for i, k in enumerate(Ks[1:], start=1):
+        if np.any(k != 0):
+            mats.append(B @ k @ C)
+            taus.append(i * float(tau))
+    return DelaySystem(A0, tuple(mats), tuple(taus))
