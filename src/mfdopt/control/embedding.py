@@ -253,6 +253,7 @@ def false_nearest_neighbours(
     atol: float = ATOL,
     theiler: int | None = None,
     n_neighbours: int = 8,
+    n_query: int | None = 256,
 ) -> np.ndarray:
     """False-nearest-neighbour fraction for embedding dimensions ``1 .. d_max``.
 
@@ -270,6 +271,10 @@ def false_nearest_neighbours(
     n_neighbours : int
         Neighbours asked of the tree per point to find one outside the Theiler
         window; points with none are left out of the fraction.
+    n_query : int, optional
+        Points whose neighbour is tested, evenly spread over the window (the
+        tree holds all points); None: every point. The fraction is then a
+        sample mean over ``n_query`` points (standard error below 0.03).
 
     Returns
     -------
@@ -297,14 +302,19 @@ def false_nearest_neighbours(
         npts = n - d * lag  # points that also have the (d+1)-th coordinate
         emb = np.stack([a[j * lag : j * lag + npts] for j in range(d)], axis=1)
         k = min(n_neighbours + 1, npts)
-        dist, idx = cKDTree(emb).query(emb, k=k)
-        rows = np.arange(npts)[:, None]
+        if n_query is None or n_query >= npts:
+            rows = np.arange(npts)
+        else:
+            rows = np.unique(np.linspace(0, npts - 1, int(n_query)).round().astype(int))
+        dist, idx = cKDTree(emb).query(emb[rows], k=k)
+        rows = rows[:, None]
         ok = np.abs(idx - rows) > w
         has = ok.any(axis=1)
         first = np.argmax(ok, axis=1)
-        i = np.nonzero(has)[0]
-        j = idx[i, first[i]]
-        rd = dist[i, first[i]]
+        q = np.nonzero(has)[0]
+        i = rows[q, 0]
+        j = idx[q, first[q]]
+        rd = dist[q, first[q]]
         extra = np.abs(a[i + d * lag] - a[j + d * lag])
         # exact repeats (a strictly periodic window) have rd = 0; compare at round-off scale
         crit1 = extra > rtol * np.maximum(rd, 1e-9 * ra)

@@ -1,0 +1,415 @@
+"""Input Space Dependent Controller (ISDC): delay, dimension and gains adapted online.
+
+ISDC (Cao and Laflamme, J. Eng. Mech. 2018) is the multi-delay law of
+:mod:`mfdopt.control.mdc` whose delay ``tau``, embedding dimension ``d`` and
+gains all follow the data of a sliding observation window:
+
+* ``tau``: first minimum of the time-delayed mutual information, as VMDC;
+* ``d``: first dimension whose false-nearest-neighbour fraction is below
+  ``fnn_threshold`` (:func:`mfdopt.control.embedding.false_nearest_neighbours`
+  at the current ``tau``), within ``[d_min, d_max]``;
+* gains (the adaptation law used here): the gain *shape* is the least-norm
+  vector whose delay terms add unit equivalent damping and no equivalent
+  stiffness at the frequency implied by ``tau = T/4`` (``omega = pi / (2 tau)``;
+  for harmonic ``x``, ``sum g_i x(t - i tau) = -c_eq x' - k_eq x`` with
+  ``c_eq = sum g_i sin(i omega tau) / omega``, ``k_eq = -sum g_i cos(i omega tau)``);
+  its *magnitude* ``c_eq`` [N s per channel unit] is set so that the RMS of the
+  desired force over the window equals ``target_force``, moved by at most a
+  factor ``max_gain_step`` per update and clipped to ``[gain_min, gain_max]``.
+
+**Sequential adaptive algorithm**: every ``recompute_every`` control periods
+one quantity is updated, in the order of ``sequence`` (default ``tau``, ``d``,
+gains, then again), the other two held. Each candidate is accepted only if the
+delayed feedback with the candidate ``(gains, tau)`` passes the stability
+check (:func:`mfdopt.control.delay_stability.delay_stability`: spectral
+abscissa below ``-stability_margin``) on the check plant:
+
+* ``"context"``: the structure of the :class:`ControllerContext`, driven by the
+  desired device forces actively (``sdot = A s + B Lam F``, ``F = -u``), the
+  channels read through ``Cy`` (channels with device-force feedthrough, such as
+  accelerations, are refused);
+* ``"sdof"``: ``sdof_mass x'' + sdof_damping x' + sdof_stiffness x = u``;
+* ``"off"``: no check (every candidate accepted).
+
+Every event is recorded in ``updates`` (time, quantity, candidate, accepted,
+spectral abscissa).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from mfdopt.control.delay_stability import (
+    delay_stability,
+    sdof_delay_system,
+    state_feedback_delay_system,
+)
+from mfdopt.control.embedding import embedding_dimension, false_nearest_neighbours
+from mfdopt.control.mdc import (
+    MDC,
+    VMDC,
+    MDCSettings,
+    Realiser,
+    VMDCSettings,
+    _check_positive,
+    multi_delay_force,
+    settings_from_mapping,
+)
+from mfdopt.errors import InputError
+
+__all__ = [
+    "ISDC",
+    "ISDCSettings",
+    "UpdateEvent",
+    "controller_from_spec",
+    "damping_gain_shape",
+    "load_settings",
+]
+
+_QUANTITIES = ("tau", "d", "gains")
+
+
+def damping_gain_shape(d: int, lag: int, dt: float) -> np.ndarray:
+    """Least-norm gains with unit equivalent damping and zero equivalent stiffness.
+
+    Parameters
+    ----------
+    d : int
+        Delay terms, >= 2 (a single undelayed term cannot damp).
+    lag : int
+        Delay step [samples].
+    dt : float [s]
+        Sample period.
+
+    Returns
+    -------
+    ndarray (d,) [1/s]
+        ``g`` with ``sum g_i sin(i w tau) / w = 1`` and ``sum g_i cos(i w tau) = 0``
+        at ``w = pi / (2 tau)``, ``tau = lag dt``.
+    """
+    if int(d) < 2:
+        raise InputError(f"d = {d}: the gain shape needs at least 2 delay terms")
+    tau = lag * dt
+    w = math.pi / (2.0 * tau)
+    i = np.arange(int(d))
+    M = np.vstack([np.sin(i * w * tau) / w, np.cos(i * w * tau)])
+    return M.T @ np.linalg.solve(M @ M.T, np.array([1.0, 0.0]))
+
+
+@dataclass(frozen=True)
+class ISDCSettings(VMDCSettings):
+    """Settings of ISDC (those of :class:`VMDCSettings` plus the following).
+
+    Attributes
+    ----------
+    gains : tuple of float
+        Initial gains (their length is the initial ``d``).
+    d_min, d_max : int
+        Bounds of the online dimension (``d_min >= 2``).
+    fnn_rtol, fnn_atol : float
+        Kennel criteria (15, 2).
+    fnn_threshold : float
+        FNN fraction below which a dimension is accepted (0.01).
+    target_force : float [N]
+        RMS desired force over the window that the gain magnitude aims at.
+    gain_min, gain_max : float [N s per channel unit]
+        Bounds of the gain magnitude (equivalent damping ``c_eq``).
+    max_gain_step : float
+        Largest factor between two successive gain magnitudes (> 1).
+    stability : {"context", "sdof", "off"}
+        Plant of the stability check (module docstring).
+    sdof_mass, sdof_stiffness, sdof_damping : float [kg, N/m, N s/m]
+        Plant of the ``"sdof"`` check.
+    stability_margin : float [1/s]
+        Required decay rate of the checked loop.
+    stability_nodes : int
+        Chebyshev degree of the check (:func:`delay_stability`).
+    sequence : tuple of str
+        Order of the sequential updates, from ``"tau"``, ``"d"``, ``"gains"``.
+    """
+
+    d_min: int = 2
+    d_max: int = 5
+    fnn_rtol: float = 15.0
+    fnn_atol: float = 2.0
+    fnn_threshold: float = 0.01
+    target_force: float = 1.0
+    gain_min: float = 0.0
+    gain_max: float = math.inf
+    max_gain_step: float = 2.0
+    stability: str = "context"
+    sdof_mass: float | None = None
+    sdof_stiffness: float | None = None
+    sdof_damping: float = 0.0
+    stability_margin: float = 0.0
+    stability_nodes: int = 24
+    sequence: tuple = _QUANTITIES
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check_positive("d_min", self.d_min, integer=True)
+        _check_positive("d_max", self.d_max, integer=True)
+        if self.d_min < 2 or self.d_max < self.d_min:
+            raise InputError(f"d_min = {self.d_min}, d_max = {self.d_max}: need 2 <= d_min <= d_max")
+        if not self.d_min <= len(self.gains) <= self.d_max:
+            raise InputError(
+                f"gains: {len(self.gains)} initial gains outside [d_min, d_max] = "
+                f"[{self.d_min}, {self.d_max}]"
+            )
+        _check_positive("fnn_rtol", self.fnn_rtol)
+        _check_positive("fnn_atol", self.fnn_atol)
+        if not 0 < self.fnn_threshold < 1:
+            raise InputError(f"fnn_threshold = {self.fnn_threshold!r}: must be in (0, 1)")
+        _check_positive("target_force [N]", self.target_force)
+        if not (0 <= self.gain_min <= self.gain_max):
+            raise InputError(f"gain_min = {self.gain_min}, gain_max = {self.gain_max}: need 0 <= min <= max")
+        if not self.max_gain_step > 1:
+            raise InputError(f"max_gain_step = {self.max_gain_step!r}: must be > 1")
+        if self.stability not in ("context", "sdof", "off"):
+            raise InputError(f"stability = {self.stability!r}: use 'context', 'sdof' or 'off'")
+        if self.stability == "sdof":
+            if self.sdof_mass is None or self.sdof_stiffness is None:
+                raise InputError("stability = 'sdof': give sdof_mass [kg] and sdof_stiffness [N/m]")
+            _check_positive("sdof_mass [kg]", self.sdof_mass)
+            _check_positive("sdof_stiffness [N/m]", self.sdof_stiffness)
+        if self.sdof_damping < 0:
+            raise InputError(f"sdof_damping = {self.sdof_damping}: must be >= 0 [N s/m]")
+        if not self.stability_margin >= 0:
+            raise InputError(f"stability_margin = {self.stability_margin!r}: must be >= 0 [1/s]")
+        _check_positive("stability_nodes", self.stability_nodes, integer=True)
+        seq = tuple(self.sequence)
+        if not seq or any(q not in _QUANTITIES for q in seq):
+            raise InputError(f"sequence = {self.sequence!r}: use entries from {', '.join(_QUANTITIES)}")
+
+
+@dataclass(frozen=True)
+class UpdateEvent:
+    """One step of the sequential adaptive algorithm.
+
+    Attributes
+    ----------
+    t : float [s]
+    quantity : {"tau", "d", "gains"}
+    candidate_tau : float [s]
+    candidate_gains : tuple of float
+    accepted : bool
+    abscissa : float [1/s]
+        Spectral abscissa of the checked loop (NaN when not checked).
+    """
+
+    t: float
+    quantity: str
+    candidate_tau: float
+    candidate_gains: tuple
+    accepted: bool
+    abscissa: float
+
+
+class ISDC(VMDC):
+    """Input Space Dependent Controller (see the module docstring).
+
+    Parameters
+    ----------
+    settings : ISDCSettings
+    context : ControllerContext, optional
+        Needed for sensor labels, the default realiser's limits and the
+        ``"context"`` stability check.
+    realise : Realiser, optional
+
+    Attributes
+    ----------
+    updates : list of UpdateEvent
+    history : dict
+        As :class:`~mfdopt.control.mdc.DelayFeedbackController`.
+    """
+
+    name = "isdc"
+
+    def __init__(self, settings: ISDCSettings, context=None, realise: Realiser | None = None):
+        if not isinstance(settings, ISDCSettings):
+            raise InputError(f"ISDC: settings must be ISDCSettings, got {type(settings).__name__}")
+        super().__init__(settings, context, realise)
+        self.updates: list[UpdateEvent] = []
+
+    def _history_depth(self) -> int:
+        s = self.settings
+        lag_max = self._lag(s.tau_max)
+        return max(s.window, (s.d_max - 1) * lag_max + 1)
+
+    def _reset_state(self) -> None:
+        super()._reset_state()
+        self.updates = []
+        self._step = 0
+        self._plant = None
+        if self.settings.stability == "context":
+            self._plant = self._context_plant()
+
+    def _context_plant(self):
+        ctx = self.context
+        if ctx is None:
+            raise InputError("isdc: stability = 'context' needs the controller context; "
+                             "give it or use stability = 'sdof' or 'off'")
+        idx = self._run.idx
+        if np.any(np.abs(ctx.DyF[idx]) > 0):
+            bad = ", ".join(ctx.sensor_labels[i] for i in np.unique(idx))
+            raise InputError(
+                f"isdc: stability check needs channels without device-force feedthrough "
+                f"(drift, displacement, velocity, stroke); got {bad}"
+            )
+        return np.asarray(ctx.A), np.asarray(ctx.B) @ np.asarray(ctx.Lam), np.asarray(ctx.Cy)[idx]
+
+    # -- stability ----------------------------------------------------------
+    def check(self, lag: int, gains: np.ndarray) -> float:
+        """Spectral abscissa [1/s] of the loop with ``(gains, tau = lag dt)`` on the check plant."""
+        s = self.settings
+        tau = lag * self._run.dt
+        if s.stability == "off":
+            return math.nan
+        if s.stability == "sdof":
+            sys_ = sdof_delay_system(s.sdof_mass, s.sdof_damping, s.sdof_stiffness, tau, gains)
+        else:
+            A, BF, Cy = self._plant
+            nd = BF.shape[1]
+            # F = -u: device j feeds back its own channel (row j of Cy)
+            K = [-g * np.eye(nd) for g in gains]
+            sys_ = state_feedback_delay_system(A, BF, Cy, K, tau)
+        return delay_stability(sys_, n_nodes=int(s.stability_nodes), n_roots=8).abscissa
+
+    def _accept(self, t: float, quantity: str, lag: int, gains: np.ndarray) -> bool:
+        s = self.settings
+        a = self.check(lag, gains)
+        ok = s.stability == "off" or (math.isfinite(a) and a < -s.stability_margin)
+        self.updates.append(
+            UpdateEvent(float(t), quantity, lag * self._run.dt, tuple(map(float, gains)), bool(ok), a)
+        )
+        if ok:
+            self.lag, self.tau, self.gains = lag, lag * self._run.dt, np.asarray(gains, float)
+        return ok
+
+    # -- candidates -----------------------------------------------------------
+    def _magnitude(self) -> float:
+        """Current equivalent damping ``c_eq`` of the gains at the current tau."""
+        g = self.gains
+        tau = self.lag * self._run.dt
+        w = math.pi / (2.0 * tau)
+        i = np.arange(g.size)
+        return float(np.sum(g * np.sin(i * w * tau)) / w)
+
+    def _candidate_dimension(self, x: np.ndarray) -> int:
+        s = self.settings
+        d_max = s.d_max
+        while d_max > 1 and x.size <= d_max * self.lag + 1:
+            d_max -= 1
+        frac = false_nearest_neighbours(x, self.lag, d_max, rtol=s.fnn_rtol, atol=s.fnn_atol)
+        d = embedding_dimension(frac, s.fnn_threshold, d_min=1)
+        return int(np.clip(d, s.d_min, s.d_max))
+
+    def _candidate_gains(self, window: np.ndarray, lag: int, d: int) -> np.ndarray:
+        s = self.settings
+        shape = damping_gain_shape(d, lag, self._run.dt)
+        # RMS over the window of the force the unit-magnitude shape would demand
+        n = window.shape[0] - (d - 1) * lag
+        if n < 8:
+            return self._magnitude() * shape
+        u = np.stack([multi_delay_force(window[k:], lag, shape) for k in range(0, n, max(1, n // 64))])
+        rms = float(np.sqrt(np.mean(u**2)))
+        cur = self._magnitude()
+        want = s.target_force / rms if rms > 0 else cur
+        if cur > 0:
+            want = min(max(want, cur / s.max_gain_step), cur * s.max_gain_step)
+        return float(np.clip(want, s.gain_min, s.gain_max)) * shape
+
+    def _update(self, t: float) -> None:
+        if not self._due():
+            return
+        x = self._window_signal()
+        if x is None or np.ptp(x) == 0.0:
+            return
+        s = self.settings
+        q = s.sequence[self._step % len(s.sequence)]
+        self._step += 1
+        mag = self._magnitude()
+        d = int(self.gains.size)
+        if q == "tau":
+            lag = self._mi_lag(x)
+            if lag == self.lag:
+                return
+            shape = damping_gain_shape(d, lag, self._run.dt)
+            self._accept(t, q, lag, mag * shape)
+        elif q == "d":
+            d_new = self._candidate_dimension(x)
+            if d_new == d:
+                return
+            self._accept(t, q, self.lag, mag * damping_gain_shape(d_new, self.lag, self._run.dt))
+        else:
+            win = self._hist.window()[: s.window, int(s.reference_channel)][:, None]
+            g = self._candidate_gains(win, self.lag, d)
+            if np.allclose(g, self.gains, rtol=1e-12, atol=0):
+                return
+            self._accept(t, q, self.lag, g)
+
+
+_KINDS = {"mdc": (MDC, MDCSettings), "vmdc": (VMDC, VMDCSettings), "isdc": (ISDC, ISDCSettings)}
+
+
+def load_settings(kind: str, path: str | Path):
+    """Read MDC, VMDC or ISDC settings from a TOML file.
+
+    The file holds the settings' fields as top-level keys (SI units, delays in
+    seconds, window in samples), or under a table named after ``kind``.
+
+    Parameters
+    ----------
+    kind : {"mdc", "vmdc", "isdc"}
+    path : str or Path
+
+    Returns
+    -------
+    MDCSettings, VMDCSettings or ISDCSettings
+    """
+    if kind not in _KINDS:
+        raise InputError(f"controller kind {kind!r}: use one of {', '.join(_KINDS)}")
+    p = Path(path)
+    try:
+        data = tomllib.loads(p.read_text())
+    except FileNotFoundError:
+        raise InputError(f"{p}: settings file not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{p}: not valid TOML ({exc})") from None
+    if kind in data and isinstance(data[kind], dict):
+        data = data[kind]
+    cls = _KINDS[kind][1]
+    if "sequence" in data and isinstance(data["sequence"], list):
+        data = dict(data, sequence=tuple(data["sequence"]))
+    for k in ("gain_max", "tau_max"):
+        if data.get(k) == "inf":
+            data = dict(data, **{k: math.inf})
+    return settings_from_mapping(cls, data, str(p))
+
+
+def controller_from_spec(spec: str, context=None, realise: Realiser | None = None):
+    """Controller from a ``"kind:FILE"`` spec (``mdc:``, ``vmdc:``, ``isdc:``).
+
+    Parameters
+    ----------
+    spec : str
+        E.g. ``"isdc:settings/isdc.toml"``.
+    context : ControllerContext, optional
+    realise : Realiser, optional
+
+    Returns
+    -------
+    MDC, VMDC or ISDC
+    """
+    kind, sep, path = str(spec).partition(":")
+    if not sep or not path:
+        raise InputError(f"controller {spec!r}: write kind:FILE with kind in {', '.join(_KINDS)}")
+    cls = _KINDS.get(kind.strip().lower(), (None,))[0]
+    if cls is None:
+        raise InputError(f"controller {spec!r}: unknown kind {kind!r}; use {', '.join(_KINDS)}")
+    return cls(load_settings(kind.strip().lower(), path), context, realise)
