@@ -1,4 +1,4 @@
-"""Delay stability: generator discretisation + Newton against closed forms and an independent root search."""
+"""Delay stability: generator discretisation + Newton against closed forms and root searches."""
 
 from __future__ import annotations
 
@@ -81,7 +81,9 @@ def _argument_principle_count(system, box, n=4000):
     return int(round(np.sum(np.diff(np.unwrap(np.angle(f)))) / (2 * np.pi)))
 
 
-@pytest.mark.parametrize("tau,gains", [(0.12, [0.0, 0.5 * K]), (0.05, [0.1 * K, -0.2 * K, 0.3 * K])])
+@pytest.mark.parametrize(
+    "tau,gains", [(0.12, [0.0, 0.5 * K]), (0.05, [0.1 * K, -0.2 * K, 0.3 * K])]
+)
 def test_rightmost_roots_agree_with_newton_from_many_starts_and_argument_principle(tau, gains):
     sys_ = sdof_delay_system(M, C, K, tau, gains)
     res = delay_stability(sys_, n_roots=20)
@@ -89,9 +91,7 @@ def test_rightmost_roots_agree_with_newton_from_many_starts_and_argument_princip
     inside = np.array([r for r in res.roots if -6 <= r.real <= 6 and -1 <= r.imag <= 3 * W0])
     starts = _newton_many_starts(sys_, box)
     assert inside.size == starts.size == _argument_principle_count(sys_, box)
-    np.testing.assert_allclose(
-        np.sort_complex(inside), np.sort_complex(starts), rtol=0, atol=1e-8
-    )
+    np.testing.assert_allclose(np.sort_complex(inside), np.sort_complex(starts), rtol=0, atol=1e-8)
     # every reported root solves the quasi-polynomial
     for r in res.roots:
         q = M * r**2 + C * r + K - sum(g * np.exp(-i * tau * r) for i, g in enumerate(gains))

@@ -114,7 +114,9 @@ def test_gain_shape_gives_unit_damping_and_no_stiffness_on_a_harmonic_signal():
     x = np.sin(w * t)
     for d in (2, 3, 4, 5):
         g = damping_gain_shape(d, lag, dt)
-        u = np.array([multi_delay_force(x[: k + 1][::-1, None], lag, g)[0] for k in range(200, 400)])
+        u = np.array(
+            [multi_delay_force(x[: k + 1][::-1, None], lag, g)[0] for k in range(200, 400)]
+        )
         np.testing.assert_allclose(u, -w * np.cos(w * t[200:400]), atol=1e-9)  # -1 * x'
     with pytest.raises(InputError, match="at least 2"):
         damping_gain_shape(1, lag, dt)
@@ -149,8 +151,18 @@ def test_vmdc_delay_converges_to_a_quarter_period_under_harmonic_load():
 
 def _isdc_settings(**kw):
     base = dict(
-        tau=0.25, gains=(0.0, 0.5), window=400, recompute_every=10, tau_min=0.05, tau_max=0.6,
-        d_min=2, d_max=5, target_force=0.02, stability="sdof", sdof_mass=M, sdof_stiffness=K,
+        tau=0.25,
+        gains=(0.0, 0.5),
+        window=400,
+        recompute_every=10,
+        tau_min=0.05,
+        tau_max=0.6,
+        d_min=2,
+        d_max=5,
+        target_force=0.02,
+        stability="sdof",
+        sdof_mass=M,
+        sdof_stiffness=K,
         sdof_damping=C,
     )
     base.update(kw)
@@ -185,7 +197,9 @@ def test_isdc_rejects_the_unstable_updates_a_naive_adaptation_accepts():
     xc = simulate_sdof(checked, 20.0, load=load)[:, 0]
 
     def abscissa(u):
-        return delay_stability(sdof_delay_system(M, C, K, u.candidate_tau, u.candidate_gains)).abscissa
+        return delay_stability(
+            sdof_delay_system(M, C, K, u.candidate_tau, u.candidate_gains)
+        ).abscissa
 
     assert any(abscissa(u) > 0 for u in naive.updates if u.accepted)
     assert np.max(np.abs(xn[-200:])) > 100 * np.max(np.abs(xc[-200:]))
@@ -204,7 +218,7 @@ def test_isdc_rejects_the_unstable_updates_a_naive_adaptation_accepts():
 def test_settings_from_toml_and_one_line_errors(tmp_path):
     p = tmp_path / "isdc.toml"
     p.write_text(
-        'tau = 0.2\ngains = [0.0, 1.0]\nwindow = 300\nrecompute_every = 5\n'
+        "tau = 0.2\ngains = [0.0, 1.0]\nwindow = 300\nrecompute_every = 5\n"
         'channels = ["drift_1"]\ntarget_force = 1e4\nstability = "off"\nforce_capacity = 2e5\n'
         'sequence = ["d", "tau"]\n'
     )

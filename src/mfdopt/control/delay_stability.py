@@ -65,9 +65,11 @@ class DelaySystem:
         taus = tuple(float(t) for t in self.delays)
         if len(mats) != len(taus):
             raise InputError(f"DelaySystem: {len(mats)} delayed matrices for {len(taus)} delays")
-        for m, t in zip(mats, taus):
+        for m, t in zip(mats, taus, strict=True):
             if m.shape != (n, n) or not np.all(np.isfinite(m)):
-                raise InputError(f"DelaySystem: delayed matrix of shape {m.shape}, expected {(n, n)}")
+                raise InputError(
+                    f"DelaySystem: delayed matrix of shape {m.shape}, expected {(n, n)}"
+                )
             if not t > 0:
                 raise InputError(f"DelaySystem: delay {t!r} [s] must be > 0")
         object.__setattr__(self, "A0", a0)
@@ -90,7 +92,7 @@ def characteristic_matrix(system: DelaySystem, s: complex) -> tuple[np.ndarray, 
     n = system.n
     d = s * np.eye(n, dtype=complex) - system.A0
     dd = np.eye(n, dtype=complex)
-    for m, t in zip(system.A, system.delays):
+    for m, t in zip(system.A, system.delays, strict=True):
         e = np.exp(-s * t)
         d = d - m * e
         dd = dd + m * (t * e)
@@ -160,7 +162,7 @@ def _generator(system: DelaySystem, N: int) -> np.ndarray:
     G[n:, :] = np.kron(D[1:, :] * (2.0 / r), np.eye(n))
     top = np.zeros((n, (N + 1) * n))
     top[:, :n] += system.A0
-    for m, t in zip(system.A, system.delays):
+    for m, t in zip(system.A, system.delays, strict=True):
         top += np.kron(_lagrange_row(theta, -t), m)
     G[:n, :] = top
     return G
@@ -272,13 +274,17 @@ def sdof_delay_system(
     if not (m > 0 and c >= 0 and k >= 0):
         raise InputError(f"SDOF: m = {m}, c = {c}, k = {k}; need m > 0, c >= 0, k >= 0")
     g = np.atleast_1d(np.asarray(gains, dtype=float))
-    h = np.zeros_like(g) if velocity_gains is None else np.atleast_1d(np.asarray(velocity_gains, float))
+    h = (
+        np.zeros_like(g)
+        if velocity_gains is None
+        else np.atleast_1d(np.asarray(velocity_gains, float))
+    )
     if h.shape != g.shape:
         raise InputError(f"SDOF: {g.size} displacement gains and {h.size} velocity gains")
     A = np.array([[0.0, 1.0], [-k / m, -c / m]])
     B = np.array([[0.0], [1.0 / m]])
     C = np.array([[1.0, 0.0], [0.0, 1.0]])
-    K = [np.array([[gi, hi]]) for gi, hi in zip(g, h)]
+    K = [np.array([[gi, hi]]) for gi, hi in zip(g, h, strict=True)]
     return state_feedback_delay_system(A, B, C, K, tau)
 
 

@@ -74,7 +74,7 @@ def _signal(x, name: str = "x", min_len: int = 8) -> np.ndarray:
 
 
 def default_bins(n: int) -> int:
-    """Equiprobable bins per axis for a window of ``n`` samples: ``clip(round(sqrt(n/5)), 4, 32)``."""
+    """Equiprobable bins per axis for ``n`` samples: ``clip(round(sqrt(n / 5)), 4, 32)``."""
     return int(min(32, max(4, round(math.sqrt(n / 5.0)))))
 
 

@@ -155,7 +155,9 @@ class ISDCSettings(VMDCSettings):
         _check_positive("d_min", self.d_min, integer=True)
         _check_positive("d_max", self.d_max, integer=True)
         if self.d_min < 2 or self.d_max < self.d_min:
-            raise InputError(f"d_min = {self.d_min}, d_max = {self.d_max}: need 2 <= d_min <= d_max")
+            raise InputError(
+                f"d_min = {self.d_min}, d_max = {self.d_max}: need 2 <= d_min <= d_max"
+            )
         if not self.d_min <= len(self.gains) <= self.d_max:
             raise InputError(
                 f"gains: {len(self.gains)} initial gains outside [d_min, d_max] = "
@@ -167,7 +169,9 @@ class ISDCSettings(VMDCSettings):
             raise InputError(f"fnn_threshold = {self.fnn_threshold!r}: must be in (0, 1)")
         _check_positive("target_force [N]", self.target_force)
         if not (0 <= self.gain_min <= self.gain_max):
-            raise InputError(f"gain_min = {self.gain_min}, gain_max = {self.gain_max}: need 0 <= min <= max")
+            raise InputError(
+                f"gain_min = {self.gain_min}, gain_max = {self.gain_max}: need 0 <= min <= max"
+            )
         if not self.max_gain_step > 1:
             raise InputError(f"max_gain_step = {self.max_gain_step!r}: must be > 1")
         if self.stability not in ("context", "sdof", "off"):
@@ -184,7 +188,9 @@ class ISDCSettings(VMDCSettings):
         _check_positive("stability_nodes", self.stability_nodes, integer=True)
         seq = tuple(self.sequence)
         if not seq or any(q not in _QUANTITIES for q in seq):
-            raise InputError(f"sequence = {self.sequence!r}: use entries from {', '.join(_QUANTITIES)}")
+            raise InputError(
+                f"sequence = {self.sequence!r}: use entries from {', '.join(_QUANTITIES)}"
+            )
 
 
 @dataclass(frozen=True)
@@ -252,8 +258,10 @@ class ISDC(VMDC):
     def _context_plant(self):
         ctx = self.context
         if ctx is None:
-            raise InputError("isdc: stability = 'context' needs the controller context; "
-                             "give it or use stability = 'sdof' or 'off'")
+            raise InputError(
+                "isdc: stability = 'context' needs the controller context; "
+                "give it or use stability = 'sdof' or 'off'"
+            )
         idx = self._run.idx
         if np.any(np.abs(ctx.DyF[idx]) > 0):
             bad = ", ".join(ctx.sensor_labels[i] for i in np.unique(idx))
@@ -285,7 +293,9 @@ class ISDC(VMDC):
         a = self.check(lag, gains)
         ok = s.stability == "off" or (math.isfinite(a) and a < -s.stability_margin)
         self.updates.append(
-            UpdateEvent(float(t), quantity, lag * self._run.dt, tuple(map(float, gains)), bool(ok), a)
+            UpdateEvent(
+                float(t), quantity, lag * self._run.dt, tuple(map(float, gains)), bool(ok), a
+            )
         )
         if ok:
             self.lag, self.tau, self.gains = lag, lag * self._run.dt, np.asarray(gains, float)
@@ -316,7 +326,9 @@ class ISDC(VMDC):
         n = window.shape[0] - (d - 1) * lag
         if n < 8:
             return self._magnitude() * shape
-        u = np.stack([multi_delay_force(window[k:], lag, shape) for k in range(0, n, max(1, n // 64))])
+        u = np.stack(
+            [multi_delay_force(window[k:], lag, shape) for k in range(0, n, max(1, n // 64))]
+        )
         rms = float(np.sqrt(np.mean(u**2)))
         cur = self._magnitude()
         want = s.target_force / rms if rms > 0 else cur

@@ -59,7 +59,7 @@ __all__ = [
     "multi_delay_force",
 ]
 
-#: ``realise(desired_force (n_devices,) [N], stroke_velocity (n_devices,) [m/s] or None) -> commands``
+#: ``realise(desired_force (n_devices,) [N], stroke_velocity [m/s] or None) -> commands``
 Realiser = Callable[[np.ndarray, "np.ndarray | None"], np.ndarray]
 
 
@@ -111,7 +111,9 @@ class ClippingRealiser:
     def __post_init__(self) -> None:
         cap = np.asarray(self.force_capacity, dtype=float)
         if not np.all(np.isfinite(cap)) or np.any(cap <= 0):
-            raise InputError(f"force_capacity = {self.force_capacity!r} [N]: must be finite and > 0")
+            raise InputError(
+                f"force_capacity = {self.force_capacity!r} [N]: must be finite and > 0"
+            )
 
     def __call__(self, desired_force: np.ndarray, stroke_velocity: np.ndarray | None) -> np.ndarray:
         f = np.asarray(desired_force, dtype=float)
@@ -233,7 +235,10 @@ class VMDCSettings(MDCSettings):
         if self.mi_bins is not None:
             _check_positive("mi_bins", self.mi_bins, integer=True)
         _check_positive("mi_smooth", self.mi_smooth, integer=True)
-        if not 0 <= int(self.reference_channel) < max(len(self.channels), 1) and len(self.channels) > 1:
+        if (
+            not 0 <= int(self.reference_channel) < max(len(self.channels), 1)
+            and len(self.channels) > 1
+        ):
             raise InputError(f"reference_channel = {self.reference_channel}: outside channels")
 
 
@@ -294,7 +299,8 @@ class DelayFeedbackController:
                     )
                 if c not in labels:
                     raise InputError(
-                        f"{self.name}: channel {c!r} is not measured; available: {', '.join(labels)}"
+                        f"{self.name}: channel {c!r} is not measured; "
+                        f"available: {', '.join(labels)}"
                     )
                 out.append(labels.index(c))
             else:
@@ -470,4 +476,3 @@ def settings_from_mapping(cls, data: dict, where: str) -> MDCSettings:
         raise InputError(f"{where}: {exc}") from None
     except TypeError as exc:
         raise InputError(f"{where}: {exc}") from None
-
