@@ -172,13 +172,17 @@ def _isdc_settings(**kw):
 def test_isdc_dimension_delay_and_gains_stay_in_bounds_under_a_two_tone_load():
     s = _isdc_settings(tau=0.1, tau_min=0.1, tau_max=0.4, d_max=4, gain_max=0.05)
     ctrl = ISDC(s, realise=active)
-    load = lambda t: np.sin(W * t) + 0.7 * np.sin(2.9 * W * t)  # noqa: E731
+    # two tones of similar response amplitude (1 Hz resonant, 2.9 Hz forced): a torus,
+    # so FNN asks for more than the 2 dimensions of one oscillation
+    load = lambda t: 0.05 * np.sin(W * t) + 4.0 * np.sin(2.9 * W * t)  # noqa: E731
     simulate_sdof(ctrl, 20.0, load=load)
     h = ctrl.history_arrays()
-    assert np.all((h["d"] >= 2) & (h["d"] <= 4))
+    assert np.all((h["d"] >= 2) & (h["d"] <= 4)) and np.max(h["d"]) >= 3
     assert np.all((h["tau"] >= 0.1 - 1e-12) & (h["tau"] <= 0.4 + 1e-12))
     kinds = {u.quantity for u in ctrl.updates if u.accepted}
-    assert {"tau", "gains"} <= kinds
+    assert {"tau", "d", "gains"} <= kinds
+    # the gains always have d entries
+    assert all(np.sum(np.isfinite(g)) == d for g, d in zip(h["gains"], h["d"], strict=True))
     # gain magnitude (equivalent damping) within [gain_min, gain_max]
     for u in ctrl.updates:
         if u.accepted and u.quantity == "gains":

@@ -254,6 +254,7 @@ def false_nearest_neighbours(
     theiler: int | None = None,
     n_neighbours: int = 8,
     n_query: int | None = 256,
+    dims=None,
 ) -> np.ndarray:
     """False-nearest-neighbour fraction for embedding dimensions ``1 .. d_max``.
 
@@ -275,6 +276,9 @@ def false_nearest_neighbours(
         Points whose neighbour is tested, evenly spread over the window (the
         tree holds all points); None: every point. The fraction is then a
         sample mean over ``n_query`` points (standard error below 0.03).
+    dims : iterable of int, optional
+        Only these dimensions (within ``1 .. d_max``) are computed; the others
+        are NaN. ISDC moves ``d`` one step at a time and needs only two.
 
     Returns
     -------
@@ -297,8 +301,11 @@ def false_nearest_neighbours(
     ra = float(np.std(a))
     if ra == 0.0:
         return np.zeros(d_max)
-    out = np.empty(d_max)
-    for d in range(1, d_max + 1):
+    out = np.full(d_max, np.nan)
+    todo = range(1, d_max + 1) if dims is None else sorted({int(d) for d in dims})
+    for d in todo:
+        if not 1 <= d <= d_max:
+            raise InputError(f"FNN: dimension {d} outside 1 .. d_max = {d_max}")
         npts = n - d * lag  # points that also have the (d+1)-th coordinate
         emb = np.stack([a[j * lag : j * lag + npts] for j in range(d)], axis=1)
         k = min(n_neighbours + 1, npts)

@@ -7,7 +7,9 @@ gains all follow the data of a sliding observation window:
 * ``tau``: first minimum of the time-delayed mutual information, as VMDC;
 * ``d``: first dimension whose false-nearest-neighbour fraction is below
   ``fnn_threshold`` (:func:`mfdopt.control.embedding.false_nearest_neighbours`
-  at the current ``tau``), within ``[d_min, d_max]``;
+  at the current ``tau``), within ``[d_min, d_max]``, approached one step per
+  update (only the fractions at ``d - 1`` and ``d`` are computed; a step
+  down needs half the threshold);
 * gains (the adaptation law used here): the gain *shape* is the least-norm
   vector whose delay terms add unit equivalent damping and no equivalent
   stiffness at the frequency implied by ``tau = T/4`` (``omega = pi / (2 tau)``;
@@ -49,7 +51,7 @@ from mfdopt.control.delay_stability import (
     sdof_delay_system,
     state_feedback_delay_system,
 )
-from mfdopt.control.embedding import embedding_dimension, false_nearest_neighbours
+from mfdopt.control.embedding import false_nearest_neighbours
 from mfdopt.control.mdc import (
     MDC,
     VMDC,
@@ -311,13 +313,31 @@ class ISDC(VMDC):
         return float(np.sum(g * np.sin(i * w * tau)) / w)
 
     def _candidate_dimension(self, x: np.ndarray) -> int:
+        """One step towards the FNN dimension: ``d - 1``, ``d`` or ``d + 1``.
+
+        Only the fractions at ``d - 1`` and ``d`` are computed: below half the
+        threshold at ``d - 1`` -> step down (the half is a hysteresis, so that
+        window-to-window scatter of the fraction does not toggle ``d``); below
+        the threshold at ``d`` -> stay; else step up.
+        Repeated updates reach the first dimension below the threshold
+        (:func:`mfdopt.control.embedding.embedding_dimension`) one step at a time.
+        """
         s = self.settings
-        d_max = s.d_max
-        while d_max > 1 and x.size <= d_max * self.lag + 1:
-            d_max -= 1
-        frac = false_nearest_neighbours(x, self.lag, d_max, rtol=s.fnn_rtol, atol=s.fnn_atol)
-        d = embedding_dimension(frac, s.fnn_threshold, d_min=1)
-        return int(np.clip(d, s.d_min, s.d_max))
+        d = int(self.gains.size)
+        d_fit = (x.size - 2) // self.lag  # largest d with an FNN test in the window
+        if d_fit < 1:
+            return d
+        lo, hi = max(d - 1, 1), min(d, d_fit)
+        frac = false_nearest_neighbours(
+            x, self.lag, hi, rtol=s.fnn_rtol, atol=s.fnn_atol, dims=(lo, hi)
+        )
+        if lo < d and frac[lo - 1] < 0.5 * s.fnn_threshold:
+            new = d - 1
+        elif hi == d and frac[hi - 1] < s.fnn_threshold:
+            new = d
+        else:
+            new = d + 1
+        return int(np.clip(new, s.d_min, s.d_max))
 
     def _candidate_gains(self, window: np.ndarray, lag: int, d: int) -> np.ndarray:
         s = self.settings
