@@ -2,7 +2,10 @@
 
 Each controller is driven, outside any simulation, by the same recorded
 signal (a 1 Hz SDOF's response to a harmonic load plus 5 % noise, 200 Hz);
-every ``command`` call is timed. Reported per controller and observation
+every ``command`` call is timed, in ``--runs`` identical runs, and each
+period's time is the median over the runs (this keeps preemptions of the
+process on a shared machine out of the figures; ``update_max`` still
+contains what is left of them). Reported per controller and observation
 window (200 and 1000 samples):
 
 * ``period``: median time of a period without an online update (the law only);
@@ -11,7 +14,7 @@ window (200 and 1000 samples):
   check on the SDOF check plant); ``update_max`` the slowest of them;
 * ``amortised``: mean time over all periods (updates every ``--every`` periods).
 
-Also the parts alone (median of ``--repeat`` calls): the MI curve, the FNN
+Also the parts alone (median and minimum of ``--repeat`` calls): the MI curve, the FNN
 fractions (lag 50, d_max 5, or 3 on the 200-sample window) and one stability
 check. Ratios are to the 5 ms period.
 Goal: ``worst_update_fraction`` (the largest ``update`` median over
@@ -52,23 +55,28 @@ def _signal(n: int) -> np.ndarray:
     return out + 0.05 * out.std(axis=0) * rng.standard_normal(out.shape)
 
 
-def _median_time(f, repeat: int) -> float:
+def _median_time(f, repeat: int) -> tuple[float, float]:
+    """Median and minimum time of ``repeat`` calls after a warm-up [s]."""
     f()
     ts = []
     for _ in range(repeat):
         t0 = time.perf_counter()
         f()
         ts.append(time.perf_counter() - t0)
-    return statistics.median(ts)
+    return statistics.median(ts), min(ts)
 
 
-def _drive(ctrl, y: np.ndarray, every: int, window: int) -> dict:
-    ctrl.reset(1, DT)
-    ts = np.empty(len(y))
-    for i, yy in enumerate(y):
-        t0 = time.perf_counter()
-        ctrl.command(i * DT, yy)
-        ts[i] = time.perf_counter() - t0
+def _drive(ctrl, y: np.ndarray, every: int, window: int, runs: int) -> dict:
+    # the same run `runs` times; per period the median over runs, so that a
+    # preemption of the process (a shared machine) does not count as the update
+    all_ts = np.empty((runs, len(y)))
+    for r in range(runs):
+        ctrl.reset(1, DT)
+        for i, yy in enumerate(y):
+            t0 = time.perf_counter()
+            ctrl.command(i * DT, yy)
+            all_ts[r, i] = time.perf_counter() - t0
+    ts = np.median(all_ts, axis=0)
     k = np.arange(len(y))
     due = (k % every == 0) & (k >= window)  # updates start once the window is full
     steady = k >= window
@@ -81,11 +89,17 @@ def _drive(ctrl, y: np.ndarray, every: int, window: int) -> dict:
     }
 
 
+def _ms(f, repeat: int) -> dict:
+    med, low = _median_time(f, repeat)
+    return {"median": 1e3 * med, "min": 1e3 * low}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--periods", type=int, default=3000, help="control periods per run")
     ap.add_argument("--every", type=int, default=20, help="periods between online updates")
     ap.add_argument("--repeat", type=int, default=21)
+    ap.add_argument("--runs", type=int, default=3, help="runs per controller (median per period)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
 
@@ -95,11 +109,11 @@ def main() -> None:
     parts: dict[str, float] = {}
     for window in (200, 1000):
         x = y[:window, 0]
-        parts[f"mi_{window}_ms"] = 1e3 * _median_time(
+        parts[f"mi_{window}_ms"] = _ms(
             lambda x=x, w=window: mutual_information(x, w // 4), args.repeat
         )
         d_fnn = min(5, (window - 2) // 50)
-        parts[f"fnn_{window}_ms"] = 1e3 * _median_time(
+        parts[f"fnn_{window}_ms"] = _ms(
             lambda x=x, d=d_fnn: false_nearest_neighbours(x, 50, d),
             args.repeat,
         )
@@ -121,10 +135,10 @@ def main() -> None:
             ),
         }
         for name, c in ctrls.items():
-            rows[f"{name}_{window}"] = _drive(c, y, args.every, window)
+            rows[f"{name}_{window}"] = _drive(c, y, args.every, window, args.runs)
     sys_ = sdof_delay_system(M, C, K, 0.25, [0.0, 0.5])
-    parts["stability_check_ms"] = 1e3 * _median_time(
-        lambda: delay_stability(sys_, n_nodes=24, n_roots=8), args.repeat
+    parts["stability_check_ms"] = _ms(
+        lambda: delay_stability(sys_, n_nodes=24, n_roots=4), args.repeat
     )
 
     print(f"budget: one control period = {budget:.1f} ms (200 Hz); updates every {args.every}")
@@ -139,7 +153,10 @@ def main() -> None:
             f"{r['amortised_ms'] / budget:>11.3f}"
         )
     for k, v in parts.items():
-        print(f"{k:<22}{v:>9.3f} ms  ({v / budget:.3f} of the period)")
+        print(
+            f"{k:<22}{v['median']:>9.3f} ms median ({v['median'] / budget:.3f} of the period), "
+            f"min {v['min']:.3f} ms"
+        )
     worst = max(r["update_ms"] for r in rows.values()) / budget
     worst_amort = max(r["amortised_ms"] for r in rows.values()) / budget
     print(

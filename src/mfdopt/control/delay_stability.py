@@ -211,7 +211,8 @@ def delay_stability(
         ``(N + 1) n``); 40 resolves the rightmost roots of the cases tested to
         the Newton tolerance.
     n_roots : int
-        Rightmost eigenvalues refined and returned.
+        Rightmost eigenvalues of the discretised generator refined (those
+        with ``Im >= 0``; their conjugates are added) and returned.
     margin : float [1/s]
         Required decay rate: stable when the abscissa is below ``-margin``.
 
@@ -227,13 +228,16 @@ def delay_stability(
     else:
         ev = eigvals(_generator(system, int(n_nodes)))
         ev = ev[np.argsort(-ev.real)][: max(int(n_roots), 1)]
-        ref = [refine_root(system, e) for e in ev]
+        # real system: roots come in conjugate pairs; refine the upper half only
+        ref = [refine_root(system, e) for e in ev if e.imag >= -1e-9 * max(1.0, abs(e))]
         ok = all(c for _, c in ref)
         # several eigenvalues may refine to the same root: keep distinct ones
         roots = []
         for r, _ in ref:
-            if all(abs(r - q) > 1e-8 * max(1.0, abs(r)) for q in roots):
-                roots.append(r)
+            r = complex(r.real, 0.0) if abs(r.imag) <= 1e-10 * max(1.0, abs(r)) else r
+            for z in (r, r.conjugate()) if r.imag else (r,):
+                if all(abs(z - q) > 1e-8 * max(1.0, abs(z)) for q in roots):
+                    roots.append(z)
         roots = np.array(roots)
     roots = roots[np.argsort(-roots.real)]
     absc = float(roots.real.max())

@@ -288,7 +288,8 @@ class ISDC(VMDC):
             # F = -u: device j feeds back its own channel (row j of Cy)
             K = [-g * np.eye(nd) for g in gains]
             sys_ = state_feedback_delay_system(A, BF, Cy, K, tau)
-        return delay_stability(sys_, n_nodes=int(s.stability_nodes), n_roots=8).abscissa
+        # the verdict needs only the rightmost pair: refine 4 eigenvalues
+        return delay_stability(sys_, n_nodes=int(s.stability_nodes), n_roots=4).abscissa
 
     def _accept(self, t: float, quantity: str, lag: int, gains: np.ndarray) -> bool:
         s = self.settings
