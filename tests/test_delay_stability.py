@@ -7,9 +7,7 @@ import pytest
 
 from mfdopt.control.delay_stability import (
     DelaySystem,
-    characteristic_matrix,
     delay_stability,
-    refine_root,
     sdof_delay_system,
     state_feedback_delay_system,
 )
@@ -53,22 +51,38 @@ def test_single_delay_stability_boundary_matches_closed_form_crossing():
     assert delay_stability(sdof_delay_system(M, C, K, tau_c, [g, 0.0])).stable
 
 
-def _newton_many_starts(system, box):
+def _quasi_polynomial(s, tau, gains):
+    """m s^2 + c s + k - sum_i g_i e^{-i tau s} and its derivative (vectorised)."""
+    s = np.asarray(s, dtype=complex)
+    f = M * s**2 + C * s + K
+    df = 2 * M * s + C
+    for i, g in enumerate(gains):
+        e = g * np.exp(-i * tau * s)
+        f = f - e
+        df = df + i * tau * e
+    return f, df
+
+
+def _newton_many_starts(tau, gains, box):
+    """Scalar Newton on the quasi-polynomial from a grid of starts (all at once)."""
     re0, re1, im0, im1 = box
+    sr, si = np.meshgrid(np.linspace(re0, re1, 16), np.linspace(im0, im1, 60))
+    z = (sr + 1j * si).ravel()
+    with np.errstate(all="ignore"):
+        for _ in range(60):
+            f, df = _quasi_polynomial(z, tau, gains)
+            z = z - f / df
+        f, _ = _quasi_polynomial(z, tau, gains)
+    ok = np.isfinite(z) & (np.abs(f) < 1e-8 * np.maximum(1, np.abs(z)) ** 2)
+    ok &= (z.real >= re0) & (z.real <= re1) & (z.imag >= im0) & (z.imag <= im1)
     roots = []
-    for sr in np.linspace(re0, re1, 9):
-        for si in np.linspace(im0, im1, 25):
-            r, ok = refine_root(system, complex(sr, si), max_iter=60)
-            if not ok or not (re0 <= r.real <= re1 and im0 <= r.imag <= im1):
-                continue
-            if abs(np.linalg.det(characteristic_matrix(system, r)[0])) > 1e-6 * max(1, abs(r)) ** 2:
-                continue
-            if all(abs(r - q) > 1e-6 for q in roots):
-                roots.append(r)
-    return np.array(sorted(roots, key=lambda z: (round(z.real, 6), z.imag)))
+    for r in z[ok]:
+        if all(abs(r - q) > 1e-6 for q in roots):
+            roots.append(r)
+    return np.array(roots)
 
 
-def _argument_principle_count(system, box, n=4000):
+def _argument_principle_count(tau, gains, box, n=20000):
     re0, re1, im0, im1 = box
     edges = [
         np.linspace(re0, re1, n) + 1j * im0,
@@ -76,8 +90,7 @@ def _argument_principle_count(system, box, n=4000):
         np.linspace(re1, re0, n) + 1j * im1,
         re0 + 1j * np.linspace(im1, im0, n),
     ]
-    z = np.concatenate(edges)
-    f = np.array([np.linalg.det(characteristic_matrix(system, s)[0]) for s in z])
+    f, _ = _quasi_polynomial(np.concatenate(edges), tau, gains)
     return int(round(np.sum(np.diff(np.unwrap(np.angle(f)))) / (2 * np.pi)))
 
 
@@ -87,15 +100,18 @@ def _argument_principle_count(system, box, n=4000):
 def test_rightmost_roots_agree_with_newton_from_many_starts_and_argument_principle(tau, gains):
     sys_ = sdof_delay_system(M, C, K, tau, gains)
     res = delay_stability(sys_, n_roots=20)
-    box = (-6.0, 6.0, -1.0, 3 * W0)  # upper half plane (roots come in conjugate pairs)
-    inside = np.array([r for r in res.roots if -6 <= r.real <= 6 and -1 <= r.imag <= 3 * W0])
-    starts = _newton_many_starts(sys_, box)
-    assert inside.size == starts.size == _argument_principle_count(sys_, box)
+    # upper half plane (roots come in conjugate pairs), deep enough to hold 4-5 roots
+    box = (-75.0, 6.0, -1.0, 160.0)
+    inside = np.array(
+        [r for r in res.roots if box[0] <= r.real <= box[1] and box[2] <= r.imag <= box[3]]
+    )
+    assert inside.size >= 4
+    starts = _newton_many_starts(tau, gains, box)
+    assert inside.size == starts.size == _argument_principle_count(tau, gains, box)
     np.testing.assert_allclose(np.sort_complex(inside), np.sort_complex(starts), rtol=0, atol=1e-8)
     # every reported root solves the quasi-polynomial
-    for r in res.roots:
-        q = M * r**2 + C * r + K - sum(g * np.exp(-i * tau * r) for i, g in enumerate(gains))
-        assert abs(q) < 1e-7 * max(1.0, abs(r)) ** 2
+    q, _ = _quasi_polynomial(res.roots, tau, gains)
+    assert np.all(np.abs(q) < 1e-7 * np.maximum(1.0, np.abs(res.roots)) ** 2)
 
 
 @pytest.mark.parametrize("g_over_k", [0.01, 0.03])
