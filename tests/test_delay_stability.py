@@ -8,6 +8,7 @@ import pytest
 from mfdopt.control.delay_stability import (
     DelaySystem,
     delay_stability,
+    modal_truncation,
     sdof_delay_system,
     state_feedback_delay_system,
 )
@@ -152,3 +153,32 @@ def test_bad_systems_raise_one_line_errors():
         DelaySystem(np.eye(2), (np.eye(2),), (0.0,))
     with pytest.raises(InputError, match="SDOF"):
         sdof_delay_system(-1.0, C, K, 0.1, [1.0])
+
+
+def test_modal_truncation_keeps_the_lowest_modes_and_their_delay_roots():
+    # 4-storey chain, mass 1, storey stiffness 100, Rayleigh-like damping 0.02 K
+    n = 4
+    Kc = 100.0 * (2 * np.eye(n) - np.eye(n, k=1) - np.eye(n, k=-1))
+    Kc[-1, -1] = 100.0
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Kc, -0.02 * Kc]])
+    B = np.vstack([np.zeros((n, 1)), np.eye(n)[:, [0]]])
+    Cm = np.eye(n, 2 * n)[[0]]  # first-storey drift (= displacement of floor 1)
+    Ar, Br, Cr = modal_truncation(A, B, Cm, 2)
+    lam = np.linalg.eigvals(A)
+    low = np.sort_complex(lam[np.argsort(np.abs(lam))][:4])
+    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(Ar)), low, rtol=1e-10)
+    # keeping every mode is an exact change of coordinates: same transfer function
+    s = 3.0 + 7.0j
+
+    def tf(a, b, c):
+        return (c @ np.linalg.solve(s * np.eye(a.shape[0]) - a, b))[0, 0]
+
+    Aa, Ba, Ca = modal_truncation(A, B, Cm, n)
+    assert abs(tf(Aa, Ba, Ca) - tf(A, B, Cm)) < 1e-10 * abs(tf(A, B, Cm))
+    # delayed feedback tuned to mode 1: reduced and full checks agree on the rightmost root
+    w = np.sort(np.abs(lam.imag))[0]
+    tau = 0.25 * 2 * np.pi / w
+    K = [np.zeros((1, 1)), np.array([[0.5]])]
+    full = delay_stability(state_feedback_delay_system(A, B, Cm, K, tau), n_roots=30)
+    red = delay_stability(state_feedback_delay_system(Ar, Br, Cr, K, tau), n_roots=12)
+    assert abs(full.abscissa - red.abscissa) < 0.02 * abs(full.abscissa)

@@ -9,7 +9,11 @@ import pytest
 from scipy.linalg import expm
 
 from mfdopt.control.context import controller_context
-from mfdopt.control.delay_stability import delay_stability, sdof_delay_system
+from mfdopt.control.delay_stability import (
+    delay_stability,
+    sdof_delay_system,
+    state_feedback_delay_system,
+)
 from mfdopt.control.isdc import (
     ISDC,
     ISDCSettings,
@@ -282,3 +286,46 @@ def test_mdc_on_the_engine_reduces_drift_of_the_short_building():
     lag = int(round(T1 / 4 / dtc))
     y = res.measurements[:, 0]
     np.testing.assert_allclose(h["force"][lag:, 0], -5e7 * y[:-lag], rtol=1e-12, atol=1e-9)
+
+
+def test_isdc_on_the_engine_with_the_context_stability_check():
+    b, lay = load_building("short")
+    st = build_structure(b, lay)
+    T1 = modal_analysis(b).periods[0]
+    dtc = 0.005
+    sensors = Sensors(("stroke:all", "stroke_rate:all"))
+    ctx = controller_context(st, sensors, dtc)
+    m = ctx.n_devices
+    s = ISDCSettings(
+        tau=0.2,
+        gains=(0.0, 1e6),
+        window=400,
+        recompute_every=100,
+        tau_min=0.05,
+        tau_max=0.5,
+        target_force=1e5,
+        gain_max=1e9,
+        stability_nodes=12,
+        stability_modes=4,
+        channels=tuple(f"stroke_{j + 1}" for j in range(m)),
+        stroke_rate_channels=tuple(f"stroke_rate_{j + 1}" for j in range(m)),
+        force_capacity=2e5,
+    )
+    t = np.arange(0.0, 8.0, dtc)
+    ag = np.sin(2 * np.pi / T1 * t) * np.minimum(t / 2.0, 1.0)
+    exc = Excitation(t, ground_accel=ag)
+    eng = Engine(st, EngineOptions(dt_control=dtc, jit=False), sensors)
+    off = eng.run(exc, PassiveController(0.0, "passive-off"))
+    ctrl = ISDC(s, ctx)
+    res = eng.run(exc, ctrl)
+    acc = [u for u in ctrl.updates if u.accepted]
+    assert acc and all(u.abscissa < 0 for u in acc)
+    # the online delay moved from 0.2 s to the first-mode quarter period
+    assert abs(ctrl.tau - T1 / 4) < 0.1 * T1 / 4
+    # the final loop is stable on the full (not truncated) structure as well
+    A, BF, Cy = ctx.A, ctx.B @ ctx.Lam, ctx.Cy[:m]
+    K = [-g * np.eye(m) for g in ctrl.gains]
+    full = delay_stability(state_feedback_delay_system(A, BF, Cy, K, ctrl.tau), n_nodes=8)
+    assert full.stable
+    assert np.max(np.abs(res.drift_ratio)) < 0.95 * np.max(np.abs(off.drift_ratio))
+    np.testing.assert_allclose(ctrl.history_arrays()["command"], res.commands)

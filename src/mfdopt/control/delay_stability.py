@@ -33,6 +33,7 @@ __all__ = [
     "StabilityResult",
     "characteristic_matrix",
     "delay_stability",
+    "modal_truncation",
     "refine_root",
     "sdof_delay_system",
     "state_feedback_delay_system",
@@ -329,3 +330,50 @@ def state_feedback_delay_system(A, B, C, K, tau: float) -> DelaySystem:
             mats.append(B @ k @ C)
             taus.append(i * float(tau))
     return DelaySystem(A0, tuple(mats), tuple(taus))
+
+
+def modal_truncation(A, B, C, n_modes: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Keep the ``n_modes`` lowest-frequency vibration modes of ``z' = A z + B u``, ``y = C z``.
+
+    The modes are the complex-conjugate eigenvalue pairs of ``A`` with the
+    smallest ``|lambda|`` (real eigenvalues count as one mode each). For a pair
+    with right eigenvector ``v`` and left row ``w`` (of ``V^{-1}``) the real
+    coordinates are ``a = 2 Re(w z)``, ``b = -2 Im(w z)`` and ``z = Re(v) a + Im(v) b``,
+    so the reduced system is ``(P A T, P B, C T)`` with ``P T = I``. Used to
+    keep the stability check of a many-storey plant small: the delayed
+    feedback of the modes left out is not checked.
+
+    Parameters
+    ----------
+    A : array (n, n), B : array (n, p), C : array (q, n)
+    n_modes : int
+
+    Returns
+    -------
+    Ar, Br, Cr : ndarray
+    """
+    A = np.atleast_2d(np.asarray(A, dtype=float))
+    lam, V = np.linalg.eig(A)
+    W = np.linalg.inv(V)
+    order = np.argsort(np.abs(lam), kind="stable")
+    Ts, Ps, used, modes = [], [], set(), 0
+    for k in order:
+        if k in used or modes >= int(n_modes):
+            continue
+        used.add(k)
+        if abs(lam[k].imag) <= 1e-12 * max(1.0, abs(lam[k])):
+            Ts.append(V[:, [k]].real)
+            Ps.append(W[[k], :].real)
+        else:
+            if lam[k].imag < 0:  # use the member with Im > 0; mark its partner
+                j = int(np.argmin(np.abs(lam - lam[k].conjugate())))
+                used.add(j)
+                k = j
+            else:
+                used.add(int(np.argmin(np.abs(lam - lam[k].conjugate()))))
+            Ts.append(np.column_stack([V[:, k].real, V[:, k].imag]))
+            Ps.append(np.vstack([2 * W[k, :].real, -2 * W[k, :].imag]))
+        modes += 1
+    T = np.hstack(Ts)
+    P = np.vstack(Ps)
+    return P @ A @ T, P @ np.asarray(B, dtype=float), np.asarray(C, dtype=float) @ T

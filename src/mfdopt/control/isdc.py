@@ -29,7 +29,7 @@ abscissa below ``-stability_margin``) on the check plant:
 * ``"context"``: the structure of the :class:`ControllerContext`, driven by the
   desired device forces actively (``sdot = A s + B Lam F``, ``F = -u``), the
   channels read through ``Cy`` (channels with device-force feedthrough, such as
-  accelerations, are refused);
+  accelerations, are refused), reduced to its ``stability_modes`` lowest modes;
 * ``"sdof"``: ``sdof_mass x'' + sdof_damping x' + sdof_stiffness x = u``;
 * ``"off"``: no check (every candidate accepted).
 
@@ -48,6 +48,7 @@ import numpy as np
 
 from mfdopt.control.delay_stability import (
     delay_stability,
+    modal_truncation,
     sdof_delay_system,
     state_feedback_delay_system,
 )
@@ -131,6 +132,9 @@ class ISDCSettings(VMDCSettings):
         Required decay rate of the checked loop.
     stability_nodes : int
         Chebyshev degree of the check (:func:`delay_stability`).
+    stability_modes : int, optional
+        ``"context"`` check on the lowest modes of the structure only
+        (:func:`~mfdopt.control.delay_stability.modal_truncation`); None: all.
     sequence : tuple of str
         Order of the sequential updates, from ``"tau"``, ``"d"``, ``"gains"``.
     """
@@ -150,6 +154,7 @@ class ISDCSettings(VMDCSettings):
     sdof_damping: float = 0.0
     stability_margin: float = 0.0
     stability_nodes: int = 24
+    stability_modes: int | None = 4
     sequence: tuple = _QUANTITIES
 
     def __post_init__(self) -> None:
@@ -188,6 +193,8 @@ class ISDCSettings(VMDCSettings):
         if not self.stability_margin >= 0:
             raise InputError(f"stability_margin = {self.stability_margin!r}: must be >= 0 [1/s]")
         _check_positive("stability_nodes", self.stability_nodes, integer=True)
+        if self.stability_modes is not None:
+            _check_positive("stability_modes", self.stability_modes, integer=True)
         seq = tuple(self.sequence)
         if not seq or any(q not in _QUANTITIES for q in seq):
             raise InputError(
@@ -271,7 +278,17 @@ class ISDC(VMDC):
                 f"isdc: stability check needs channels without device-force feedthrough "
                 f"(drift, displacement, velocity, stroke); got {bad}"
             )
-        return np.asarray(ctx.A), np.asarray(ctx.B) @ np.asarray(ctx.Lam), np.asarray(ctx.Cy)[idx]
+        A, BF, Cy = (
+            np.asarray(ctx.A),
+            np.asarray(ctx.B) @ np.asarray(ctx.Lam),
+            np.asarray(ctx.Cy)[idx],
+        )
+        if (
+            self.settings.stability_modes is not None
+            and 2 * self.settings.stability_modes < A.shape[0]
+        ):
+            A, BF, Cy = modal_truncation(A, BF, Cy, self.settings.stability_modes)
+        return A, BF, Cy
 
     # -- stability ----------------------------------------------------------
     def check(self, lag: int, gains: np.ndarray) -> float:
