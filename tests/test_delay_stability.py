@@ -179,6 +179,6 @@ def test_modal_truncation_keeps_the_lowest_modes_and_their_delay_roots():
     w = np.sort(np.abs(lam.imag))[0]
     tau = 0.25 * 2 * np.pi / w
     K = [np.zeros((1, 1)), np.array([[0.5]])]
-    full = delay_stability(state_feedback_delay_system(A, B, Cm, K, tau), n_roots=30)
+    full = delay_stability(state_feedback_delay_system(A, B, Cm, K, tau), n_nodes=24, n_roots=12)
     red = delay_stability(state_feedback_delay_system(Ar, Br, Cr, K, tau), n_roots=12)
     assert abs(full.abscissa - red.abscissa) < 0.02 * abs(full.abscissa)

@@ -205,9 +205,8 @@ def test_isdc_rejects_the_unstable_updates_a_naive_adaptation_accepts():
     xc = simulate_sdof(checked, 20.0, load=load)[:, 0]
 
     def abscissa(u):
-        return delay_stability(
-            sdof_delay_system(M, C, K, u.candidate_tau, u.candidate_gains)
-        ).abscissa
+        sys_ = sdof_delay_system(M, C, K, u.candidate_tau, u.candidate_gains)
+        return delay_stability(sys_, n_nodes=32, n_roots=6).abscissa
 
     assert any(abscissa(u) > 0 for u in naive.updates if u.accepted)
     assert np.max(np.abs(xn[-200:])) > 100 * np.max(np.abs(xc[-200:]))
@@ -327,5 +326,7 @@ def test_isdc_on_the_engine_with_the_context_stability_check():
     K = [-g * np.eye(m) for g in ctrl.gains]
     full = delay_stability(state_feedback_delay_system(A, BF, Cy, K, ctrl.tau), n_nodes=8)
     assert full.stable
+    # ... and the check on 4 modes predicts the full structure's rightmost root
+    assert abs(ctrl.check(ctrl.lag, ctrl.gains) - full.abscissa) < 0.02 * abs(full.abscissa)
     assert np.max(np.abs(res.drift_ratio)) < 0.95 * np.max(np.abs(off.drift_ratio))
     np.testing.assert_allclose(ctrl.history_arrays()["command"], res.commands)
