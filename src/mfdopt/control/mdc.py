@@ -235,11 +235,14 @@ class VMDCSettings(MDCSettings):
         if self.mi_bins is not None:
             _check_positive("mi_bins", self.mi_bins, integer=True)
         _check_positive("mi_smooth", self.mi_smooth, integer=True)
-        if (
-            not 0 <= int(self.reference_channel) < max(len(self.channels), 1)
-            and len(self.channels) > 1
-        ):
-            raise InputError(f"reference_channel = {self.reference_channel}: outside channels")
+        rc = self.reference_channel
+        if not (isinstance(rc, int) and not isinstance(rc, bool) and rc >= 0):
+            raise InputError(f"reference_channel = {rc!r}: must be a device index >= 0")
+        if len(self.channels) > 1 and rc >= len(self.channels):
+            raise InputError(
+                f"reference_channel = {rc}: only {len(self.channels)} channels; use 0 .. "
+                f"{len(self.channels) - 1}"
+            )
 
 
 @dataclass
@@ -338,6 +341,11 @@ class DelayFeedbackController:
             else:
                 amin, amax = 0.0, 1.0
             self.realise = ClippingRealiser(s.force_capacity, amin, amax)
+        rc = int(getattr(s, "reference_channel", 0))
+        if rc >= r.n_devices:
+            raise InputError(
+                f"{self.name}: reference_channel = {rc} but only {r.n_devices} devices"
+            )
         self._reset_state()
         self._hist = MeasurementHistory(self._history_depth())
         self.history = {k: [] for k in ("t", "force", "command", "tau", "d", "gains")}
