@@ -47,7 +47,7 @@ class ParamSpec:
     scale : float
         Typical magnitude, used to scale the optimisation variables.
     stage : str
-        Model stage the parameter belongs to ("1", "2", "3", "1-3").
+        Model stage the parameter belongs to ("1", "2", "3", "1-3"; "mr" for the MR damper).
     """
 
     name: str
@@ -87,15 +87,48 @@ SPECS: dict[str, ParamSpec] = {
     ]
 }
 
-#: Parameters of each device model, in the order of the model's parameter vector.
+_FRICTION_NAMES = tuple(SPECS)
+
+#: Parameters of each friction device model, in the order of the model's parameter vector.
 MODEL_PARAMS: dict[str, tuple[str, ...]] = {
     "coulomb": ("Cc_fwd", "Cc_bwd", "Fc0_fwd", "Fc0_bwd", "sigma2"),
-    "lugre": tuple(list(SPECS)[:13]),
-    "mfd3": tuple(SPECS),
+    "lugre": _FRICTION_NAMES[:13],
+    "mfd3": _FRICTION_NAMES,
 }
 
+# Modified Bouc-Wen MR damper (Spencer, Dyke, Sain, Carlson 1997), see
+# mfdopt.models.mr_damper. "u" is the filtered command voltage [V]; the
+# coefficients are affine in it, e.g. alpha = alpha_a + alpha_b u.
+_MR_SPECS = [
+    ParamSpec("alpha_a", "N/m", "Bouc-Wen evolutionary force gain at 0 V", 0.0, 1e9, 1e4, "mr"),
+    ParamSpec("alpha_b", "N/m/u", "Bouc-Wen force gain per volt", 0.0, 1e9, 1e4, "mr"),
+    ParamSpec("c0a", "N s/m", "high-velocity (post-yield) damping at 0 V", 0.0, 1e9, 1e3, "mr"),
+    ParamSpec("c0b", "N s/m/u", "high-velocity damping per volt", 0.0, 1e9, 1e2, "mr"),
+    ParamSpec("c1a", "N s/m", "low-velocity (roll-off) damping at 0 V", 1e-3, 1e10, 1e4, "mr"),
+    ParamSpec("c1b", "N s/m/u", "low-velocity damping per volt", 0.0, 1e10, 1e2, "mr"),
+    ParamSpec("k0", "N/m", "stiffness at high velocity", 0.0, 1e10, 1e3, "mr"),
+    ParamSpec("k1", "N/m", "accumulator stiffness", 0.0, 1e10, 1e2, "mr"),
+    ParamSpec("x0", "m", "initial displacement of the accumulator spring k1", -10.0, 10.0, 0.1,
+              "mr"),
+    ParamSpec("gamma", "1/m^n", "Bouc-Wen loop shape parameter", 0.0, 1e12, 1e6, "mr"),
+    ParamSpec("beta", "1/m^n", "Bouc-Wen loop shape parameter", 0.0, 1e12, 1e6, "mr"),
+    ParamSpec("A", "-", "Bouc-Wen rate of the evolutionary variable", 0.0, 1e6, 1e2, "mr"),
+    ParamSpec("n", "-", "Bouc-Wen exponent", 1.0, 10.0, 2.0, "mr"),
+    ParamSpec("eta", "1/s", "corner rate of the first-order voltage filter", 1e-3, 1e6, 1e2,
+              "mr"),
+]
+SPECS.update({s.name: s for s in _MR_SPECS})
+
+#: Parameters of the MR damper model, in the order of its parameter vector.
+MR_MODEL_PARAMS: dict[str, tuple[str, ...]] = {
+    "mr-bouc-wen": tuple(s.name for s in _MR_SPECS),
+}
+
+#: Every device model a parameter set may name: friction models and the MR damper.
+DEVICE_MODEL_PARAMS: dict[str, tuple[str, ...]] = {**MODEL_PARAMS, **MR_MODEL_PARAMS}
+
 #: Actuation kinds and their SI unit.
-ACTUATION_UNITS = {"pressure": "Pa", "tension": "N", "none": "-"}
+ACTUATION_UNITS = {"pressure": "Pa", "tension": "N", "voltage": "V", "none": "-"}
 
 
 @dataclass(frozen=True)
@@ -133,11 +166,11 @@ class ParameterSet:
     name : str
         Set name, e.g. ``"mfd-prototype"``.
     model : str
-        Device model: ``"mfd3"``, ``"lugre"`` or ``"coulomb"``.
+        Device model: ``"mfd3"``, ``"lugre"``, ``"coulomb"`` or ``"mr-bouc-wen"``.
     values : dict of str to float
         Parameter values [SI, see :data:`SPECS` units].
     actuation_kind : str
-        ``"pressure"`` [Pa], ``"tension"`` [N] or ``"none"``.
+        ``"pressure"`` [Pa], ``"tension"`` [N], ``"voltage"`` [V] or ``"none"``.
     actuation_max : float
         Largest actuation the device accepts [Pa or N]; 0 when ``"none"``.
     actuation_nominal : float
@@ -161,12 +194,12 @@ class ParameterSet:
     uncertainty: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        if self.model not in MODEL_PARAMS:
+        if self.model not in DEVICE_MODEL_PARAMS:
             raise InputError(
                 f"parameter set {self.name!r}: unknown model {self.model!r}; "
-                f"use one of {', '.join(MODEL_PARAMS)}"
+                f"use one of {', '.join(DEVICE_MODEL_PARAMS)}"
             )
-        names = MODEL_PARAMS[self.model]
+        names = DEVICE_MODEL_PARAMS[self.model]
         missing = [n for n in names if n not in self.values]
         if missing:
             raise InputError(
@@ -182,7 +215,7 @@ class ParameterSet:
         if self.actuation_kind not in ACTUATION_UNITS:
             raise InputError(
                 f"parameter set {self.name!r}: actuation kind {self.actuation_kind!r} unknown; "
-                f"use pressure, tension or none"
+                f"use pressure, tension, voltage or none"
             )
         for n in names:
             lo, hi = self.bound(n)
@@ -196,7 +229,7 @@ class ParameterSet:
     @property
     def names(self) -> tuple[str, ...]:
         """Parameter names in model order."""
-        return MODEL_PARAMS[self.model]
+        return DEVICE_MODEL_PARAMS[self.model]
 
     def vector(self) -> list[float]:
         """Parameter values as a list in model order [SI]."""
