@@ -157,3 +157,21 @@ def test_closed_loop_reduces_peak_drift_below_passive_off(dyke):
     u = r.commands[:, 0]
     assert np.all((u == 0.0) | (u == st.actuation_max[0]))
     assert 0.1 < np.mean(u > 0) < 0.95
+
+
+def test_design_on_the_mr_damper_structure_is_bang_bang_in_volts():
+    """Dyke et al.'s plant: dyke3 with the MR damper; the law commands 0 or 2.25 V."""
+    b, _ = load_building("dyke3")
+    mr = load_parameter_set("mr-dyke1996")
+    st = build_structure(b, uniform_layout([1], brace="chevron"), params={0: mr})
+    ctx = controller_context(st, SENSORS, DT)
+    d = design_clipped_optimal(ctx)
+    assert d.rules == ("clipped",)
+    ctrl = ClippedOptimalController(d)
+    ctrl.reset(1, DT)
+    rng = np.random.default_rng(3)
+    u = []
+    for _ in range(400):
+        y = rng.normal(size=ctx.n_measurements) * np.r_[1.0, 1.0, 1.0, 1e-3, 200.0]
+        u.append(float(ctrl.command(0.0, y)[0]))
+    assert set(u) == {0.0, 2.25}

@@ -124,3 +124,14 @@ def test_step_signature_and_filter(theta):
         s = np.asarray(s).ravel()
         assert s[2] == pytest.approx(2.0 * (1 - np.exp(-190.0 * (k + 1) * h)), rel=1e-12)
     assert float(out[0]) == pytest.approx(0.0, abs=1e-9)  # no motion, no preload: no force
+
+
+def test_newton_iterations_have_converged(theta):
+    """Four unrolled Newton iterations per stage give the converged implicit solution."""
+    t = np.arange(0.0, 0.6 + 1e-12, 1e-3)
+    x, v = X_AMP * np.sin(W * t), X_AMP * W * np.cos(W * t)
+    f4 = MRDamperSimulator(4, 4).simulate(theta, t, x, v, 2.25)["force"]
+    f20 = MRDamperSimulator(4, 20).simulate(theta, t, x, v, 2.25)["force"]
+    f1 = MRDamperSimulator(4, 1).simulate(theta, t, x, v, 2.25)["force"]
+    assert np.abs(f4 - f20).max() < 1e-6 * np.abs(f20).max()
+    assert np.abs(f1 - f20).max() > 1e-4 * np.abs(f20).max()  # one iteration is not enough
