@@ -175,3 +175,46 @@ def test_design_on_the_mr_damper_structure_is_bang_bang_in_volts():
         y = rng.normal(size=ctx.n_measurements) * np.r_[1.0, 1.0, 1.0, 1e-3, 200.0]
         u.append(float(ctrl.command(0.0, y)[0]))
     assert set(u) == {0.0, 2.25}
+
+
+@pytest.mark.slow
+def test_mr_damper_in_the_engine_loop_with_clipped_optimal_control():
+    """Dyke et al.'s setting with the MR damper itself, in the existing engine loop.
+
+    The engine has no device-model registry yet; until it does, this test puts
+    the MR step (:func:`mfdopt.simulate.mr_step.build_mr_step`, the friction
+    step's signature) into the engine's step cache, which shows that the step
+    runs unchanged in the predictor-corrector loop. Replace the cache entry by
+    the registry when the engine has one. Measured peak story drift (El Centro
+    time-compressed to 20%, 6 s, 1 ms control): clipped-optimal 0.965 mm,
+    passive-on (2.25 V) 1.301 mm, passive-off (0 V) 2.025 mm (uncontrolled
+    5.36 mm), the same to 0.1% at 0.2 and 0.1 ms steps.
+    """
+    from mfdopt.control.passive import PassiveController
+    from mfdopt.models.mr_damper import MR_MODEL, MRDamperModel
+    from mfdopt.simulate import engine as eng_mod
+    from mfdopt.simulate.mr_step import build_mr_initial_state, build_mr_step
+
+    eng_mod._CACHE[("step", MR_MODEL)] = (build_mr_step(), build_mr_initial_state(),
+                                          MRDamperModel())
+    b, _ = load_building("dyke3")
+    st = build_structure(b, uniform_layout([1], brace="chevron"),
+                         params={0: load_parameter_set("mr-dyke1996")})
+    gm = load_shipped("elcentro1940_ns")
+    exc = Excitation((gm.time - gm.time[0]) * 0.2, ground_accel=gm.accel, name="elcentro x0.2")
+    ctx = controller_context(st, SENSORS, DT)
+    peaks = {}
+    for h in (2e-4, 1e-4):
+        eng = Engine(st, EngineOptions(jit=False, dt=h, dt_control=DT), SENSORS)
+        for name, ctrl in (("off", PassiveController(0.0)), ("on", PassiveController(2.25)),
+                           ("co", ClippedOptimalController(design_clipped_optimal(ctx)))):
+            r = eng.run(exc, ctrl, duration=6.0)
+            x = r.displacement
+            peaks[name, h] = np.abs(np.diff(np.hstack([np.zeros((x.shape[0], 1)), x]),
+                                            axis=1)).max()
+            if name == "co":
+                assert set(np.unique(r.commands[:, 0])) == {0.0, 2.25}
+    for name in ("off", "on", "co"):  # converged in the step
+        assert peaks[name, 2e-4] == pytest.approx(peaks[name, 1e-4], rel=5e-3)
+    assert peaks["co", 1e-4] < 0.8 * peaks["off", 1e-4]
+    assert peaks["co", 1e-4] < peaks["on", 1e-4] < peaks["off", 1e-4]
