@@ -137,8 +137,7 @@ def test_closed_loop_reduces_peak_drift_below_passive_off(dyke):
 
     The MR damper cannot run in the engine yet, so the device is the 200 kN MFD
     scaled to the model (lab_device). Measured: peak story drift 2.14 mm
-    clipped-optimal, 3.17 mm passive-off, 1.79 mm passive-on, 5.36 mm
-    uncontrolled (6 s, 1 ms control period).
+    clipped-optimal, 3.17 mm passive-off (6 s, 1 ms control period).
     """
     st, ctx = dyke
     gm = load_shipped("elcentro1940_ns")
@@ -187,8 +186,8 @@ def test_mr_damper_in_the_engine_loop_with_clipped_optimal_control():
     runs unchanged in the predictor-corrector loop. Replace the cache entry by
     the registry when the engine has one. Measured peak story drift (El Centro
     time-compressed to 20%, 6 s, 1 ms control): clipped-optimal 0.965 mm,
-    passive-on (2.25 V) 1.301 mm, passive-off (0 V) 2.025 mm (uncontrolled
-    5.36 mm), the same to 0.1% at 0.2 and 0.1 ms steps.
+    passive-on (2.25 V) 1.301 mm, passive-off (0 V) 2.025 mm, the same to 0.1%
+    at 0.2 and 0.1 ms steps.
     """
     from mfdopt.control.passive import PassiveController
     from mfdopt.models.mr_damper import MR_MODEL, MRDamperModel
