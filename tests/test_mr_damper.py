@@ -135,3 +135,12 @@ def test_newton_iterations_have_converged(theta):
     f1 = MRDamperSimulator(4, 1).simulate(theta, t, x, v, 2.25)["force"]
     assert np.abs(f4 - f20).max() < 1e-6 * np.abs(f20).max()
     assert np.abs(f1 - f20).max() > 1e-4 * np.abs(f20).max()  # one iteration is not enough
+
+
+def test_z_saturates_at_its_analytic_level_in_steady_sliding(theta):
+    """At constant velocity z settles where zdot = 0: (A / (gamma + beta))^(1/n) = 6.44 mm."""
+    t = np.arange(0.0, 0.3 + 1e-12, 1e-3)
+    out = MRDamperSimulator().simulate(theta, t, 0.1 * t, np.full_like(t, 0.1), 1.0)
+    zsat = float(ca.evalf(MRDamperModel().z_saturation(ca.DM(theta))))
+    assert zsat == pytest.approx(np.sqrt(301.0 / (2 * 363e4)), rel=1e-12)
+    assert out["state"][-1, 1] == pytest.approx(zsat, rel=1e-9)

@@ -46,7 +46,7 @@ import numpy as np
 
 from mfdopt.errors import InputError
 from mfdopt.models.friction import DeviceModel
-from mfdopt.models.mr_damper import MR_MODEL
+from mfdopt.models.mr_damper import MR_MODEL, MRDamperModel
 from mfdopt.models.parameters import MODEL_PARAMS, ParameterSet
 
 __all__ = [
@@ -216,16 +216,13 @@ def reference_force(ps: ParameterSet) -> float:
 
     Friction devices: the model's steady sliding force at 0.1 m/s and full
     actuation. MR damper: the post-yield scale ``c0 v + alpha z_sat`` at
-    0.1 m/s and full voltage, ``z_sat = (A / (gamma + beta))^(1/n)`` the
-    saturation of the Bouc-Wen variable.
+    0.1 m/s and full voltage (:meth:`~mfdopt.models.mr_damper.MRDamperModel.post_yield_force`).
     """
     if ps.model in MODEL_PARAMS:
         return float(abs(steady_force_function(ps.model)(0.1, ps.vector(), ps.actuation_max)))
     if ps.model == MR_MODEL:
-        p = ps.values
-        u = ps.actuation_max
-        zsat = (p["A"] / (p["gamma"] + p["beta"])) ** (1.0 / p["n"])
-        return float((p["c0a"] + p["c0b"] * u) * 0.1 + (p["alpha_a"] + p["alpha_b"] * u) * zsat)
+        m = MRDamperModel()
+        return float(ca.evalf(m.post_yield_force(ca.DM(ps.vector()), 0.1, ps.actuation_max)))
     raise InputError(f"no force scale for device model {ps.model!r}")
 
 

@@ -131,6 +131,23 @@ class MRDamperModel:
         f = c["c1"] * self.ydot(q, x, xdot, theta) + p["k1"] * x
         return f - p["k1"] * p["x0"] if offset else f
 
+    def z_saturation(self, theta):
+        """Saturation level of ``z`` [m] under steady sliding: ``(A / (gamma + beta))^(1/n)``.
+
+        Where ``zdot = 0`` with ``xdot - ydot`` and ``z`` of one sign.
+        """
+        p = self.unpack(theta)
+        return (p["A"] / (p["gamma"] + p["beta"])) ** (1 / p["n"])
+
+    def post_yield_force(self, theta, xdot, u):
+        """Force scale in steady sliding [N]: ``c0 xdot + alpha z_sat`` at voltage ``u`` [V].
+
+        The force once ``z`` has saturated and ``c1`` carries the flow, with
+        the spring terms left out; a scale for controllers, not the model force.
+        """
+        c = self.coefficients(theta, u)
+        return c["c0"] * xdot + c["alpha"] * self.z_saturation(theta)
+
     def initial_state(self, x0, u0):
         """State at rest at stroke ``x0`` [m] with filtered voltage ``u0`` [V]: ``[x0, 0, u0]``.
 
