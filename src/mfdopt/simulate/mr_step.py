@@ -46,6 +46,7 @@ import numpy as np
 from mfdopt.errors import InputError, SolverError
 from mfdopt.models.mr_damper import MR_MODEL, MRDamperModel
 from mfdopt.models.parameters import ParameterSet
+from mfdopt.simulate.device import N_STEP_INPUTS  # the same step inputs as the friction step
 
 __all__ = [
     "N_STEP_INPUTS",
@@ -55,7 +56,6 @@ __all__ = [
     "mr_stage_residual",
 ]
 
-N_STEP_INPUTS = 9
 _GAMMA = 1.0 - 1.0 / math.sqrt(2.0)
 
 
