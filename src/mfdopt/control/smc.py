@@ -33,9 +33,10 @@ device-force input and ``E`` the ground input.
    Outside the boundary layer every component satisfies
    ``S_i Sdot_i <= -eta |S_i|`` for any ground acceleration with
    ``|ag| <= ag_max``, so it reaches the layer ``|S_i| <= delta`` within
-   ``(|S_i(0)| - delta) / eta`` (the bound the tests check). ``delta`` [m/s]
-   (``S`` is a combination of floor velocities, because ``Bf`` acts only on the
-   velocity rows) is :attr:`SMCOptions.boundary_layer`.
+   ``(|S_i(0)| - delta) / eta`` (the bound the tests check). ``S`` has the
+   unit of a velocity [m/s]: ``z2`` is a combination of floor velocities
+   (``Bf`` acts only on the velocity rows) and ``K1`` weighs ``z1`` to match;
+   ``delta`` [m/s] is :attr:`SMCOptions.boundary_layer`.
 4. **Semi-active realisation**: the desired forces go through
    :mod:`mfdopt.control.semiactive` (dissipative inverse for friction devices
    by default, Dyke's clipping for the MR damper).
