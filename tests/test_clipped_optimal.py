@@ -186,10 +186,12 @@ def test_mr_damper_in_the_engine_loop_with_clipped_optimal_control():
     runs unchanged in the predictor-corrector loop. Replace the cache entry by
     the registry when the engine has one. Measured peak story drift (El Centro
     time-compressed to 20%, 6 s, 1 ms control): clipped-optimal 0.965 mm,
+    observer-based SMC (smc2, Dyke's clipping) 0.965 mm,
     passive-on (2.25 V) 1.301 mm, passive-off (0 V) 2.025 mm, the same to 0.1%
     at 0.2 and 0.1 ms steps.
     """
     from mfdopt.control.passive import PassiveController
+    from mfdopt.control.smc import SMCController, design_smc
     from mfdopt.models.mr_damper import MR_MODEL, MRDamperModel
     from mfdopt.simulate import engine as eng_mod
     from mfdopt.simulate.mr_step import build_mr_initial_state, build_mr_step
@@ -206,14 +208,16 @@ def test_mr_damper_in_the_engine_loop_with_clipped_optimal_control():
     for h in (2e-4, 1e-4):
         eng = Engine(st, EngineOptions(jit=False, dt=h, dt_control=DT), SENSORS)
         for name, ctrl in (("off", PassiveController(0.0)), ("on", PassiveController(2.25)),
-                           ("co", ClippedOptimalController(design_clipped_optimal(ctx)))):
+                           ("co", ClippedOptimalController(design_clipped_optimal(ctx))),
+                           ("smc", SMCController(design_smc(ctx, "smc2")))):
             r = eng.run(exc, ctrl, duration=6.0)
             x = r.displacement
             peaks[name, h] = np.abs(np.diff(np.hstack([np.zeros((x.shape[0], 1)), x]),
                                             axis=1)).max()
             if name == "co":
                 assert set(np.unique(r.commands[:, 0])) == {0.0, 2.25}
-    for name in ("off", "on", "co"):  # converged in the step
+    for name in ("off", "on", "co", "smc"):  # converged in the step
         assert peaks[name, 2e-4] == pytest.approx(peaks[name, 1e-4], rel=5e-3)
     assert peaks["co", 1e-4] < 0.8 * peaks["off", 1e-4]
     assert peaks["co", 1e-4] < peaks["on", 1e-4] < peaks["off", 1e-4]
+    assert peaks["smc", 1e-4] < peaks["on", 1e-4]
