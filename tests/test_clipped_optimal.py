@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-import control
 import numpy as np
 import pytest
 import scipy.linalg
 
+import control
 from mfdopt.control.clipped_optimal import (
     ClippedOptimalController,
     LQRWeights,
@@ -180,11 +180,9 @@ def test_design_on_the_mr_damper_structure_is_bang_bang_in_volts():
 def test_mr_damper_in_the_engine_loop_with_clipped_optimal_control():
     """Dyke et al.'s setting with the MR damper itself, in the existing engine loop.
 
-    The engine has no device-model registry yet; until it does, this test puts
-    the MR step (:func:`mfdopt.simulate.mr_step.build_mr_step`, the friction
-    step's signature) into the engine's step cache, which shows that the step
-    runs unchanged in the predictor-corrector loop. Replace the cache entry by
-    the registry when the engine has one. Measured peak story drift (El Centro
+    The engine finds the MR step (:func:`mfdopt.simulate.mr_step.build_mr_step`,
+    the friction step's signature) in its device registry
+    (:mod:`mfdopt.simulate.devices`) and runs it unchanged. Measured peak story drift (El Centro
     time-compressed to 20%, 6 s, 1 ms control): clipped-optimal 0.965 mm,
     observer-based SMC (smc2, Dyke's clipping) 0.965 mm,
     passive-on (2.25 V) 1.301 mm, passive-off (0 V) 2.025 mm, the same to 0.1%
@@ -192,12 +190,6 @@ def test_mr_damper_in_the_engine_loop_with_clipped_optimal_control():
     """
     from mfdopt.control.passive import PassiveController
     from mfdopt.control.smc import SMCController, design_smc
-    from mfdopt.models.mr_damper import MR_MODEL, MRDamperModel
-    from mfdopt.simulate import engine as eng_mod
-    from mfdopt.simulate.mr_step import build_mr_initial_state, build_mr_step
-
-    eng_mod._CACHE[("step", MR_MODEL)] = (build_mr_step(), build_mr_initial_state(),
-                                          MRDamperModel())
     b, _ = load_building("dyke3")
     st = build_structure(b, uniform_layout([1], brace="chevron"),
                          params={0: load_parameter_set("mr-dyke1996")})

@@ -609,7 +609,9 @@ def _check_params(params: str, where: str, label: str) -> None:
     from mfdopt.models.parameters import available_parameter_sets
 
     shipped = available_parameter_sets()
-    if params == VISCOUS_PARAMS or params in shipped or (params.endswith(".json") and Path(params).expanduser().is_file()):
+    if params == VISCOUS_PARAMS or params in shipped:
+        return
+    if params.endswith(".json") and Path(params).expanduser().is_file():
         return
     raise InputError(
         f"{where}: {label}: params = {params!r} is not a known device parameter set; use one "

@@ -31,7 +31,7 @@ import scipy.linalg
 from mfdopt.errors import InputError, SolverError
 from mfdopt.models.friction import DeviceModel
 from mfdopt.simulate.compile import LRUCache, compile_function, find_compiler
-from mfdopt.simulate.device import build_initial_state, build_step
+from mfdopt.simulate.devices import engine_device_functions
 from mfdopt.simulate.sensors import Sensors, measurement_matrices
 from mfdopt.simulate.structure import Structure
 
@@ -124,8 +124,7 @@ def device_functions(structure: Structure) -> list[tuple[ca.Function, ca.Functio
     out = []
     for g in structure.groups:
         def build(name=g.model):
-            model = DeviceModel(name)
-            return build_step(model, "velocity"), build_initial_state(model), model
+            return engine_device_functions(name)
 
         out.append(STEPS.get(StepKey(g.model), build))
     return out

@@ -1,0 +1,65 @@
+"""Which step and initial-state Functions run each device model in the engine.
+
+The engine couples any device whose step has the signature of
+:func:`mfdopt.simulate.device.build_step` in velocity mode,
+``step(D, inp, theta) -> (D_next, out)`` with ``out[0]`` the force [N], and
+whose initial state is ``init(x0, f0, dir0, u0, theta)``. This registry maps a
+model name (the ``model`` of a parameter set) to those Functions, so a new
+device (the MR damper) runs in the engine unchanged.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import casadi as ca
+
+from mfdopt.errors import InputError
+from mfdopt.models.friction import DeviceModel
+from mfdopt.models.mr_damper import MR_MODEL, MRDamperModel
+from mfdopt.models.parameters import MODEL_PARAMS
+from mfdopt.simulate.device import build_initial_state, build_step
+from mfdopt.simulate.mr_step import build_mr_initial_state, build_mr_step
+
+__all__ = ["device_model", "engine_device_functions", "registered_models"]
+
+
+def _friction(name: str) -> tuple[ca.Function, ca.Function, DeviceModel]:
+    model = DeviceModel(name)
+    return build_step(model, "velocity"), build_initial_state(model), model
+
+
+def _mr(name: str) -> tuple[ca.Function, ca.Function, MRDamperModel]:
+    return build_mr_step(), build_mr_initial_state(), MRDamperModel()
+
+
+_BUILDERS: dict[str, Callable[[str], tuple]] = {
+    **{name: _friction for name in MODEL_PARAMS},
+    MR_MODEL: _mr,
+}
+
+
+def registered_models() -> tuple[str, ...]:
+    """Names of the device models the engine can run."""
+    return tuple(_BUILDERS)
+
+
+def _builder(name: str) -> Callable[[str], tuple]:
+    try:
+        return _BUILDERS[name]
+    except KeyError:
+        raise InputError(
+            f"device model {name!r} cannot run in the engine; use one of "
+            f"{', '.join(_BUILDERS)}"
+        ) from None
+
+
+def engine_device_functions(name: str) -> tuple:
+    """``(step, init, model)`` of a device model for the closed-loop engine."""
+    return _builder(name)(name)
+
+
+def device_model(name: str):
+    """The symbolic model object of a device model name (friction or MR damper)."""
+    _builder(name)
+    return MRDamperModel() if name == MR_MODEL else DeviceModel(name)
