@@ -20,7 +20,9 @@ Formulation [OURS; see the identification study for the comparison]:
   ``xi = theta / scale``. Alternatives on the same exact Jacobians:
   scipy's trust-region reflective ``least_squares`` (``method="trf"``, which
   spends most of its time in an SVD of the full Jacobian) and IPOPT on the
-  sum of squares (``method="ipopt"``).
+  sum of squares with the Gauss-Newton Hessian (``method="ipopt"``). All
+  three get the same budgets and the same post-check and statuses
+  (:mod:`mfdopt.identification.solvers`).
 * **Pressure laws inside the model**: one parameter vector for all tests; the
   actuation of each test enters the laws of thesis Table 2.2.
 * **Weights**: each test's residual is divided by its noise level
@@ -40,10 +42,20 @@ Formulation [OURS; see the identification study for the comparison]:
   ``B = (J^T J)^+``; the middle term ``M`` holds white force noise and an AR(1)
   drift per test (correlation time pooled over the tests), plus the noise of
   the recorded stroke propagated through the fitted model by Monte Carlo
-  (:func:`_input_noise_meat`), since the measured stroke is the model's input.
+  (:mod:`mfdopt.identification.covariance`), since the measured stroke is the
+  model's input.
 * **Multi-start**: the data-driven guess plus ``n_starts - 1`` log-normal
   perturbations of it (fixed seed). Each start is screened for a few
-  iterations; the best one is continued to convergence.
+  iterations; the best one is continued to convergence. A start that ends
+  more than 1% above the best one is flagged ``local_minimum``.
+* **Reported errors**: the per-test RMSE, NRMSE, MAE and TRAC come from
+  :func:`mfdopt.identification.testsim.simulate_lab_test` at the file's own
+  samples with the estimated nuisances, the function ``mfdopt predict`` uses.
+
+Modules: :mod:`.problem` (the least-squares problem, bounds, default free
+parameters), :mod:`.covariance` (uncertainty), :mod:`.solvers` (solver
+drivers and their post-check), :mod:`.diagnostics` (residual location);
+this one orchestrates.
 """
 
 from __future__ import annotations
@@ -52,31 +64,28 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from datetime import date
+from pathlib import Path
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from mfdopt.errors import InputError, SolverError
+from mfdopt.identification.covariance import uncertainty
+from mfdopt.identification.diagnostics import evaluate_tests, reversal_zone_length
 from mfdopt.identification.initial import initial_guess
 from mfdopt.identification.labdata import LabTest
-from mfdopt.identification.lm import gauss_newton_decrement, levenberg_marquardt
 from mfdopt.identification.metrics import fit_metrics
-from mfdopt.identification.prepare import TestData, prepare_tests
-from mfdopt.models.friction import DeviceModel
-from mfdopt.models.parameters import (
-    MODEL_PARAMS,
-    SPECS,
-    ParameterSet,
-    Provenance,
+from mfdopt.identification.prepare import prepare_tests
+from mfdopt.identification.problem import JointProblem, bounds, default_free
+from mfdopt.identification.solvers import (
+    FAR_ABOVE_BEST,
+    CostTrace,
+    SolverRun,
+    flag_local_minima,
+    run_solver,
 )
-from mfdopt.simulate.sensitivity import SensitivitySimulator
-
-#: parameters fixed by the thesis's laws unless the user frees them
-_ZERO_INTERCEPTS = ("Fc0_fwd", "Fc0_bwd", "Fs0_fwd", "Fs0_bwd")
-_GAINS = ("Cc_fwd", "Cc_bwd", "Cs_fwd", "Cs_bwd", "alpha_sigma0")
-
-#: bounds used by the fit where the parameter set gives none, relative to the guess
-_FIT_SPAN = 1e3
+from mfdopt.identification.testsim import TestNuisances, simulate_lab_test
+from mfdopt.models.parameters import MODEL_PARAMS, SPECS, ParameterSet, Provenance
+from mfdopt.simulate.device import DeviceSimulator
 
 
 @dataclass(frozen=True)
@@ -95,7 +104,17 @@ class FitOptions:
     start_spread : float
         Standard deviation of the log-normal start perturbations.
     max_iter : int
-        Iteration limit per start.
+        Iterations per start, for every solver (Levenberg-Marquardt: accepted
+        steps, one Jacobian each; trf: Jacobian evaluations; IPOPT: its
+        iterations).
+    max_evaluations : int
+        Residual evaluations per start (trial points included), for every
+        solver. A run stopped by either budget has status ``"max_iterations"``
+        or ``"max_evaluations"``, not ``"converged"``.
+    optimality_tol : float
+        The post-check of every solver (:func:`.solvers.optimality_check`): the
+        cost an undamped Gauss-Newton step still promises to remove, relative
+        to the cost, must be below this for ``"converged"``.
     ftol, xtol, gtol : float
         Convergence tolerances. ``ftol`` (relative cost decrease of an accepted
         step) is 1e-6: the cost itself is uncertain by about ``sqrt(2/N)``
@@ -108,7 +127,7 @@ class FitOptions:
     min_rate_hz : float [Hz]
         Resampling: lowest rate.
     screen_iter : int
-        Multi-start screening: every start runs this many evaluations, then only
+        Multi-start screening: every start runs this many iterations, then only
         the best one goes on to convergence (0: run every start to the end).
     reweight : bool
         After the multi-start, weight each test by the RMS of its own residual
@@ -142,7 +161,9 @@ class FitOptions:
     n_starts: int = 4
     seed: int = 0
     start_spread: float = 0.4
-    max_iter: int = 200
+    max_iter: int = 100
+    max_evaluations: int = 400
+    optimality_tol: float = 1e-5
     ftol: float = 1e-6
     xtol: float = 1e-8
     gtol: float = 1e-8
@@ -154,7 +175,7 @@ class FitOptions:
     initial_gap: str = "fit"
     initial_force: str = "fit"
     input_noise_draws: int = 64
-    screen_iter: int = 15
+    screen_iter: int = 8
 
 
 @dataclass
@@ -189,9 +210,21 @@ class ParameterEstimate:
 class FitResult:
     """Outcome of a joint fit.
 
-    ``success`` is True only when the solver reported convergence; a fit that
-    stopped at its iteration limit or failed is returned with ``success=False``
-    and the reason in ``message``.
+    ``success`` is True only when ``status`` is ``"converged"``: the solver
+    stopped on its own and the final point passed the optimality post-check
+    (:mod:`mfdopt.identification.solvers`). Otherwise ``status`` is
+    ``"stalled"``, ``"max_iterations"``, ``"max_evaluations"``, ``"failed"`` or
+    ``"local_minimum"`` (more than 1% above the best cost another start or
+    solver reached on the same objective, see ``flags``), with the reason in
+    ``message``.
+
+    ``tests`` holds the per-test errors of
+    :func:`~mfdopt.identification.testsim.simulate_lab_test` at the file's
+    samples with the estimated ``nuisances`` (the definition ``mfdopt predict``
+    uses). ``n_iterations``, ``n_evaluations`` (residuals) and
+    ``n_jacobians`` sum over all solver runs; ``extra["trace"]`` is the best
+    cost against wall time since the start of the fit (``objective`` counts
+    reweightings: costs of different objectives are not comparable).
     """
 
     success: bool
@@ -210,494 +243,17 @@ class FitResult:
     wall_s: float
     n_residuals: int
     extra: dict = field(default_factory=dict)
+    flags: list[str] = field(default_factory=list)
+    n_iterations: int = 0
+    n_evaluations: int = 0
+    n_jacobians: int = 0
+    nuisances: list[TestNuisances] = field(default_factory=list)
+    method: str = ""
 
     def tests_json(self) -> list[dict]:
         """Per-test block in the shape printed by ``--json``."""
         keys = ("file", "rmse_N", "nrmse", "mae_N", "trac")
         return [{k: t[k] for k in keys} for t in self.tests]
-
-
-class JointProblem:
-    """The joint least-squares problem over a set of prepared tests.
-
-    Built once: the sensitivity simulator (compiled) and the per-test inputs.
-    Call :meth:`residual` and :meth:`jacobian` many times.
-
-    Parameters
-    ----------
-    model : str
-    tests : list of TestData
-    values0 : dict
-        Full parameter vector used for the fixed entries.
-    free : list of str
-        Names of the fitted parameters.
-    scale : array
-        Scale of each free parameter (``theta = scale * xi``).
-    jit : bool
-    offsets : bool
-        Add one force offset per test (load-cell zero) as extra unknowns,
-        after the model parameters in ``xi`` (scaled by each test's noise).
-    gaps : bool
-        Add the initial position of the shoes in the gap of each test (as a
-        fraction of ``d2``, in [0, 1]) as extra unknowns, after the offsets.
-    initial_forces : bool
-        Add the force the device holds at the start of each test as extra
-        unknowns, after the gaps (scaled by each test's noise, relative to the
-        first measured sample). Taking the first sample as it is puts its noise
-        into the initial state, and the start of a test (slow first motion) is
-        where the low-velocity friction is seen: one noisy sample then moves the
-        Stribeck parameters by standard errors.
-    """
-
-    def __init__(self, model: str, tests: list[TestData], values0: dict[str, float],
-                 free: list[str], scale: np.ndarray, *, jit: bool = True,
-                 simulator: SensitivitySimulator | None = None, offsets: bool = False,
-                 gaps: bool = False, initial_forces: bool = False) -> None:
-        self.model = model
-        self.names = MODEL_PARAMS[model]
-        self.tests = tests
-        self.theta0 = np.array([values0[n] for n in self.names], float)
-        self.free = list(free)
-        self.idx = np.array([self.names.index(n) for n in self.free], int)
-        self.scale = np.asarray(scale, float)
-        self.sim = simulator or SensitivitySimulator(DeviceModel(model), jit=jit)
-        # wash-out: without an estimated initial gap position, the part of a test
-        # before its first reversal depends on an unknown state and is not fitted
-        self.masks = []
-        for td in tests:
-            m = np.ones(td.drive.n - 1, bool)
-            if not gaps and model == "mfd3":
-                first = int(np.argmax(td.drive.flags)) if td.drive.flags.any() else 0
-                m[: max(first - 1, 0)] = False
-            self.masks.append(m)
-        self.n_res = int(sum(m.sum() for m in self.masks))
-        self.offsets = offsets
-        self.offset_scale = np.array([td.noise for td in tests]) if offsets else np.zeros(0)
-        self.n_gap = len(tests) if gaps else 0
-        self.n_f0 = len(tests) if (initial_forces and self.sim.depends_on_f0) else 0
-        k = self.idx.size
-        n_off = self.offset_scale.size
-        # layout of xi: model parameters, offsets, gap fractions, initial forces
-        self.sl_off = slice(k, k + n_off)
-        self.sl_gap = slice(k + n_off, k + n_off + self.n_gap)
-        self.sl_f0 = slice(k + n_off + self.n_gap, k + n_off + self.n_gap + self.n_f0)
-        self.f0_scale = np.array([td.noise for td in tests]) if self.n_f0 else np.zeros(0)
-        self.n_free = k + n_off + self.n_gap + self.n_f0
-        self._cache: tuple | None = None
-
-    def nuisance_names(self) -> list[str]:
-        """Names of the nuisance unknowns, in their order in ``xi``."""
-        return ([f"offset[{td.name}]" for td in self.tests][: self.offset_scale.size]
-                + [f"gap0[{td.name}]" for td in self.tests][: self.n_gap]
-                + [f"f0[{td.name}]" for td in self.tests][: self.n_f0])
-
-    def nuisance_scale(self) -> np.ndarray:
-        """Physical size of one unit of each nuisance unknown ([N] or [1])."""
-        return np.concatenate([self.offset_scale, np.ones(self.n_gap), self.f0_scale])
-
-    def theta(self, xi: np.ndarray) -> np.ndarray:
-        """Full parameter vector [SI] from scaled free variables."""
-        th = self.theta0.copy()
-        th[self.idx] = self.scale * np.asarray(xi, float)[: self.idx.size]
-        return th
-
-    def offset_values(self, xi: np.ndarray) -> np.ndarray:
-        """Force offset of each test [N] (zeros without offsets)."""
-        if not self.offsets:
-            return np.zeros(len(self.tests))
-        return self.offset_scale * np.asarray(xi, float)[self.sl_off]
-
-    def gap_values(self, xi: np.ndarray) -> np.ndarray:
-        """Initial gap fraction of each test (0.5, centred, when not estimated)."""
-        if not self.n_gap:
-            return np.full(len(self.tests), 0.5)
-        return np.asarray(xi, float)[self.sl_gap]
-
-    def initial_force_values(self, xi: np.ndarray) -> np.ndarray:
-        """Force held at the start of each test [N] (the first sample when not estimated)."""
-        first = np.array([float(td.measured[0]) for td in self.tests])
-        if not self.n_f0:
-            return first
-        return first + self.f0_scale * np.asarray(xi, float)[self.sl_f0]
-
-    def forces(self, theta: np.ndarray, gaps: np.ndarray | None = None,
-               f0s: np.ndarray | None = None) -> list[np.ndarray]:
-        """Model force [N] of each test at its resampled instants (first sample excluded)."""
-        gaps = np.full(len(self.tests), 0.5) if gaps is None else gaps
-        f0s = [float(td.measured[0]) for td in self.tests] if f0s is None else f0s
-        return [self.sim.force(theta, td.drive, float(f0), float(g))
-                for td, g, f0 in zip(self.tests, gaps, f0s, strict=True)]
-
-    def forces_at(self, xi: np.ndarray) -> list[np.ndarray]:
-        """Model force [N] of each test at the scaled point ``xi`` (nuisances included)."""
-        return self.forces(self.theta(xi), self.gap_values(xi), self.initial_force_values(xi))
-
-    def residual(self, xi: np.ndarray) -> np.ndarray:
-        """Weighted residuals of all tests."""
-        off = self.offset_values(xi)
-        out = []
-        forces = self.forces_at(xi)
-        for td, m, f, o in zip(self.tests, self.masks, forces, off, strict=True):
-            out.append(td.weight * (f - td.measured[1:] + o)[m])
-        r = np.concatenate(out)
-        if not np.all(np.isfinite(r)):
-            return np.full(self.n_res, 1e10)
-        return r
-
-    def residual_and_jacobian(self, xi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Weighted residuals and their exact Jacobian wrt the scaled free variables."""
-        key = np.asarray(xi, float).tobytes()
-        if self._cache is not None and self._cache[0] == key:
-            return self._cache[1], self._cache[2]
-        th = self.theta(xi)
-        off = self.offset_values(xi)
-        gaps = self.gap_values(xi)
-        f0s = self.initial_force_values(xi)
-        rs, js = [], []
-        npar = len(self.names)
-        for i, (td, m) in enumerate(zip(self.tests, self.masks, strict=True)):
-            f, J = self.sim.force_and_jacobian(th, td.drive, float(f0s[i]), float(gaps[i]))
-            rs.append(td.weight * (f - td.measured[1:] + off[i])[m])
-            Ji = np.zeros((int(m.sum()), self.n_free))
-            Ji[:, : self.idx.size] = td.weight * J[m][:, self.idx] * self.scale
-            if self.offsets:
-                Ji[:, self.sl_off.start + i] = td.weight * self.offset_scale[i]
-            if self.n_gap:
-                Ji[:, self.sl_gap.start + i] = td.weight * J[m][:, npar]
-            if self.n_f0:
-                Ji[:, self.sl_f0.start + i] = td.weight * J[m][:, npar + 1] * self.f0_scale[i]
-            js.append(Ji)
-        r, J = np.concatenate(rs), np.vstack(js)
-        if not (np.all(np.isfinite(r)) and np.all(np.isfinite(J))):
-            r = np.full(self.n_res, 1e10)
-            J = np.zeros((self.n_res, self.n_free))
-        self._cache = (key, r, J)
-        return r, J
-
-    def jacobian(self, xi: np.ndarray) -> np.ndarray:
-        """Exact Jacobian of :meth:`residual`."""
-        return self.residual_and_jacobian(xi)[1]
-
-    def cost(self, xi: np.ndarray) -> float:
-        """``0.5 sum r^2``."""
-        r = self.residual(xi)
-        return 0.5 * float(r @ r)
-
-
-def default_free(model: str, with_actuation: bool) -> list[str]:
-    """Parameters fitted by default: the thesis's laws with constants when no actuation."""
-    names = list(MODEL_PARAMS[model])
-    if with_actuation:
-        return [n for n in names if n not in _ZERO_INTERCEPTS]
-    return [n for n in names if n not in _GAINS]
-
-
-def _bounds(names, values, base: ParameterSet | None):
-    lo, hi = [], []
-    for n in names:
-        b = base.bound(n) if base is not None else (SPECS[n].lower, SPECS[n].upper)
-        v = abs(values[n])
-        ref = v if v > 0 else SPECS[n].scale
-        lo.append(b[0])
-        # an unbounded parameter gets a finite upper bound for scaling
-        hi.append(_FIT_SPAN * ref if np.isinf(b[1]) else b[1])
-    return np.array(lo), np.array(hi)
-
-
-def _ar1_filter(J: np.ndarray, rho: float) -> np.ndarray:
-    """``R J`` with ``R_ij = rho^|i-j|``, by a forward and a backward recursion."""
-    from scipy.signal import lfilter
-
-    fwd = lfilter([1.0], [1.0, -rho], J, axis=0)
-    bwd = lfilter([1.0], [1.0, -rho], J[::-1], axis=0)[::-1]
-    return fwd + bwd - J
-
-
-def _autocov(r: np.ndarray, lag: int) -> float:
-    # not demeaned: the noise has zero mean by model, and its mean over a test
-    # (slow drift) is part of what the intervals must reflect
-    return float(r[:-lag] @ r[lag:]) / r.size if 0 < lag < r.size else float(r @ r) / r.size
-
-
-def _correlated_meat(r: np.ndarray, J: np.ndarray, segments: list[int], dts: list[float],
-                     lag_s: float = 0.5, input_var: list[float] | None = None):
-    """``J^T Sigma J`` with a white-plus-AR(1) residual covariance per test.
-
-    Slow sensor drift and systematic model error make the residuals of a test
-    correlated over many samples; treating them as white would make the
-    intervals far too narrow. The noise model is white noise plus a
-    first-order (AR(1)) process whose correlation time ``tau`` is shared by all
-    tests (one instrument) and estimated from the pooled autocovariances at
-    ``lag_s`` and ``2 lag_s`` (``c(2L)/c(L) = exp(-L/tau)``); the two variances
-    are estimated per test (``c(0) = sw2 + sd2``, ``c(L) = sd2 exp(-L/tau)``).
-    ``input_var`` is the part of each test's residual variance that the noise of
-    the recorded stroke causes (see :func:`_input_noise_meat`, which accounts for
-    it where it sits); it is taken out of the white variance here.
-    """
-    p = J.shape[1]
-    parts, start = [], 0
-    for n in segments:
-        parts.append((r[start:start + n], J[start:start + n]))
-        start += n
-    c1s, c2s = [], []
-    for (rr, _), dt in zip(parts, dts, strict=True):
-        m = max(1, int(round(lag_s / dt)))
-        ok = rr.size > 4 * m
-        c1s.append(_autocov(rr, m) if ok else 0.0)
-        c2s.append(_autocov(rr, 2 * m) if ok else 0.0)
-    c1, c2 = sum(c1s), sum(c2s)
-    tau = -lag_s / np.log(c2 / c1) if (c1 > 0 and 0 < c2 < c1) else 0.0
-    meat = np.zeros((p, p))
-    models = []
-    input_var = input_var or [0.0] * len(parts)
-    for (rr, JJ), dt, c1i, vin in zip(parts, dts, c1s, input_var, strict=True):
-        c0 = _autocov(rr, 0)
-        if tau > 0 and c1i > 0:
-            rho = float(np.exp(-dt / tau))
-            sd2 = min(c1i * float(np.exp(lag_s / tau)), c0)
-        else:
-            rho, sd2 = 0.0, 0.0
-        # what the stroke noise explains is not sensor noise of the force (kept >= 10%)
-        sw2 = max(c0 - sd2 - vin, 0.1 * (c0 - sd2))
-        meat += sw2 * (JJ.T @ JJ)
-        if sd2 > 0:
-            meat += sd2 * (JJ.T @ _ar1_filter(JJ, rho))
-        models.append({"white_var": sw2, "ar1_var": sd2, "ar1_rho": rho, "tau_s": tau,
-                       "input_var": vin})
-    return 0.5 * (meat + meat.T), models
-
-
-def _input_noise_meat(problem: JointProblem, xi: np.ndarray, J: np.ndarray, draws: int,
-                      seed: int, resid_var: list[float] | None = None,
-                      pilot: int = 8) -> tuple[np.ndarray, list[float]]:
-    """Covariance of the score ``J^T r`` caused by the noise of the recorded stroke.
-
-    The model is driven by the measured stroke, so the stroke's noise (what the
-    smoothing leaves of it) reaches the force through the model: strongly where
-    the force is stiff in the stroke (release, anchor rise; through the latched
-    reversal positions too), not at all in sliding. Least squares treats the
-    input as exact, and a residual model with one variance per test spreads this
-    error evenly, so the intervals of the parameters whose information sits
-    exactly there come out too narrow. Here it is propagated by Monte Carlo:
-    ``draws`` replicas of the noise (white at the file's noise level, smoothed
-    with the same Savitzky-Golay window, decimated like the data; a recorded
-    velocity gets its own white noise) drive the fitted model, and the spread of
-    the resulting scores is added to the meat of the sandwich. Returns that
-    meat and, per test, the mean residual variance it explains.
-
-    A pilot of ``pilot`` replicas comes first: where the stroke noise explains
-    under 1% of every test's residual variance ``resid_var`` (real data, whose
-    residual is model error), the pilot's estimate is kept, being negligible
-    anyway, and the remaining replicas are skipped.
-    """
-
-    p = J.shape[1]
-    if draws <= 1 or not any(td.stroke_noise > 0 for td in problem.tests):
-        return np.zeros((p, p)), [0.0] * len(problem.tests)
-    theta = problem.theta(xi)
-    gaps = problem.gap_values(xi)
-    f0s = problem.initial_force_values(xi)
-    base = [problem.sim.force(theta, td.drive, float(f0), float(g))
-            for td, f0, g in zip(problem.tests, f0s, gaps, strict=True)]
-    if resid_var is not None and 1 < pilot < draws:
-        meat, var = _propagate(problem, J, theta, gaps, f0s, base, pilot, seed)
-        if all(v < 0.01 * rv for v, rv in zip(var, resid_var, strict=True)):
-            return meat, var
-    return _propagate(problem, J, theta, gaps, f0s, base, draws, seed)
-
-
-def _propagate(problem: JointProblem, J, theta, gaps, f0s, base, draws: int, seed: int):
-    """Monte Carlo core of :func:`_input_noise_meat`."""
-    from scipy.signal import savgol_filter
-
-    p = J.shape[1]
-    rng = np.random.default_rng(seed)
-    scores = np.zeros((draws, p))
-    var = np.zeros(len(problem.tests))
-    start = 0
-    for i, (td, m) in enumerate(zip(problem.tests, problem.masks, strict=True)):
-        nrow = int(m.sum())
-        Ji = J[start:start + nrow]
-        start += nrow
-        if td.stroke_noise <= 0:
-            continue
-        d = td.drive
-        f = base[i]
-        win, stride = td.smooth_window, td.stride
-        n_full = (d.n - 1) * stride + 1
-        pad = max(win, 1)
-        dr = np.empty((draws, nrow))
-        for j in range(draws):
-            e = rng.normal(0.0, td.stroke_noise, n_full + 2 * pad)
-            ex = savgol_filter(e, win, 3) if win else e
-            dx = ex[pad:pad + n_full:stride][: d.n]
-            if td.velocity_noise is None:
-                ev = (savgol_filter(e, win, 3, deriv=1, delta=td.dt_original) if win
-                      else np.gradient(e, td.dt_original))
-                dv = ev[pad:pad + n_full:stride][: d.n]
-            else:
-                dv = rng.normal(0.0, td.velocity_noise, d.n)
-            pert = replace(d, displacement=d.displacement + dx, velocity=d.velocity + dv)
-            fp = problem.sim.force(theta, pert, float(f0s[i]), float(gaps[i]))
-            dr[j] = td.weight * (fp - f)[m]
-        # centred: the mean shift is a bias of the input noise, not a spread
-        dr -= dr.mean(axis=0)
-        var[i] = float(np.mean(dr**2)) * draws / (draws - 1)
-        scores += dr @ Ji
-    meat = scores.T @ scores / (draws - 1)
-    return 0.5 * (meat + meat.T), var.tolist()
-
-
-def _uncertainty(problem: JointProblem, xi: np.ndarray, lo, hi, draws: int = 0, seed: int = 0):
-    """Sandwich covariance of the free parameters [SI], and flags."""
-    r, J = problem.residual_and_jacobian(xi)
-    segs = [int(m.sum()) for m in problem.masks]
-    dof = max(r.size - J.shape[1], 1)
-    U, s, Vt = np.linalg.svd(J, full_matrices=False)
-    tol = s[0] * 1e-10 if s.size else 0.0
-    inv_s = np.where(s > tol, 1.0 / np.where(s > tol, s, 1.0), 0.0)
-    bread = (Vt.T * inv_s**2) @ Vt  # (J^T J)^+
-    dts = [float(np.median(np.diff(td.drive.time))) for td in problem.tests]
-    # the noise model describes the sensor noise itself: add back the part the
-    # fitted load-cell offsets absorbed (the mean of the drift in each test), or
-    # its low-frequency power, and with it the intervals, would be underestimated;
-    # the offset columns of J account for what the offsets do absorb
-    noise = r.copy()
-    start = 0
-    for td, n, o in zip(problem.tests, segs, problem.offset_values(xi), strict=True):
-        noise[start:start + n] -= td.weight * o
-        start += n
-    resid_var = [float(np.mean(noise[a:a + n] ** 2))
-                 for a, n in zip(np.cumsum([0] + segs[:-1]), segs, strict=True)]
-    meat_in, input_var = _input_noise_meat(problem, xi, J, draws, seed, resid_var)
-    meat, lags = _correlated_meat(noise, J, segs, dts, input_var=input_var)
-    meat = meat + meat_in
-    cov_xi = bread @ meat @ bread * (r.size / dof)
-    D = np.diag(np.concatenate([problem.scale, problem.nuisance_scale()]))
-    cov = D @ cov_xi @ D
-    names = problem.free + problem.nuisance_names()
-    null = [names[j] for j in range(J.shape[1])
-            if np.any(np.abs(Vt[s <= tol][:, j]) > 0.3)] if np.any(s <= tol) else []
-    return cov, null, lags
-
-
-def _run_start(problem: JointProblem, xi0, lo, hi, opts: FitOptions,
-               progress: Callable[[str], None] | None, label: str):
-    t_last = [0.0]
-    n_eval = [0]
-
-    def fun(xi):
-        n_eval[0] += 1
-        r = problem.residual_and_jacobian(xi)[0]
-        now = time.perf_counter()
-        if progress and now - t_last[0] > 2.0:
-            progress(f"  {label} evaluation {n_eval[0]}: cost {0.5 * float(r @ r):.6g}")
-            t_last[0] = now
-        return r
-
-    if opts.method == "gauss-newton":
-        def cb(nfev, cost):
-            now = time.perf_counter()
-            if progress and now - t_last[0] > 2.0:
-                progress(f"  {label} evaluation {nfev}: cost {cost:.6g}")
-                t_last[0] = now
-
-        res = levenberg_marquardt(
-            problem.residual_and_jacobian, xi0, lo, hi, fun=problem.residual,
-            max_iter=opts.max_iter,
-            ftol=opts.ftol, xtol=opts.xtol, gtol=opts.gtol, callback=cb,
-        )
-        return res.x, res.cost, res.success, res.message, res.nfev
-    if opts.method == "trf":
-        res = least_squares(
-            fun, xi0, jac=problem.jacobian, bounds=(lo, hi), method="trf",
-            x_scale="jac", ftol=opts.ftol, xtol=opts.xtol, gtol=opts.gtol,
-            max_nfev=opts.max_iter,
-        )
-        out = (res.x, 0.5 * float(res.fun @ res.fun), res.status > 0, res.message,
-               int(res.nfev))
-    elif opts.method == "ipopt":
-        out = _run_ipopt(problem, xi0, lo, hi, opts)
-    else:
-        raise InputError(f"unknown fit method {opts.method!r}; use gauss-newton, trf or ipopt")
-    xs, cost, ok, msg, nfev = out
-    if ok:
-        # the same test of optimality for every solver: a claim of convergence
-        # with much left to gain (IPOPT stopping on its scaled tolerances far
-        # from the least-squares minimum) is not convergence
-        r, J = problem.residual_and_jacobian(xs)
-        dec = gauss_newton_decrement(r, J, xs, lo, hi)
-        if dec > 10 * opts.ftol * max(cost, 1e-300):
-            ok = False
-            msg = (f"{msg}; but a Gauss-Newton step would still lower the cost by "
-                   f"{100 * dec / cost:.3g}%: not at the least-squares minimum")
-    return xs, cost, ok, msg, nfev
-
-
-def _run_ipopt(problem: JointProblem, xi0, lo, hi, opts: FitOptions):
-    """IPOPT on 0.5 |r|^2 with exact gradient J^T r and Gauss-Newton Hessian J^T J."""
-    import casadi as ca
-
-    n = xi0.size
-
-    class _Cb(ca.Callback):
-        def __init__(self):
-            ca.Callback.__init__(self)
-            self.construct("gn_cost", {"enable_fd": False})
-
-        def get_n_in(self):
-            return 1
-
-        def get_n_out(self):
-            return 1
-
-        def get_sparsity_in(self, i):
-            return ca.Sparsity.dense(n, 1)
-
-        def eval(self, arg):
-            return [problem.cost(np.asarray(arg[0]).ravel())]
-
-        def has_jacobian(self):
-            return True
-
-        def get_jacobian(self, name, inames, onames, opts_):
-            outer = self
-
-            class _Jac(ca.Callback):
-                def __init__(self):
-                    ca.Callback.__init__(self)
-                    self.construct(name, {})
-
-                def get_n_in(self):
-                    return 2
-
-                def get_n_out(self):
-                    return 1
-
-                def get_sparsity_in(self, i):
-                    return ca.Sparsity.dense(n, 1) if i == 0 else ca.Sparsity.dense(1, 1)
-
-                def get_sparsity_out(self, i):
-                    return ca.Sparsity.dense(1, n)
-
-                def eval(self, arg):
-                    r, J = problem.residual_and_jacobian(np.asarray(arg[0]).ravel())
-                    return [(J.T @ r).reshape(1, -1)]
-
-            outer._jac = _Jac()
-            return outer._jac
-
-    cb = _Cb()
-    x = ca.MX.sym("x", n)
-    nlp = {"x": x, "f": cb(x)}
-    solver = ca.nlpsol("fit", "ipopt", nlp, {
-        "ipopt.print_level": 0, "print_time": False, "ipopt.max_iter": opts.max_iter,
-        "ipopt.hessian_approximation": "limited-memory", "ipopt.tol": 1e-8,
-    })
-    sol = solver(x0=xi0, lbx=lo, ubx=hi)
-    st = solver.stats()
-    xs = np.asarray(sol["x"]).ravel()
-    return xs, problem.cost(xs), bool(st["success"]), st["return_status"], int(st["iter_count"])
 
 
 def fit(
@@ -766,7 +322,7 @@ def fit(
     values0.update(fixed)
     free = [n for n in default_free(model, with_act) if n not in fixed]
     base = init
-    lo_all, hi_all = _bounds(free, values0, base)
+    lo_all, hi_all = bounds(free, values0, base)
     for n, lo_, hi_ in zip(free, lo_all, hi_all, strict=True):
         if not (lo_ <= values0[n] <= hi_):
             raise InputError(
@@ -808,22 +364,52 @@ def fit(
         cand = xi0.copy()
         cand[:nf] = xi0[:nf] * np.exp(rng.normal(0.0, opts.start_spread, nf))
         starts.append(np.clip(cand, lo + 1e-9 * np.abs(lo), hi - 1e-9 * np.abs(hi)))
-    runs = []
-    best = None
+    runs: list[dict] = []
+    trace = CostTrace(t_start)
+    solver_kw = {"method": opts.method, "ftol": opts.ftol, "xtol": opts.xtol, "gtol": opts.gtol,
+                 "optimality_tol": opts.optimality_tol, "trace": trace, "progress": progress}
+    # budgets: a screening run gets screen_iter iterations and proportionally fewer
+    # evaluations; every other run gets the full budgets
     screen = opts.screen_iter if (opts.n_starts > 1 and opts.screen_iter > 0) else 0
+    screen_eval = max(2, int(np.ceil(opts.max_evaluations * screen / max(opts.max_iter, 1))))
+    totals = {"it": 0, "ev": 0, "jac": 0}
+
+    def solve(x0, label: str, screening: bool) -> SolverRun:
+        budget = ({"max_iter": screen, "max_evaluations": screen_eval} if screening
+                  else {"max_iter": opts.max_iter, "max_evaluations": opts.max_evaluations})
+        run = run_solver(problem, x0, lo, hi, label=label, **budget, **solver_kw)
+        totals["it"] += run.n_iterations
+        totals["ev"] += run.n_evaluations
+        totals["jac"] += run.n_jacobians
+        if progress:
+            progress(f"{label}: {run.status}, cost {run.cost:.6g} ({run.n_iterations} "
+                     f"iterations, {run.n_evaluations} evaluations)")
+        return run
+
+    def record(run: SolverRun, start, screening: bool, objective: int) -> dict:
+        row = {"start": start, "cost": run.cost, "status": run.status,
+               "converged": run.success, "message": run.message,
+               "iterations": run.n_iterations, "evaluations": run.n_evaluations,
+               "jacobians": run.n_jacobians, "screening": screening,
+               "objective": objective}
+        runs.append(row)
+        return row
+
+    start_runs, start_rows = [], []
     for k, x0 in enumerate(starts):
         label = f"start {k + 1}/{len(starts)}"
         if progress:
             progress(f"{label}: cost {problem.cost(x0):.6g}")
-        run_opts = replace(opts, max_iter=screen) if screen else opts
-        xs, c, ok, msg, nfev = _run_start(problem, x0, lo, hi, run_opts, progress, label)
-        runs.append({"start": k + 1, "cost": c, "converged": bool(ok), "message": str(msg),
-                     "evaluations": nfev, "screening": bool(screen)})
-        if progress:
-            state = "converged" if ok else ("screened" if screen else "NOT converged")
-            progress(f"{label}: {state}, cost {c:.6g} ({nfev} evaluations)")
-        if best is None or c < best[1]:
-            best = (xs, c, ok, msg)
+        run = solve(x0, label, bool(screen))
+        start_runs.append(run)
+        start_rows.append(record(run, k + 1, bool(screen), trace.objective))
+    # starts that ran to the end and stopped far above the best one: another basin
+    if not screen and len(start_runs) > 1:
+        flag_local_minima(start_runs, [f"start {k + 1}" for k in range(len(start_runs))])
+        for run, row in zip(start_runs, start_rows, strict=True):
+            row.update(status=run.status, converged=run.success, message=run.message,
+                       flags=list(run.flags))
+    best = min(start_runs, key=lambda r: r.cost)
 
     def reweighted(problem, data, xs, tol):
         # feasible weighted least squares: each test by its own residual level
@@ -839,35 +425,41 @@ def fit(
         problem = JointProblem(model, data, values0, free, scale, offsets=use_off,
                                gaps=use_gap, initial_forces=opts.initial_force == "fit",
                                simulator=problem.sim)
+        trace.new_objective()
         if progress:
             progress("reweighting each test by its own residual level")
         return problem, data, True
 
-    if screen and not best[2]:
+    if screen and not best.success:
         # continue the most promising start to convergence; with reweighting, in the
         # reweighted problem already: converging the noise-weighted cost first is
         # wasted when model error, not noise, sets the residual (real data)
         if opts.reweight:
-            problem, data, _ = reweighted(problem, data, best[0], 0.5)
+            problem, data, _ = reweighted(problem, data, best.x, 0.5)
         if progress:
             progress("continuing the best start")
-        xs, c, ok, msg, nfev = _run_start(problem, best[0], lo, hi, opts, progress, "best")
-        runs.append({"start": "best", "cost": c, "converged": bool(ok), "message": str(msg),
-                     "evaluations": nfev, "screening": False})
-        best = (xs, c, ok, msg)
-    xs, c, ok, msg = best
+        best = solve(best.x, "best", False)
+        record(best, "best", False, trace.objective)
     if opts.reweight:
-        problem, data, changed = reweighted(problem, data, xs, 0.2 if screen else 0.5)
+        problem, data, changed = reweighted(problem, data, best.x, 0.2 if screen else 0.5)
         if changed:
             if progress:
                 progress("refining with the new weights")
-            xs, c, ok, msg, nfev = _run_start(problem, xs, lo, hi, opts, progress, "refine")
-            runs.append({"start": "refine", "cost": c, "converged": bool(ok),
-                         "message": str(msg), "evaluations": nfev})
+            best = solve(best.x, "refine", False)
+            record(best, "refine", False, trace.objective)
+    # the final point against the best point seen on the same objective (any start)
+    best_seen = min((pt[1] for pt in trace.points if pt[2] == trace.objective),
+                    default=best.cost)
+    if best.status == "converged" and best.cost > best_seen + FAR_ABOVE_BEST * abs(best_seen):
+        best.status = "local_minimum"
+        best.flags.append(f"local_minimum: final cost {best.cost:.6g} is "
+                          f"{best.cost / best_seen:.4g}x the best cost {best_seen:.6g} "
+                          "reached during the fit")
+    xs, c, ok, msg = best.x, best.cost, best.success, best.message
     theta = problem.theta(xs)
     values = {n: float(v) for n, v in zip(problem.names, theta, strict=True)}
     # covariance, identifiability
-    cov, null, lags = _uncertainty(problem, xs, lo, hi, opts.input_noise_draws, opts.seed)
+    cov, null, lags = uncertainty(problem, xs, lo, hi, opts.input_noise_draws, opts.seed)
     estimates, warn = {}, []
     se_all = np.sqrt(np.clip(np.diag(cov), 0, None))
     se = se_all[:nf]
@@ -915,12 +507,19 @@ def fit(
                      for n in free},
     )
     f0s = problem.initial_force_values(xs)
-    per_test, diags = evaluate_tests(problem, theta, values, offsets, gaps, f0s)
-    if not ok:
-        warn.insert(0, f"the fit did not converge: {msg}")
+    _, diags = evaluate_tests(problem, theta, values, offsets, gaps, f0s)
+    nuisances = [TestNuisances(float(g), float(f0) if problem.n_f0 else None, float(o))
+                 for g, f0, o in zip(gaps, f0s, offsets, strict=True)]
+    # the reported errors: the model's force for each file as `mfdopt predict` makes it
+    per_test = report_tests(tests, ps, nuisances)
+    for row, td in zip(per_test, data, strict=True):
+        row["stride"] = td.stride
+    if best.status != "converged":
+        warn.insert(0, f"the fit did not converge ({best.status}): {msg}")
+    warn.extend(best.flags)
     return FitResult(
         success=bool(ok),
-        status="converged" if ok else "not converged",
+        status=best.status,
         message=str(msg),
         model=model,
         parameters=ps,
@@ -942,55 +541,72 @@ def fit(
             "initial_gap_fraction": {td.name: float(g) for td, g in zip(data, gaps,
                                                                         strict=True)},
             "initial_force_N": {td.name: float(f) for td, f in zip(data, f0s, strict=True)},
+            "trace": trace.to_list(),
         },
+        flags=list(best.flags),
+        n_iterations=totals["it"],
+        n_evaluations=totals["ev"],
+        n_jacobians=totals["jac"],
+        nuisances=nuisances,
+        method=opts.method,
     )
 
 
-def reversal_zone_length(values: dict[str, float], model: str, level: float) -> float:
-    """Travel after a reversal [m] over which the force is not yet sliding friction."""
-    sigma0 = max(values.get("sigma0_0", 0.0), 1.0)
-    if model == "mfd3":
-        return level / sigma0 + values["d2"] + values["d3"] + 3.0 / values["gamma1"]
-    return 2.0 * level / sigma0
+def report_tests(tests: list[LabTest], params: ParameterSet,
+                 nuisances: list[TestNuisances] | None = None,
+                 simulator: DeviceSimulator | None = None) -> list[dict]:
+    """Per-test errors of ``params`` on ``tests``, as ``mfdopt predict`` computes them.
 
+    Parameters
+    ----------
+    tests : list of LabTest
+    params : ParameterSet
+    nuisances : list of TestNuisances, optional
+        One per test (a fit's estimates); defaults as in ``mfdopt predict``.
+    simulator : DeviceSimulator, optional
 
-def evaluate_tests(problem: JointProblem, theta: np.ndarray, values: dict[str, float],
-                   offsets: np.ndarray | None = None, gaps: np.ndarray | None = None,
-                   f0s: np.ndarray | None = None):
-    """Per-test metrics at ``theta`` and where in the cycle the residual sits.
-
-    Metrics compare the model with the measured force corrected by the fitted
-    load-cell offset of each test (when offsets were fitted).
+    Returns
+    -------
+    list of dict
+        ``file``, ``rmse_N``, ``nrmse``, ``mae_N``, ``trac``, ``peak_error_N``,
+        ``samples`` per test.
     """
-    rows, diags = [], []
-    offsets = np.zeros(len(problem.tests)) if offsets is None else offsets
-    for td, f, o in zip(problem.tests, problem.forces(theta, gaps, f0s), offsets, strict=True):
-        meas = td.measured[1:] - o
-        m = fit_metrics(meas, f)
-        rows.append({"file": td.name, **m.to_dict(), "samples": int(meas.size),
-                     "stride": td.stride})
-        d = td.drive
-        # travel since the last reversal at each sample
-        s = np.zeros(d.n)
-        last = 0
-        direction = d.initial_direction
-        for k in range(d.n):
-            if d.flags[k]:
-                last, direction = k, d.directions[k]
-            s[k] = direction * (d.displacement[k] - d.displacement[last])
-        level = 0.5 * float(np.percentile(np.abs(meas), 90))
-        zone = s[1:] < reversal_zone_length(values, problem.model, level)
-        e = f - meas
-        sse = float(e @ e)
-        near = float(e[zone] @ e[zone])
-        diags.append({
-            "file": td.name,
-            "rms_near_reversal_N": float(np.sqrt(np.mean(e[zone] ** 2))) if zone.any() else 0.0,
-            "rms_sliding_N": float(np.sqrt(np.mean(e[~zone] ** 2))) if (~zone).any() else 0.0,
-            "share_of_sse_near_reversal": near / sse if sse > 0 else 0.0,
-            "share_of_samples_near_reversal": float(zone.mean()),
-        })
-    return rows, diags
+    sim = simulator or DeviceSimulator(params.model)
+    nus = nuisances or [None] * len(tests)
+    rows = []
+    for t, nu in zip(tests, nus, strict=True):
+        resp = simulate_lab_test(params, t, sim, nuisances=nu)
+        m = fit_metrics(np.asarray(t.force, float), resp.force)
+        rows.append({"file": Path(t.path).name, **m.to_dict(), "samples": int(t.n)})
+    return rows
+
+
+def flag_far_above_best(results: list[FitResult], labels: list[str] | None = None,
+                        rel: float = FAR_ABOVE_BEST) -> None:
+    """Flag, in place, the fits (of one objective) whose cost is far above the best one.
+
+    For comparing starts, solvers or methods on the same data and objective: a
+    result whose cost exceeds the smallest by more than ``rel`` (relative) gets
+    a flag naming both costs, a warning, and status ``"local_minimum"`` with
+    ``success=False`` if it had converged.
+    """
+    labels = labels or [r.method for r in results]
+    costs = [r.cost for r in results]
+    finite = [c for c in costs if np.isfinite(c)]
+    if not finite:
+        return
+    k = int(np.argmin([c if np.isfinite(c) else np.inf for c in costs]))
+    for res in results:
+        c = res.cost
+        if np.isfinite(c) and c <= costs[k] + rel * abs(costs[k]):
+            continue
+        note = (f"local_minimum: final cost {c:.6g} is {c / costs[k]:.4g}x the best cost "
+                f"{costs[k]:.6g} reached by {labels[k]} (threshold {1 + rel:g}x)")
+        res.flags.append(note)
+        res.warnings.append(note)
+        if res.status == "converged":
+            res.status, res.success = "local_minimum", False
+            res.message = f"{res.message}; {note}"
 
 
 __all__ = [
@@ -999,6 +615,13 @@ __all__ = [
     "JointProblem",
     "ParameterEstimate",
     "SolverError",
+    "TestNuisances",
+    "bounds",
     "default_free",
+    "evaluate_tests",
     "fit",
+    "flag_far_above_best",
+    "report_tests",
+    "reversal_zone_length",
+    "uncertainty",
 ]

@@ -11,12 +11,14 @@ evaluation plus a few p x p solves.
 Convergence (any of): relative cost decrease below ``ftol`` on an accepted
 step *and* a Gauss-Newton decrement (the decrease the linearised model still
 promises from an undamped step, ``g^T (J^T J)^+ g / 2``) below ``ftol`` too,
-relative step below ``xtol``, projected scaled gradient below ``gtol``,
-or a relative cost decrease below ``stall_tol`` over the last ``stall_window``
-accepted steps (a flat valley, where the cost no longer changes at the
-precision that matters although the step test is not met; the parameters
-along the valley then carry large standard errors, which the covariance
-reports). Hitting ``max_iter`` is reported as *not* converged.
+relative step below ``xtol``, projected scaled gradient below ``gtol``.
+A relative cost decrease below ``stall_tol`` over the last ``stall_window``
+accepted steps is reported as a *stall* (status 4, not success: a flat
+valley, where the cost no longer changes at the precision that matters
+although the step test is not met, or slow crawling far from the minimum;
+the caller's optimality check, :func:`gauss_newton_decrement`, tells the
+two apart). Hitting ``max_iter`` (iterations) or ``max_evaluations``
+(residual evaluations) is reported as *not* converged.
 """
 
 from __future__ import annotations
@@ -38,12 +40,19 @@ class LMResult:
     cost : float
         ``0.5 |r|^2`` at ``x``.
     success : bool
+        Stopped on a convergence test (1, 2 or 3). A stall (4) is not
+        convergence by itself; the caller's optimality check decides.
     status : int
-        1 ftol, 2 xtol, 3 gtol, 4 stalled in a flat valley, 0 iteration limit,
-        -1 damping blew up.
+        1 ftol (confirmed by the Gauss-Newton decrement), 2 xtol, 3 gtol,
+        4 stalled in a flat valley, 0 iteration limit, 5 evaluation limit,
+        -1 damping blew up (no descent step found).
     message : str
     nfev : int
-        Residual-and-Jacobian evaluations.
+        Residual evaluations (each Jacobian evaluation computes one too).
+    njev : int
+        Jacobian evaluations.
+    nit : int
+        Iterations (accepted steps).
     """
 
     x: np.ndarray
@@ -52,6 +61,8 @@ class LMResult:
     status: int
     message: str
     nfev: int
+    njev: int = 0
+    nit: int = 0
 
 
 def _decrement(A: np.ndarray, g: np.ndarray, ds: np.ndarray) -> float:
@@ -88,6 +99,7 @@ def levenberg_marquardt(
     *,
     fun: Callable[[np.ndarray], np.ndarray] | None = None,
     max_iter: int = 100,
+    max_evaluations: int | None = None,
     ftol: float = 1e-9,
     xtol: float = 1e-9,
     gtol: float = 1e-9,
@@ -111,17 +123,21 @@ def levenberg_marquardt(
     fun : callable, optional
         ``x -> r``, cheaper than ``fun_jac``.
     max_iter : int
-        Limit on evaluations.
+        Limit on iterations (accepted steps, one Jacobian each).
+    max_evaluations : int, optional
+        Limit on residual evaluations (trial points and accepted points);
+        default ``10 * max_iter + 1``.
     ftol, xtol, gtol : float
         Convergence tolerances.
     stall_tol, stall_window : float, int
         Flat-valley test (see module docstring).
     callback : callable, optional
-        Called with (evaluation count, cost) after each evaluation.
+        Called with (evaluation count, cost) after each residual evaluation.
     """
+    max_evaluations = 10 * max_iter + 1 if max_evaluations is None else max_evaluations
     x = np.clip(np.asarray(x0, float), lower, upper)
     r, J = fun_jac(x)
-    nfev = 1
+    nfev, njev, nit = 1, 1, 0
     cost = 0.5 * float(r @ r)
     lam = 1e-3
     dscale = np.zeros(x.size)
@@ -131,7 +147,7 @@ def levenberg_marquardt(
     score = fun if fun is not None else (lambda z: fun_jac(z)[0])
     history = [cost]
     small_decrease = False
-    while nfev < max_iter or small_decrease:
+    while True:
         g = J.T @ r
         A = J.T @ J
         dscale = np.maximum(dscale, np.sqrt(np.diag(A)))
@@ -141,7 +157,6 @@ def levenberg_marquardt(
         if np.max(np.abs(g[act] / ds[act]), initial=0.0) <= gtol * max(1.0, np.sqrt(2 * cost)):
             status, message = 3, "projected gradient below gtol"
             break
-        accepted = False
         Aa = A[np.ix_(act, act)]
         ga = g[act]
         if small_decrease:
@@ -151,7 +166,15 @@ def levenberg_marquardt(
                 status, message = 1, "relative cost decrease below ftol"
                 break
             small_decrease = False
-        while lam < 1e16 and nfev < max_iter:
+        if nit >= max_iter:
+            status, message = 0, f"iteration limit ({max_iter}) reached before convergence"
+            break
+        accepted = False
+        while lam < 1e16:
+            if nfev >= max_evaluations:
+                status, message = 5, (f"evaluation limit ({max_evaluations}) reached "
+                                      "before convergence")
+                break
             step = np.zeros(x.size)
             try:
                 step[act] = -np.linalg.solve(Aa + lam * np.diag(ds[act] ** 2), ga)
@@ -169,6 +192,9 @@ def levenberg_marquardt(
                 rel_dx = np.linalg.norm((x_new - x) * ds) / max(np.linalg.norm(x * ds), 1e-300)
                 x, cost = x_new, cost_new
                 r, J = fun_jac(x)
+                nfev += 1 if fun is not None else 0
+                njev += 1
+                nit += 1
                 lam = max(lam / 3.0, 1e-12)
                 accepted = True
                 history.append(cost)
@@ -181,7 +207,7 @@ def levenberg_marquardt(
                       and history[-stall_window - 1] - cost
                       < stall_tol * history[-stall_window - 1]):
                     status, message = 4, (f"cost changed by less than {stall_tol:g} (relative) "
-                                          f"over {stall_window} steps: flat valley")
+                                          f"over {stall_window} steps: stalled")
                 break
             lam *= 4.0
         if status:
@@ -190,4 +216,4 @@ def levenberg_marquardt(
             if lam >= 1e16:
                 status, message = -1, "damping grew without a decrease: no descent step found"
             break
-    return LMResult(x, cost, status > 0, status, message, nfev)
+    return LMResult(x, cost, status in (1, 2, 3), status, message, nfev, njev, nit)
