@@ -199,6 +199,49 @@ class _Guard:
         return self.fun_jac(x)[1]
 
 
+def time_to_cost(trace: list[dict], target: float) -> float | None:
+    """First time [s] at which a cost trace is at or below ``target``, None if never.
+
+    ``trace`` is ``[{"t_s", "cost", ...}, ...]`` in time order (as
+    :meth:`CostTrace.to_list` or the Nelder-Mead baseline's
+    ``extra["trace"]``), on one objective.
+    """
+    for pt in trace:
+        if pt["cost"] <= target:
+            return float(pt["t_s"])
+    return None
+
+
+def compare_time_to_cost(traces: dict[str, list[dict]], rel: float = FAR_ABOVE_BEST) -> dict:
+    """Time each method needs to come within ``rel`` of the best cost any of them reached.
+
+    Parameters
+    ----------
+    traces : dict
+        Method name -> cost trace on one shared objective.
+    rel : float
+        Relative tolerance on the best cost (1%).
+
+    Returns
+    -------
+    dict
+        ``best_cost`` (smallest final cost), ``target`` and per method
+        ``final_cost`` (last point of its trace), ``t_to_target_s`` (first
+        time at or below the target; None when never reached), ``reached``
+        and ``end_s`` (time of its last point).
+    """
+    # what each method returns: the last point of its trace
+    finals = {k: (tr[-1]["cost"] if tr else np.inf) for k, tr in traces.items()}
+    best = min(finals.values())
+    target = best + rel * abs(best)
+    out: dict = {"best_cost": float(best), "target": float(target)}
+    for k, tr in traces.items():
+        t = time_to_cost(tr, target)
+        out[k] = {"final_cost": float(finals[k]), "t_to_target_s": t, "reached": t is not None,
+                  "end_s": float(tr[-1]["t_s"]) if tr else 0.0}
+    return out
+
+
 def optimality_check(r: np.ndarray, J: np.ndarray, x: np.ndarray, lower: np.ndarray,
                      upper: np.ndarray, tol: float) -> tuple[bool, float]:
     """The post-check every solver's result goes through.
@@ -483,8 +526,10 @@ __all__ = [
     "CostTrace",
     "SolverRun",
     "classify",
+    "compare_time_to_cost",
     "far_above_best",
     "flag_local_minima",
     "optimality_check",
     "run_solver",
+    "time_to_cost",
 ]
