@@ -143,7 +143,7 @@ class _Budget(Exception):
 
 
 class _Guard:
-    """Counts evaluations, keeps the best point, enforces the budgets for trf and IPOPT."""
+    """Counts evaluations, keeps the best point, enforces the budgets of trf."""
 
     def __init__(self, problem, max_iter: int, max_evaluations: int,
                  trace: CostTrace | None, tick: Callable[[int, float], None] | None) -> None:
@@ -339,7 +339,9 @@ def run_solver(
         Iterations (Levenberg-Marquardt: accepted steps; trf: Jacobian
         evaluations, one per iteration; IPOPT: its iterations).
     max_evaluations : int
-        Residual evaluations (trial points included).
+        Residual evaluations (trial points included). IPOPT is checked once
+        per iteration (it backtracks from an exception in a callback instead
+        of stopping), so it may overrun by one line search.
     ftol, xtol, gtol : float
         The solver's own tolerances.
     optimality_tol : float
@@ -387,7 +389,6 @@ def run_solver(
             x, n_iter, stop = guard.best_x, guard.n_jac, guard.tripped
             msg = f"{guard.tripped.replace('_', ' ')} budget spent"
     else:
-        guard.enforce = True
         x, msg, n_iter, stop = _run_ipopt(guard, x0, lower, upper, max_iter)
     if x is None:
         x = np.asarray(x0, float)
@@ -491,20 +492,51 @@ def _run_ipopt(guard: _Guard, xi0, lo, hi, max_iter: int):
             self._grad = _Grad(name)
             return self._grad
 
+    class _Iter(ca.Callback):
+        # IPOPT takes an exception in a callback for a point it cannot evaluate and
+        # backtracks, so the evaluation budget is enforced here, once per iteration
+        def __init__(self):
+            ca.Callback.__init__(self)
+            self.construct("budget", {})
+
+        def get_n_in(self):
+            return ca.nlpsol_n_out()
+
+        def get_n_out(self):
+            return 1
+
+        def get_name_in(self, i):
+            return ca.nlpsol_out(i)
+
+        def get_name_out(self, i):
+            return "ret"
+
+        def get_sparsity_in(self, i):
+            name = ca.nlpsol_out(i)
+            if name == "f":
+                return ca.Sparsity.scalar()
+            if name in ("x", "lam_x"):
+                return ca.Sparsity.dense(n, 1)
+            return ca.Sparsity(0, 0) if name == "lam_p" else ca.Sparsity(0, 1)
+
+        def eval(self, arg):
+            if guard.n_eval >= guard.max_eval:
+                guard.tripped = "max_evaluations"
+                return [1]
+            return [0]
+
     cb = _Cost()
+    it = _Iter()
     x = ca.MX.sym("x", n)
     solver = ca.nlpsol("fit", "ipopt", {"x": x, "f": cb(x)}, {
         "ipopt.print_level": 0, "print_time": False, "ipopt.max_iter": int(max_iter),
         "ipopt.hessian_approximation": "exact", "ipopt.tol": 1e-8,
-        "ipopt.sb": "yes",
+        "ipopt.sb": "yes", "iteration_callback": it,
     })
     try:
         sol = solver(x0=xi0, lbx=lo, ubx=hi)
     except RuntimeError:
-        if not guard.tripped:
-            return guard.best_x, "IPOPT raised an error", 0, "failed"
-        return (guard.best_x, f"{guard.tripped.replace('_', ' ')} budget spent",
-                guard.n_jac, guard.tripped)
+        return guard.best_x, "IPOPT raised an error", guard.n_jac, "failed"
     st = solver.stats()
     xs = np.asarray(sol["x"]).ravel()
     ret = str(st["return_status"])

@@ -96,7 +96,7 @@ def cmd_fit(args: argparse.Namespace) -> int:
                                        name=args.name)
     else:
         opts = FitOptions(method=args.method, n_starts=args.starts, seed=args.seed,
-                          max_iter=args.max_iter)
+                          max_iter=args.max_iter, max_evaluations=args.max_evaluations)
         res = fit(tests, args.model, init=init, fixed=fixed, options=opts, progress=progress,
                   name=args.name)
     ps = res.parameters
@@ -115,8 +115,12 @@ def cmd_fit(args: argparse.Namespace) -> int:
             "status": res.status,
             "success": res.success,
             "message": res.message,
+            "flags": res.flags,
             "wall_s": res.wall_s,
             "cost": res.cost,
+            "n_iterations": res.n_iterations,
+            "n_evaluations": res.n_evaluations,
+            "n_jacobians": res.n_jacobians,
             "uncertainty": {n: {"stderr": e.stderr, "ci95": list(e.ci95),
                                 "identifiable": e.identifiable}
                             for n, e in res.estimates.items() if e.free},
@@ -125,7 +129,8 @@ def cmd_fit(args: argparse.Namespace) -> int:
         print(json.dumps(out))
     else:
         print(f"model {res.model}: {res.status} ({res.message}) in {res.wall_s:.1f} s, "
-              f"cost {res.cost:.6g}")
+              f"cost {res.cost:.6g}, {res.n_iterations} iterations, {res.n_evaluations} "
+              "evaluations")
         print(f"{'parameter':14s} {'value':>13s} {'std. error':>11s}  95% interval  [unit]")
         for e in res.estimates.values():
             if e.free:
@@ -155,7 +160,11 @@ def add_parsers(sub) -> None:
                    choices=["gauss-newton", "trf", "ipopt", "nelder-mead-per-test"])
     f.add_argument("--starts", type=int, default=4, help="number of starts (multi-start)")
     f.add_argument("--seed", type=int, default=0, help="seed of the start perturbations")
-    f.add_argument("--max-iter", type=int, default=100, help="evaluations per start")
+    f.add_argument("--max-iter", type=int, default=100,
+                   help="iterations per start (every solver; status max_iterations when spent)")
+    f.add_argument("--max-evaluations", type=int, default=400,
+                   help="residual evaluations per start (every solver; status "
+                        "max_evaluations when spent)")
     f.add_argument("--name", help="name of the parameter set")
     f.add_argument("--json", action="store_true", help="print one JSON object")
     f.add_argument("--quiet", action="store_true", help="no progress lines")
