@@ -278,3 +278,35 @@ def test_gauss_newton_decrement_is_the_cost_left_on_a_linear_problem():
     dec = gauss_newton_decrement(A @ x - b, A, x, lo, hi)
     assert dec == pytest.approx(cost(x) - cost(x_star), rel=1e-9)
     assert gauss_newton_decrement(A @ x_star - b, A, x_star, lo, hi) < 1e-20
+
+
+def test_fit_and_predict_define_the_model_force_the_same_way(tmp_path):
+    # the fit's per-test errors are those of testsim.simulate_lab_test with its nuisances
+    from mfdopt.identification.metrics import fit_metrics
+    from mfdopt.identification.testsim import simulate_lab_test
+    from mfdopt.models.parameters import save_parameter_set
+    from mfdopt.simulate.device import DeviceSimulator
+
+    files = [SYNTH / f"synthetic_mfd_harmonic_0.5Hz_{p}psi.csv" for p in (800, 1500)]
+    tests = [read_lab_csv(f) for f in files]
+    res = fit(tests, "mfd3", options=FitOptions(n_starts=1, input_noise_draws=0))
+    sim = DeviceSimulator("mfd3")
+    assert len(res.nuisances) == len(tests)
+    for t, nu, row in zip(tests, res.nuisances, res.tests, strict=True):
+        assert nu.initial_force_N is not None and 0.0 <= nu.initial_gap_fraction <= 1.0
+        m = fit_metrics(t.force, simulate_lab_test(res.parameters, t, sim, nuisances=nu).force)
+        assert m.rmse_N == pytest.approx(row["rmse_N"], rel=1e-12)
+        assert m.trac == pytest.approx(row["trac"], rel=1e-12)
+        assert row["samples"] == t.n  # at the file's own samples
+    # without nuisances, `mfdopt predict` on the saved set reports the fit's own errors
+    plain = FitOptions(n_starts=1, input_noise_draws=0, offsets="off", initial_gap="centre",
+                       initial_force="measured")
+    res0 = fit(tests, "mfd3", options=plain)
+    path = tmp_path / "p.json"
+    save_parameter_set(res0.parameters, path)
+    r = subprocess.run([sys.executable, "-m", "mfdopt", "predict", "--params", str(path),
+                        *map(str, files), "--json"], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    pred = json.loads(r.stdout.strip().splitlines()[-1])["tests"]
+    for p, row in zip(pred, res0.tests, strict=True):
+        assert p["rmse_N"] == pytest.approx(row["rmse_N"], rel=1e-9)
