@@ -10,7 +10,8 @@ evaluation plus a few p x p solves.
 
 Convergence (any of): relative cost decrease below ``ftol`` on an accepted
 step *and* a Gauss-Newton decrement (the decrease the linearised model still
-promises from an undamped step, ``g^T (J^T J)^+ g / 2``) below ``ftol`` too,
+promises from the best step within the bounds, :func:`gauss_newton_decrement`,
+the same measure callers check convergence with) below ``ftol`` too,
 relative step below ``xtol``, projected scaled gradient below ``gtol``.
 A relative cost decrease below ``stall_tol`` over the last ``stall_window``
 accepted steps is reported as a *stall* (status 4, not success: a flat
@@ -65,30 +66,40 @@ class LMResult:
     nit: int = 0
 
 
-def _decrement(A: np.ndarray, g: np.ndarray, ds: np.ndarray) -> float:
-    """``g^T A^+ g / 2`` on the diagonally scaled system (``A = J^T J``, ``g = J^T r``)."""
-    As = A / np.outer(ds, ds)
-    step = np.linalg.lstsq(As, g / ds, rcond=1e-12)[0]
-    return 0.5 * float((g / ds) @ step)
-
-
 def gauss_newton_decrement(r: np.ndarray, J: np.ndarray, x: np.ndarray, lower: np.ndarray,
                            upper: np.ndarray) -> float:
-    """Decrease of ``0.5 |r|^2`` that an undamped Gauss-Newton step promises at ``x``.
+    """Decrease of ``0.5 |r|^2`` that the best Gauss-Newton step within the bounds promises.
 
-    Variables at a bound with the gradient pushing outwards are held. Near a
-    minimum this is about the distance to it, in cost; any solver's claim of
-    convergence can be checked against it.
+    The linearised cost ``0.5 |r + J s|^2`` is minimised over steps ``s`` that
+    keep ``x + s`` inside ``[lower, upper]`` (a box-constrained linear least
+    squares problem, solved on the diagonally scaled normal equations; the
+    directions the data do not determine, eigenvalues below 1e-12 of the
+    largest, are left out). At a bound whose gradient pushes outwards the step
+    is therefore zero (the projected gradient), and a direction that is
+    nearly free in the data cannot promise a decrease by an unbounded step.
+    Near a minimum this is about the distance to it, in cost; any solver's
+    claim of convergence can be checked against it.
     """
+    from scipy.optimize import lsq_linear
+
     g = J.T @ r
-    held = ((x <= lower) & (g > 0)) | ((x >= upper) & (g < 0))
-    act = ~held
-    if not act.any():
-        return 0.0
-    A = (J.T @ J)[np.ix_(act, act)]
+    A = J.T @ J
     ds = np.sqrt(np.diag(A))
     ds = np.where(ds > 0, ds, 1.0)
-    return _decrement(A, g[act], ds)
+    As = A / np.outer(ds, ds)
+    gs = g / ds
+    w, V = np.linalg.eigh(0.5 * (As + As.T))
+    keep = w > max(float(w[-1]), 0.0) * 1e-12 if w.size else np.zeros(0, bool)
+    if not keep.any():
+        return 0.0
+    R = np.sqrt(w[keep])[:, None] * V[:, keep].T
+    b = -(V[:, keep].T @ gs) / np.sqrt(w[keep])
+    lo = (np.asarray(lower, float) - x) * ds
+    hi = (np.asarray(upper, float) - x) * ds
+    lo = np.minimum(lo, 0.0)
+    hi = np.maximum(hi, lo + 1e-300)
+    step = lsq_linear(R, b, bounds=(lo, hi), method="bvls").x
+    return max(0.0, -float(gs @ step + 0.5 * step @ (As @ step)))
 
 
 def levenberg_marquardt(
@@ -162,7 +173,8 @@ def levenberg_marquardt(
         if small_decrease:
             # a small decrease alone is no proof: a heavily damped step is small
             # too, far from the minimum; ask the undamped linear model as well
-            if _decrement(Aa, ga, ds[act]) < ftol * max(cost, 1e-300):
+            # the decrement exactly as a caller's post-check computes it
+            if gauss_newton_decrement(r, J, x, lower, upper) < ftol * max(cost, 1e-300):
                 status, message = 1, "relative cost decrease below ftol"
                 break
             small_decrease = False
