@@ -66,7 +66,7 @@ def main() -> None:
     ap.add_argument("--max-fev", type=int, default=20000,
                     help="baseline: Nelder-Mead evaluations per start")
     ap.add_argument("--baseline-wall", type=float, default=None,
-                    help="baseline: wall-time cap per test [s] (default 40, quick 5)")
+                    help="baseline: wall-time cap per test [s] (default 120, quick 5)")
     ap.add_argument("--trace-points", type=int, default=60,
                     help="baseline: instants at which its assembled set is scored")
     ap.add_argument("--quick", action="store_true", help="three tests per case, short caps")
@@ -74,7 +74,7 @@ def main() -> None:
                     help="runs of the full BRFD fit (the median is reported)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
-    cap = args.baseline_wall if args.baseline_wall is not None else (5.0 if args.quick else 40.0)
+    cap = args.baseline_wall if args.baseline_wall is not None else (5.0 if args.quick else 120.0)
     # exactly the baseline's objective: no offsets, no reweighting, shoes centred with the
     # part before the first reversal washed out, first sample as the initial force
     same = FitOptions(n_starts=args.starts, offsets="off", reweight=False,
