@@ -46,8 +46,10 @@ Formulation [OURS; see the identification study for the comparison]:
   model's input.
 * **Multi-start**: the data-driven guess plus ``n_starts - 1`` log-normal
   perturbations of it (fixed seed). Each start is screened for a few
-  iterations; the best one is continued to convergence. A start that ends
-  more than 1% above the best one is flagged ``local_minimum``.
+  iterations; the best one is continued to convergence. With
+  ``screen_iter=0`` every start runs to the end, and a start that ends more
+  than 1% above the best one (:data:`.solvers.FAR_ABOVE_BEST`) is flagged
+  ``local_minimum`` in ``FitResult.starts``.
 * **Reported errors**: the per-test RMSE, NRMSE, MAE and TRAC come from
   :func:`mfdopt.identification.testsim.simulate_lab_test` at the file's own
   samples with the estimated nuisances, the function ``mfdopt predict`` uses.
@@ -96,7 +98,9 @@ class FitOptions:
     ----------
     method : {"gauss-newton", "trf", "ipopt"}
         Bounded Levenberg-Marquardt on exact Jacobians (:mod:`.lm`), scipy's
-        trust-region reflective least squares on the same Jacobians, or IPOPT.
+        trust-region reflective least squares on the same Jacobians, or IPOPT
+        with the exact Gauss-Newton Hessian ``J^T J``; all through the same
+        post-check (:mod:`.solvers`).
     n_starts : int
         Number of starts (the data-driven guess counts as one).
     seed : int
