@@ -28,6 +28,7 @@ from mfdopt.identification.synthetic import NoiseModel, write_campaign
 from mfdopt.identification.testsim import simulate_lab_test
 from mfdopt.models.parameters import (
     PARAMSET_DIR,
+    SPECS,
     Provenance,
     load_parameter_set,
     save_parameter_set,
@@ -50,19 +51,54 @@ def files_of(pattern: str, exclude: dict | None = None) -> list[Path]:
 
 
 def estimates_table(res: FitResult, truth: dict | None = None) -> list[dict]:
+    """Every parameter of the model: fitted ones with their flags, held ones as fixed."""
     rows = []
     for n, e in res.estimates.items():
-        if not e.free:
-            continue
-        row = {"name": n, "unit": e.unit, "value": e.value, "stderr": e.stderr,
-               "ci95": list(e.ci95), "identifiable": e.identifiable, "at_bound": e.at_bound}
+        row = {"name": n, "unit": e.unit, "value": e.value, "free": e.free,
+               "stderr": e.stderr, "ci95": list(e.ci95),
+               "identifiable": e.identifiable if e.free else False,
+               "at_bound": e.at_bound}
         if truth is not None:
             t = truth[n]
             row["truth"] = t
             row["rel_error"] = (e.value - t) / t if t else float("nan")
-            row["covered"] = bool(e.ci95[0] <= t <= e.ci95[1])
+            row["covered"] = bool(e.ci95[0] <= t <= e.ci95[1]) if e.free else False
         rows.append(row)
     return rows
+
+
+def complete_rows(rows: list[dict], fitted: Path, truth: dict | None = None) -> list[dict]:
+    """``rows`` plus the held parameters, read from the saved set, for results written
+    before the tables listed them (``--report-only`` on an older ``results.json``)."""
+    if not fitted.exists():
+        return rows
+    ps = json.loads(fitted.read_text())
+    have = {r["name"] for r in rows}
+    out = list(rows)
+    for n, v in ps["values"].items():
+        if n in have:
+            continue
+        row = {"name": n, "unit": SPECS[n].unit, "value": v, "free": False,
+               "stderr": float("nan"), "ci95": [float("nan")] * 2, "identifiable": False,
+               "at_bound": False}
+        if truth is not None:
+            row.update(truth=truth[n], rel_error=(v - truth[n]) / truth[n] if truth[n]
+                       else float("nan"), covered=False)
+        out.append(row)
+    order = list(ps["values"])
+    return sorted(out, key=lambda r: order.index(r["name"]) if r["name"] in order else 99)
+
+
+def flags(e: dict) -> str:
+    """Flags of one table row: held fixed, not identifiable, at a bound."""
+    if not e.get("free", True):
+        return "fixed"
+    out = []
+    if not e["identifiable"]:
+        out.append("not identifiable")
+    if e["at_bound"]:
+        out.append("at bound")
+    return ", ".join(out) if out else "-"
 
 
 def predict(params, paths, sim=None, align_lag_s=None):
@@ -152,7 +188,12 @@ def run_synthetic(cfg: dict, out: Path) -> None:
 
 def write_synthetic_report(r: dict, out: Path) -> None:
     nf, nz = r["noise_free"], r["noisy"]
-    ident = {e["name"]: e["identifiable"] for e in nz["estimates"]}
+    truth = {e["name"]: e["truth"] for e in nz["estimates"]}
+    truth.update(load_parameter_set(r["config"]["truth"]).values)
+    nf_rows = complete_rows(nf["estimates"], out / "fitted_mfd3.json", truth)
+    nz_rows = complete_rows(nz["estimates"], out / "fitted_mfd3.json", truth)
+    noisy_flags = {e["name"]: flags(e) for e in nz_rows}
+    ident = {e["name"]: e["identifiable"] for e in nz_rows}
     lines = [
         "# Synthetic MFD campaign: joint identification study",
         "",
@@ -165,25 +206,35 @@ def write_synthetic_report(r: dict, out: Path) -> None:
         "",
         f"Status: **{nf['status']}** ({nf['message']}), {nf['wall_s']:.1f} s.",
         "",
-        "| parameter | truth | fitted | rel. error | identifiable (noisy fit) |",
-        "|---|---|---|---|---|",
+        "Every parameter of the model is listed; flags: *fixed* (held at the thesis's value, "
+        "not fitted), *not identifiable* (relative standard error above 50% or in the null "
+        "space of the Jacobian), *at bound*. The flags of the noisy fit (section 2) decide "
+        "which parameters count as identifiable.",
+        "",
+        "| parameter | truth | fitted | rel. error | flags (this fit) | flags (noisy fit) |",
+        "|---|---|---|---|---|---|",
     ]
-    for e in nf["estimates"]:
-        lines.append(f"| {e['name']} | {fmt(e['truth'])} | {fmt(e['value'])} | "
-                     f"{100 * e['rel_error']:+.3f}% | {'yes' if ident[e['name']] else 'no'} |")
-    worst = max(abs(e["rel_error"]) for e in nf["estimates"] if ident[e["name"]])
+    for e in nf_rows:
+        err = f"{100 * e['rel_error']:+.3f}%" if np.isfinite(e["rel_error"]) else (
+            "exact" if e["value"] == e["truth"] else f"{e['value'] - e['truth']:+.3g}")
+        lines.append(f"| {e['name']} | {fmt(e['truth'])} | {fmt(e['value'])} | {err} | "
+                     f"{flags(e)} | {noisy_flags[e['name']]} |")
+    worst = max(abs(e["rel_error"]) for e in nf_rows if ident[e["name"]])
     lines += ["", f"Largest error over the identifiable parameters: **{100 * worst:.3f}%** "
               "(requirement: within 1%).", "",
               "## 2. Shipped noise: estimates and 95% intervals", "",
               f"Status: **{nz['status']}** ({nz['message']}), {nz['wall_s']:.1f} s "
               f"({len(nz['starts'])} runs incl. refinement).", "",
               "| parameter | truth | fitted | std. error | 95% interval | covers truth | "
-              "identifiable |", "|---|---|---|---|---|---|---|"]
-    for e in nz["estimates"]:
+              "flags |", "|---|---|---|---|---|---|---|"]
+    for e in nz_rows:
+        if not e.get("free", True):
+            lines.append(f"| {e['name']} | {fmt(e['truth'])} | {fmt(e['value'])} | - | - | - | "
+                         "fixed |")
+            continue
         lines.append(f"| {e['name']} | {fmt(e['truth'])} | {fmt(e['value'])} | "
                      f"{fmt(e['stderr'], 3)} | [{fmt(e['ci95'][0])}, {fmt(e['ci95'][1])}] | "
-                     f"{'yes' if e['covered'] else '**no**'} | "
-                     f"{'yes' if e['identifiable'] else 'no'} |")
+                     f"{'yes' if e['covered'] else '**no**'} | {flags(e)} |")
     cov = [e["covered"] for e in nz["estimates"] if e["identifiable"]]
     lines += ["", f"Coverage: {sum(cov)} of {len(cov)} identifiable parameters (calibrated 95% "
               f"intervals miss {0.05 * len(cov):.1f} of {len(cov)} on average)"
@@ -353,19 +404,25 @@ def write_brfd_report(r: dict, out: Path) -> None:
     lines += ["", f"The 3-stage model is better on {better} of {r3.size} tests; median RMSE "
               f"{np.median(r3):.0f} N against {np.median(rl):.0f} N for LuGre "
               f"({100 * (1 - np.median(r3) / np.median(rl)):.0f}% lower).", "",
-              "## Parameters", "", "| parameter | mfd3 | std. error | LuGre | std. error |",
-              "|---|---|---|---|---|"]
-    el = {e["name"]: e for e in fl["estimates"]}
-    for e in f3["estimates"]:
+              "## Parameters", "",
+              "Every parameter of each model; flags: *fixed* (held, here the actuation gains "
+              "at 0 since the files carry no actuation), *not identifiable* (relative "
+              "standard error above 50% or in the null space of the Jacobian), *at bound*. "
+              "The standard error of a flagged parameter says little.", "",
+              "| parameter | mfd3 | std. error | flags | LuGre | std. error | flags |",
+              "|---|---|---|---|---|---|---|"]
+    rows3 = complete_rows(f3["estimates"], out / "fitted_mfd3.json")
+    el = {e["name"]: e for e in complete_rows(fl["estimates"], out / "fitted_lugre.json")}
+
+    def se(e):
+        return fmt(e["stderr"], 2) if e.get("free", True) else "-"
+
+    for e in rows3:
         o = el.get(e["name"])
-        ni3 = "" if e["identifiable"] else " (n.i.)"
-        other = "- | -"
-        if o:
-            nil = "" if o["identifiable"] else " (n.i.)"
-            other = f"{fmt(o['value'])} | {fmt(o['stderr'], 2)}{nil}"
-        lines.append(f"| {e['name']} [{e['unit']}] | {fmt(e['value'])} | "
-                     f"{fmt(e['stderr'], 2)}{ni3} | {other} |")
-    lines += ["", "(n.i.: flagged not identifiable by the fit.)", ""]
+        other = f"{fmt(o['value'])} | {se(o)} | {flags(o)}" if o else "- | - | not in model"
+        lines.append(f"| {e['name']} [{e['unit']}] | {fmt(e['value'])} | {se(e)} | "
+                     f"{flags(e)} | {other} |")
+    lines += [""]
     for m in ("mfd3", "lugre"):
         warns = r["fits"][m]["warnings"]
         if warns:
