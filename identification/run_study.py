@@ -286,6 +286,7 @@ def write_synthetic_report(r: dict, out: Path) -> None:
                   "intervals of the stiff-stage parameters too narrow; with the first "
                   "measured sample as the initial state its noise enters the slow start of "
                   "each test, where the low-velocity friction is seen.", ""]
+    lines += coverage_section(out)
     lines += [
               "## 3. Fit quality and where the error sits", "",
               "| test | RMSE [N] | NRMSE | TRAC | RMS near reversal [N] | RMS sliding [N] | "
@@ -343,6 +344,86 @@ def run_recovery(cfg: dict, out: Path) -> None:
             "rmse_N": {t["file"]: t["rmse_N"] for t in res.tests}}
     write_json_atomic(results, out / "recovery.json")
     say(f"wrote {out / 'recovery.json'}")
+
+
+def coverage_section(out: Path, path: Path | None = None) -> list[str]:
+    """Report text of ``interval_coverage.json``: sandwich against bootstrap intervals."""
+    path = path or out / "interval_coverage.json"
+    if not path.exists():
+        return []
+    c = json.loads(path.read_text())
+    s, camp, b = c["summary"], c["campaign"], c["bootstrap"]
+    methods = [m for m in ("sandwich", "basic", "percentile", "normal") if m in s]
+    label = {"sandwich": "sandwich", "basic": "bootstrap basic",
+             "percentile": "bootstrap percentile", "normal": "bootstrap normal"}
+    nseed = len(c["seeds"])
+    fails = sum(r["failures"] for r in c["runs"].values())
+    unconv = sum(r["not_converged"] for r in c["runs"].values())
+    nrep = b["replicas"] * nseed
+    width = ""
+    shipped = out / "results.json"
+    if shipped.exists():
+        se0 = {e["name"]: e["stderr"] for e in json.loads(shipped.read_text())["noisy"][
+            "estimates"] if e.get("free", True) and e["identifiable"]}
+        ratios = [np.median([r["parameters"][n]["stderr"] for r in c["runs"].values()])
+                  / se0[n] for n in se0 if n in s["sandwich"]["per_parameter"]]
+        if ratios:
+            width = (f"their standard errors are {np.median(ratios):.2f} times those of the "
+                     f"shipped 10-cycle fit (median over parameters, range "
+                     f"{min(ratios):.2f}-{max(ratios):.2f}). ")
+    from scipy.stats import binom
+
+    inside = [k for k in range(nseed + 1) if 0.90 <= k / nseed <= 0.98]
+    p_in = float(sum(binom.pmf(k, nseed, 0.95) for k in inside))
+    lines = ["### Coverage over noise seeds: sandwich and parametric bootstrap", "",
+             "`identification/calibrate_intervals.py --coverage` regenerates the harmonic "
+             f"campaign with the full sensor model for {nseed} noise seeds, fits it "
+             f"({camp['fit']}) and builds, per seed, the sandwich intervals and the parametric "
+             f"bootstrap intervals (`mfdopt.identification.bootstrap`, {b['replicas']} replicas "
+             f"warm-started with at most {b['max_iter']} evaluations, the parameters flagged "
+             "not identifiable held at their fitted values; the three bootstrap "
+             "constructions from the same replicas). To fit in the CPU budget the campaign is "
+             f"reduced to {camp['cycles']} cycles per test instead of 10; the test matrix "
+             "(both frequencies, every pressure), the rate and the sensor model are the "
+             f"shipped ones, so the intervals are built from the same kind of information; "
+             f"{width}"
+             f"CPU: {c['cpu_s'] / 60:.0f} min in total ({c['wall_s'] / 60:.0f} min wall on "
+             f"a shared machine). Replicas: {nrep}, of which {fails} failed and {unconv} "
+             "were kept at their iteration limit.", "",
+             "Coverage of the truth by the 95% intervals, per identifiable parameter "
+             "(covered / seeds) with the Clopper-Pearson 95% interval of the coverage:", "",
+             "| parameter | " + " | ".join(label[m] for m in methods) + " |",
+             "|---|" + "---|" * len(methods)]
+    names = list(s["sandwich"]["per_parameter"])
+    for n in names:
+        cells = []
+        for m in methods:
+            p = s[m]["per_parameter"].get(n)
+            if p is None:
+                cells.append("-")
+                continue
+            lo, hi = p["clopper_pearson_95"]
+            mark = " **!**" if p["significantly_outside_90_98"] else ""
+            cells.append(f"{p['covered']}/{p['n']} [{100 * lo:.0f}, {100 * hi:.0f}]%{mark}")
+        lines.append(f"| {n} | " + " | ".join(cells) + " |")
+    cells = []
+    for m in methods:
+        p = s[m]["pooled"]
+        lo, hi = p["clopper_pearson_95"]
+        cells.append(f"**{100 * p['coverage']:.1f}%** ({p['covered']}/{p['n']}; "
+                     f"[{100 * lo:.1f}, {100 * hi:.1f}]%)")
+    lines.append("| pooled | " + " | ".join(cells) + " |")
+    cells = ["**yes**" if s[m]["accepted"] else "no" for m in methods]
+    lines.append("| accepted | " + " | ".join(cells) + " |")
+    lines += ["", f"Acceptance statement: {c['acceptance']} (**!** marks such a parameter). "
+              f"With {nseed} seeds a per-parameter coverage inside [90, 98]% means "
+              f"{' or '.join(str(k) for k in inside) or 'no count'} of {nseed}, which even "
+              f"exact 95% intervals hit with probability {p_in:.2f}; the "
+              "per-parameter rows can therefore only reveal gross miscalibration, and the "
+              "pooled figure carries the test. Its Clopper-Pearson interval treats the "
+              "parameters of one seed as independent, which they are not (they share one "
+              "noise draw), so it is optimistic.", ""]
+    return lines
 
 
 def recovery_section(out: Path) -> list[str]:
