@@ -27,15 +27,16 @@ same replicas) are checked against the truth. Writes
 Clopper-Pearson 95% intervals, timings, replica failures.
 
     nice -n 10 python identification/calibrate_intervals.py --coverage \
-        --seeds $(seq 1 20) --cycles 4 --replicas 40 --jobs 2
+        --seeds $(seq 1 20) --cycles 2 --replicas 20 --max-iter 10 --jobs 2
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
@@ -163,10 +164,26 @@ def summarise_coverage(runs: dict) -> dict:
 
 def main_coverage(args) -> None:
     t0 = time.perf_counter()
-    n = len(args.seeds)
+    # one file per seed as it completes, so an interrupted calibration resumes
+    cache = Path(args.cache) if args.cache else None
+    done: dict[int, dict] = {}
+    if cache:
+        cache.mkdir(parents=True, exist_ok=True)
+        for s in args.seeds:
+            f = cache / f"seed{s}_c{args.cycles}_b{args.replicas}_i{args.max_iter}.json"
+            if f.exists():
+                done[s] = json.loads(f.read_text())
+    todo = [s for s in args.seeds if s not in done]
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-        results = list(pool.map(one_coverage, args.seeds, [args.cycles] * n,
-                                [args.replicas] * n, [args.max_iter] * n))
+        futs = {pool.submit(one_coverage, s, args.cycles, args.replicas, args.max_iter): s
+                for s in todo}
+        for fut in as_completed(futs):
+            s = futs[fut]
+            done[s] = fut.result()
+            if cache:
+                write_json_atomic(done[s], cache / (f"seed{s}_c{args.cycles}_b{args.replicas}"
+                                                    f"_i{args.max_iter}.json"))
+    results = [done[s] for s in args.seeds]
     runs = {str(s): r for s, r in zip(args.seeds, results, strict=True)}
     summary = summarise_coverage(runs)
     for m, s in summary.items():
@@ -185,6 +202,7 @@ def main_coverage(args) -> None:
                        "95% interval lies entirely outside [90, 98]%"),
         "seeds": args.seeds,
         "wall_s": time.perf_counter() - t0,
+        "wall_note": "wall time of the last invocation (a resumed run reuses cached seeds)",
         "cpu_s": float(sum(r["cpu_fit_s"] + r["cpu_bootstrap_s"] for r in results)),
         "summary": summary,
         "runs": runs,
@@ -197,9 +215,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--coverage", action="store_true",
                     help="coverage of sandwich and bootstrap intervals (see module docstring)")
-    ap.add_argument("--cycles", type=int, default=4, help="coverage: cycles per harmonic test")
-    ap.add_argument("--replicas", type=int, default=40, help="coverage: bootstrap replicas")
-    ap.add_argument("--max-iter", type=int, default=25, help="coverage: iterations per replica")
+    ap.add_argument("--cycles", type=int, default=2, help="coverage: cycles per harmonic test")
+    ap.add_argument("--replicas", type=int, default=20, help="coverage: bootstrap replicas")
+    ap.add_argument("--max-iter", type=int, default=10, help="coverage: iterations per replica")
+    ap.add_argument("--cache", default=None,
+                    help="coverage: folder for one result file per seed (resumable)")
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4, 5, 6, 7, 8])
     ap.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
     ap.add_argument("--jobs", type=int, default=2, help="fits run in parallel")

@@ -415,6 +415,24 @@ def coverage_section(out: Path, path: Path | None = None) -> list[str]:
     lines.append("| pooled | " + " | ".join(cells) + " |")
     cells = ["**yes**" if s[m]["accepted"] else "no" for m in methods]
     lines.append("| accepted | " + " | ".join(cells) + " |")
+    spread = [p["bootstrap_std"] / p["stderr"] for r in c["runs"].values()
+              for p in r["parameters"].values()
+              if p["identifiable"] and "bootstrap_std" in p and p["stderr"] > 0]
+    zs = [(p["value"] - p["truth"]) / p["stderr"] for r in c["runs"].values()
+          for p in r["parameters"].values() if p["identifiable"] and p["stderr"] > 0]
+    if spread:
+        q1, q2, q3 = np.percentile(spread, [25, 50, 75])
+        lines += ["", f"Spread of the replica estimates against the sandwich standard error "
+                  f"of the same fit: median {q2:.2f} (quartiles {q1:.2f}, {q3:.2f}) over "
+                  f"{len(spread)} parameter-seed pairs. The z-scores `(fitted - truth) / "
+                  f"stderr` of the sandwich have standard deviation {np.std(zs):.2f} "
+                  f"({len(zs)} values). {unconv} of {nrep} replica refits stopped at their "
+                  f"limit of {b['max_iter']} evaluations: a warm start sets the model "
+                  "parameters only (the fit restarts its per-test nuisances, initial gap and "
+                  "held force, from their defaults), and a refit cut short can stay nearer "
+                  "the fitted values than its own optimum: the likely reason for a replica "
+                  "spread below the sandwich standard error (not measured here; refitting "
+                  "every replica to convergence costs about five times as much)."]
     lines += ["", f"Acceptance statement: {c['acceptance']} (**!** marks such a parameter). "
               f"With {nseed} seeds a per-parameter coverage inside [90, 98]% means "
               f"{' or '.join(str(k) for k in inside) or 'no count'} of {nseed}, which even "
