@@ -431,8 +431,8 @@ def coverage_section(out: Path, path: Path | None = None) -> list[str]:
                   "parameters only (the fit restarts its per-test nuisances, initial gap and "
                   "held force, from their defaults), and a refit cut short can stay nearer "
                   "the fitted values than its own optimum: the likely reason for a replica "
-                  "spread below the sandwich standard error (not measured here; refitting "
-                  "every replica to convergence costs about five times as much)."]
+                  "spread below the sandwich standard error (not measured here: refitting "
+                  "every replica to convergence did not fit in the CPU budget)."]
     lines += ["", f"Acceptance statement: {c['acceptance']} (**!** marks such a parameter). "
               f"With {nseed} seeds a per-parameter coverage inside [90, 98]% means "
               f"{' or '.join(str(k) for k in inside) or 'no count'} of {nseed}, which even "

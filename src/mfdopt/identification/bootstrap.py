@@ -87,7 +87,10 @@ class BootstrapOptions:
     method : {"basic", "percentile", "normal"}
         Interval construction (module docstring).
     max_iter : int
-        Iteration limit of each warm-started refit.
+        Evaluation limit of each warm-started refit. A converged refit stops
+        earlier; a limit that cuts refits short may narrow the intervals
+        (the synthetic calibration, run at 10 for its CPU budget, shows how
+        much).
     level : float
         Coverage of the intervals (0.95).
     max_failure_fraction : float
@@ -112,7 +115,7 @@ class BootstrapOptions:
     workers: int = 1
     seed: int = 0
     method: str = "basic"
-    max_iter: int = 30
+    max_iter: int = 100
     level: float = 0.95
     max_failure_fraction: float = 0.1
     fix_unidentifiable: bool = True
