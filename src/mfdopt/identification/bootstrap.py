@@ -31,19 +31,21 @@ The bootstrap here keeps the noise model and drops the linearisation
    how many worker processes share the replicas.
 3. **Intervals** per parameter from the replica estimates ``theta*``:
 
-   * ``"basic"`` (default): ``[2 theta_hat - q97.5, 2 theta_hat - q2.5]``. The
+   * ``"normal"`` (default): ``theta_hat - bias +/- 1.96 std(theta*)``;
+   * ``"basic"``: ``[2 theta_hat - q97.5, 2 theta_hat - q2.5]``. The
      replicas are drawn around ``theta_hat``, so a bias of the estimator
      (the stroke noise biases the friction levels through the nonlinear
      model) shows up as ``mean(theta*) - theta_hat``; the basic interval
      subtracts it, the percentile interval adds it a second time;
-   * ``"percentile"``: ``[q2.5, q97.5]`` of ``theta*``;
-   * ``"normal"``: ``theta_hat - bias +/- 1.96 std(theta*)``, the steadiest of
-     the three at a few dozen replicas (a 2.5% quantile from 30 replicas is
-     almost the extreme one).
+   * ``"percentile"``: ``[q2.5, q97.5]`` of ``theta*``.
 
-   Which one the studies use is decided by the calibration
-   (``identification/calibrate_intervals.py``), which computes all three from
-   the same replicas.
+   The default is decided by the calibration
+   (``identification/calibrate_intervals.py --coverage``, all three from the
+   same replicas; 20 seeds of the synthetic campaign, 20 replicas each):
+   pooled coverage 92.1% for ``normal``, 86.1% for ``basic`` and 81.1% for
+   ``percentile`` (the sandwich: 95.7%). The 2.5% and 97.5% quantiles of 20
+   draws sit inside the distribution's own and make the quantile intervals
+   short; a standard deviation from 20 draws is steadier.
 
 A replica whose refit fails (an exception, non-finite estimates, a solver
 failure) is counted in ``failures`` with its message and left out of the
@@ -114,7 +116,7 @@ class BootstrapOptions:
     replicas: int = 50
     workers: int = 1
     seed: int = 0
-    method: str = "basic"
+    method: str = "normal"
     max_iter: int = 100
     level: float = 0.95
     max_failure_fraction: float = 0.1
