@@ -43,9 +43,9 @@ The bootstrap here keeps the noise model and drops the linearisation
    (``identification/calibrate_intervals.py --coverage``, all three from the
    same replicas; 20 seeds of the synthetic campaign, 20 replicas each):
    pooled coverage 92.1% for ``normal``, 86.1% for ``basic`` and 81.1% for
-   ``percentile`` (the sandwich: 95.7%). The 2.5% and 97.5% quantiles of 20
-   draws sit inside the distribution's own and make the quantile intervals
-   short; a standard deviation from 20 draws is steadier.
+   ``percentile`` (the sandwich: 95.7%). Sample quantiles of 20 draws at 2.5%
+   and 97.5% tend to fall inside the distribution's own, which shortens the
+   quantile intervals; a standard deviation from 20 draws is steadier.
 
 A replica whose refit fails (an exception, non-finite estimates, a solver
 failure) is counted in ``failures`` with its message and left out of the
