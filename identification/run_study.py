@@ -1,6 +1,7 @@
 """Run an identification study from its config and write its committed results.
 
     python identification/run_study.py synthetic
+    python identification/run_study.py synthetic --recovery
     python identification/run_study.py brfd
 
 Each study folder gets ``results.json`` (all numbers), ``report.md`` (the
@@ -28,6 +29,7 @@ from mfdopt.identification.synthetic import NoiseModel, write_campaign
 from mfdopt.identification.testsim import simulate_lab_test
 from mfdopt.models.parameters import (
     PARAMSET_DIR,
+    SPECS,
     Provenance,
     load_parameter_set,
     save_parameter_set,
@@ -50,19 +52,54 @@ def files_of(pattern: str, exclude: dict | None = None) -> list[Path]:
 
 
 def estimates_table(res: FitResult, truth: dict | None = None) -> list[dict]:
+    """Every parameter of the model: fitted ones with their flags, held ones as fixed."""
     rows = []
     for n, e in res.estimates.items():
-        if not e.free:
-            continue
-        row = {"name": n, "unit": e.unit, "value": e.value, "stderr": e.stderr,
-               "ci95": list(e.ci95), "identifiable": e.identifiable, "at_bound": e.at_bound}
+        row = {"name": n, "unit": e.unit, "value": e.value, "free": e.free,
+               "stderr": e.stderr, "ci95": list(e.ci95),
+               "identifiable": e.identifiable if e.free else False,
+               "at_bound": e.at_bound}
         if truth is not None:
             t = truth[n]
             row["truth"] = t
             row["rel_error"] = (e.value - t) / t if t else float("nan")
-            row["covered"] = bool(e.ci95[0] <= t <= e.ci95[1])
+            row["covered"] = bool(e.ci95[0] <= t <= e.ci95[1]) if e.free else False
         rows.append(row)
     return rows
+
+
+def complete_rows(rows: list[dict], fitted: Path, truth: dict | None = None) -> list[dict]:
+    """``rows`` plus the held parameters, read from the saved set, for results written
+    before the tables listed them (``--report-only`` on an older ``results.json``)."""
+    if not fitted.exists():
+        return rows
+    ps = json.loads(fitted.read_text())
+    have = {r["name"] for r in rows}
+    out = list(rows)
+    for n, v in ps["values"].items():
+        if n in have:
+            continue
+        row = {"name": n, "unit": SPECS[n].unit, "value": v, "free": False,
+               "stderr": float("nan"), "ci95": [float("nan")] * 2, "identifiable": False,
+               "at_bound": False}
+        if truth is not None:
+            row.update(truth=truth[n], rel_error=(v - truth[n]) / truth[n] if truth[n]
+                       else float("nan"), covered=False)
+        out.append(row)
+    order = list(ps["values"])
+    return sorted(out, key=lambda r: order.index(r["name"]) if r["name"] in order else 99)
+
+
+def flags(e: dict) -> str:
+    """Flags of one table row: held fixed, not identifiable, at a bound."""
+    if not e.get("free", True):
+        return "fixed"
+    out = []
+    if not e["identifiable"]:
+        out.append("not identifiable")
+    if e["at_bound"]:
+        out.append("at bound")
+    return ", ".join(out) if out else "-"
 
 
 def predict(params, paths, sim=None, align_lag_s=None):
@@ -152,7 +189,12 @@ def run_synthetic(cfg: dict, out: Path) -> None:
 
 def write_synthetic_report(r: dict, out: Path) -> None:
     nf, nz = r["noise_free"], r["noisy"]
-    ident = {e["name"]: e["identifiable"] for e in nz["estimates"]}
+    truth = {e["name"]: e["truth"] for e in nz["estimates"]}
+    truth.update(load_parameter_set(r["config"]["truth"]).values)
+    nf_rows = complete_rows(nf["estimates"], out / "fitted_mfd3.json", truth)
+    nz_rows = complete_rows(nz["estimates"], out / "fitted_mfd3.json", truth)
+    noisy_flags = {e["name"]: flags(e) for e in nz_rows}
+    ident = {e["name"]: e["identifiable"] for e in nz_rows}
     lines = [
         "# Synthetic MFD campaign: joint identification study",
         "",
@@ -165,25 +207,35 @@ def write_synthetic_report(r: dict, out: Path) -> None:
         "",
         f"Status: **{nf['status']}** ({nf['message']}), {nf['wall_s']:.1f} s.",
         "",
-        "| parameter | truth | fitted | rel. error | identifiable (noisy fit) |",
-        "|---|---|---|---|---|",
+        "Every parameter of the model is listed; flags: *fixed* (held at the thesis's value, "
+        "not fitted), *not identifiable* (relative standard error above 50% or in the null "
+        "space of the Jacobian), *at bound*. The flags of the noisy fit (section 2) decide "
+        "which parameters count as identifiable.",
+        "",
+        "| parameter | truth | fitted | rel. error | flags (this fit) | flags (noisy fit) |",
+        "|---|---|---|---|---|---|",
     ]
-    for e in nf["estimates"]:
-        lines.append(f"| {e['name']} | {fmt(e['truth'])} | {fmt(e['value'])} | "
-                     f"{100 * e['rel_error']:+.3f}% | {'yes' if ident[e['name']] else 'no'} |")
-    worst = max(abs(e["rel_error"]) for e in nf["estimates"] if ident[e["name"]])
+    for e in nf_rows:
+        err = f"{100 * e['rel_error']:+.3f}%" if np.isfinite(e["rel_error"]) else (
+            "exact" if e["value"] == e["truth"] else f"{e['value'] - e['truth']:+.3g}")
+        lines.append(f"| {e['name']} | {fmt(e['truth'])} | {fmt(e['value'])} | {err} | "
+                     f"{flags(e)} | {noisy_flags[e['name']]} |")
+    worst = max(abs(e["rel_error"]) for e in nf_rows if ident[e["name"]])
     lines += ["", f"Largest error over the identifiable parameters: **{100 * worst:.3f}%** "
               "(requirement: within 1%).", "",
               "## 2. Shipped noise: estimates and 95% intervals", "",
               f"Status: **{nz['status']}** ({nz['message']}), {nz['wall_s']:.1f} s "
               f"({len(nz['starts'])} runs incl. refinement).", "",
               "| parameter | truth | fitted | std. error | 95% interval | covers truth | "
-              "identifiable |", "|---|---|---|---|---|---|---|"]
-    for e in nz["estimates"]:
+              "flags |", "|---|---|---|---|---|---|---|"]
+    for e in nz_rows:
+        if not e.get("free", True):
+            lines.append(f"| {e['name']} | {fmt(e['truth'])} | {fmt(e['value'])} | - | - | - | "
+                         "fixed |")
+            continue
         lines.append(f"| {e['name']} | {fmt(e['truth'])} | {fmt(e['value'])} | "
                      f"{fmt(e['stderr'], 3)} | [{fmt(e['ci95'][0])}, {fmt(e['ci95'][1])}] | "
-                     f"{'yes' if e['covered'] else '**no**'} | "
-                     f"{'yes' if e['identifiable'] else 'no'} |")
+                     f"{'yes' if e['covered'] else '**no**'} | {flags(e)} |")
     cov = [e["covered"] for e in nz["estimates"] if e["identifiable"]]
     lines += ["", f"Coverage: {sum(cov)} of {len(cov)} identifiable parameters (calibrated 95% "
               f"intervals miss {0.05 * len(cov):.1f} of {len(cov)} on average)"
@@ -234,6 +286,7 @@ def write_synthetic_report(r: dict, out: Path) -> None:
                   "intervals of the stiff-stage parameters too narrow; with the first "
                   "measured sample as the initial state its noise enters the slow start of "
                   "each test, where the low-velocity friction is seen.", ""]
+    lines += coverage_section(out)
     lines += [
               "## 3. Fit quality and where the error sits", "",
               "| test | RMSE [N] | NRMSE | TRAC | RMS near reversal [N] | RMS sliding [N] | "
@@ -249,8 +302,197 @@ def write_synthetic_report(r: dict, out: Path) -> None:
                      f" {t['trac']:.5f} |")
     lines += ["", "The sensor noise alone is about 18 N RMS, so the earthquake errors are close "
               "to the noise floor: the harmonic fit transfers to motions with many partial "
-              "reversals.", "", "Figures: `harmonic_*psi.png`, `earthquake_validation.png`.", ""]
+              "reversals.", ""]
+    lines += recovery_section(out)
+    lines += ["Figures: `harmonic_*psi.png`, `earthquake_validation.png`.", ""]
     (out / "report.md").write_text("\n".join(lines), encoding="utf-8")
+
+
+def run_recovery(cfg: dict, out: Path) -> None:
+    """Sharp reference data fitted by the smooth model: the bias that is left."""
+    from mfdopt.identification.recovery import harmonic_tests, lab_tests, recovery_table
+
+    rc = cfg["recovery"]
+    truth = load_parameter_set(cfg["truth"])
+    opts = FitOptions(**rc["options"])
+    harmonic = tuple((float(f), float(p)) for f, p in rc["harmonic"])
+    results: dict = {"config": rc, "fits": {}}
+    data = {}
+    for gen in ("sharp", "smooth"):
+        say(f"{gen} campaign")
+        t0 = time.perf_counter()
+        data[gen] = harmonic_tests(truth, generator=gen, harmonic=harmonic,
+                                   cycles=rc["cycles"], rtol=rc["rtol"], atol=rc["atol"],
+                                   progress=say)
+        results[f"{gen}_generation_s"] = time.perf_counter() - t0
+    # the fit with the shipped noise on the sharp data gives the standard errors
+    order = [("sharp", "noisy"), ("sharp", "noise_free"), ("smooth", "noisy"),
+             ("smooth", "noise_free")]
+    fits = {}
+    for gen, kind in order:
+        say(f"fit: {gen} data, {kind}")
+        noise = NoiseModel() if kind == "noisy" else None
+        tests = lab_tests(data[gen], noise, seed=rc["noise_seed"])
+        t0 = time.perf_counter()
+        res = fit(tests, cfg["model"], options=opts, progress=say)
+        fits[(gen, kind)] = res
+        se = None if kind == "noisy" else {n: e.stderr for n, e in
+                                           fits[(gen, "noisy")].estimates.items()}
+        results["fits"][f"{gen}_{kind}"] = {
+            "status": res.status, "message": res.message, "wall_s": time.perf_counter() - t0,
+            "estimates": recovery_table(res, truth.values, se),
+            "rmse_N": {t["file"]: t["rmse_N"] for t in res.tests}}
+    write_json_atomic(results, out / "recovery.json")
+    say(f"wrote {out / 'recovery.json'}")
+
+
+def coverage_section(out: Path, path: Path | None = None) -> list[str]:
+    """Report text of ``interval_coverage.json``: sandwich against bootstrap intervals."""
+    path = path or out / "interval_coverage.json"
+    if not path.exists():
+        return []
+    c = json.loads(path.read_text())
+    s, camp, b = c["summary"], c["campaign"], c["bootstrap"]
+    methods = [m for m in ("sandwich", "basic", "percentile", "normal") if m in s]
+    label = {"sandwich": "sandwich", "basic": "bootstrap basic",
+             "percentile": "bootstrap percentile", "normal": "bootstrap normal"}
+    nseed = len(c["seeds"])
+    fails = sum(r["failures"] for r in c["runs"].values())
+    unconv = sum(r["not_converged"] for r in c["runs"].values())
+    nrep = b["replicas"] * nseed
+    width = ""
+    shipped = out / "results.json"
+    if shipped.exists():
+        se0 = {e["name"]: e["stderr"] for e in json.loads(shipped.read_text())["noisy"][
+            "estimates"] if e.get("free", True) and e["identifiable"]}
+        ratios = [np.median([r["parameters"][n]["stderr"] for r in c["runs"].values()])
+                  / se0[n] for n in se0 if n in s["sandwich"]["per_parameter"]]
+        if ratios:
+            width = (f"their standard errors are {np.median(ratios):.2f} times those of the "
+                     f"shipped 10-cycle fit (median over parameters, range "
+                     f"{min(ratios):.2f}-{max(ratios):.2f}). ")
+    from scipy.stats import binom
+
+    inside = [k for k in range(nseed + 1) if 0.90 <= k / nseed <= 0.98]
+    p_in = float(sum(binom.pmf(k, nseed, 0.95) for k in inside))
+    lines = ["### Coverage over noise seeds: sandwich and parametric bootstrap", "",
+             "`identification/calibrate_intervals.py --coverage` regenerates the harmonic "
+             f"campaign with the full sensor model for {nseed} noise seeds, fits it "
+             f"({camp['fit']}) and builds, per seed, the sandwich intervals and the parametric "
+             f"bootstrap intervals (`mfdopt.identification.bootstrap`, {b['replicas']} replicas "
+             f"warm-started with at most {b['max_iter']} evaluations, the parameters flagged "
+             "not identifiable held at their fitted values; the three bootstrap "
+             "constructions from the same replicas). To fit in the CPU budget the campaign is "
+             f"reduced to {camp['cycles']} cycles per test instead of 10; the test matrix "
+             "(both frequencies, every pressure), the rate and the sensor model are the "
+             f"shipped ones, so the intervals are built from the same kind of information; "
+             f"{width}"
+             f"CPU: {c['cpu_s'] / 60:.0f} min in total ({c['wall_s'] / 60:.0f} min wall on "
+             f"a shared machine). Replicas: {nrep}, of which {fails} failed and {unconv} "
+             "were kept at their iteration limit.", "",
+             "Coverage of the truth by the 95% intervals, per identifiable parameter "
+             "(covered / seeds) with the Clopper-Pearson 95% interval of the coverage:", "",
+             "| parameter | " + " | ".join(label[m] for m in methods) + " |",
+             "|---|" + "---|" * len(methods)]
+    names = list(s["sandwich"]["per_parameter"])
+    for n in names:
+        cells = []
+        for m in methods:
+            p = s[m]["per_parameter"].get(n)
+            if p is None:
+                cells.append("-")
+                continue
+            lo, hi = p["clopper_pearson_95"]
+            mark = " **!**" if p["significantly_outside_90_98"] else ""
+            cells.append(f"{p['covered']}/{p['n']} [{100 * lo:.0f}, {100 * hi:.0f}]%{mark}")
+        lines.append(f"| {n} | " + " | ".join(cells) + " |")
+    cells = []
+    for m in methods:
+        p = s[m]["pooled"]
+        lo, hi = p["clopper_pearson_95"]
+        cells.append(f"**{100 * p['coverage']:.1f}%** ({p['covered']}/{p['n']}; "
+                     f"[{100 * lo:.1f}, {100 * hi:.1f}]%)")
+    lines.append("| pooled | " + " | ".join(cells) + " |")
+    cells = ["**yes**" if s[m]["accepted"] else "no" for m in methods]
+    lines.append("| accepted | " + " | ".join(cells) + " |")
+    spread = [p["bootstrap_std"] / p["stderr"] for r in c["runs"].values()
+              for p in r["parameters"].values()
+              if p["identifiable"] and "bootstrap_std" in p and p["stderr"] > 0]
+    zs = [(p["value"] - p["truth"]) / p["stderr"] for r in c["runs"].values()
+          for p in r["parameters"].values() if p["identifiable"] and p["stderr"] > 0]
+    if spread:
+        q1, q2, q3 = np.percentile(spread, [25, 50, 75])
+        lines += ["", f"Spread of the replica estimates against the sandwich standard error "
+                  f"of the same fit: median {q2:.2f} (quartiles {q1:.2f}, {q3:.2f}) over "
+                  f"{len(spread)} parameter-seed pairs. The z-scores `(fitted - truth) / "
+                  f"stderr` of the sandwich have standard deviation {np.std(zs):.2f} "
+                  f"({len(zs)} values). {unconv} of {nrep} replica refits stopped at their "
+                  f"limit of {b['max_iter']} evaluations: a warm start sets the model "
+                  "parameters only (the fit restarts its per-test nuisances, initial gap and "
+                  "held force, from their defaults), and a refit cut short can stay nearer "
+                  "the fitted values than its own optimum: the likely reason for a replica "
+                  "spread below the sandwich standard error (not measured here: refitting "
+                  "every replica to convergence did not fit in the CPU budget)."]
+    lines += ["", f"Acceptance statement: {c['acceptance']} (**!** marks such a parameter). "
+              f"With {nseed} seeds a per-parameter coverage inside [90, 98]% means "
+              f"{' or '.join(str(k) for k in inside) or 'no count'} of {nseed}, which even "
+              f"exact 95% intervals hit with probability {p_in:.2f}; the "
+              "per-parameter rows can therefore only reveal gross miscalibration, and the "
+              "pooled figure carries the test. Its Clopper-Pearson interval treats the "
+              "parameters of one seed as independent, which they are not (they share one "
+              "noise draw), so it is optimistic.", ""]
+    return lines
+
+
+def recovery_section(out: Path) -> list[str]:
+    """Report section of ``recovery.json`` (empty when it has not been run)."""
+    path = out / "recovery.json"
+    if not path.exists():
+        return []
+    r = json.loads(path.read_text())
+    rc, f = r["config"], r["fits"]
+    tests = ", ".join(f"{fr:g} Hz at {p:g} psi" for fr, p in rc["harmonic"])
+    lines = ["## 5. Recovery from data the fit's model did not make", "",
+             "The campaign above is generated by the same smooth model and fixed-step "
+             "integrator that the fit uses, so its recovery is circular. Here the data come "
+             "from the sharp model (`Smoothing.sharp()`: exact sign, abs, max and min) "
+             "integrated by the reference integrator "
+             "(`mfdopt.simulate.reference.reference_device_response`, `solve_ivp` Radau at "
+             f"rtol {rc['rtol']:g}, atol {rc['atol']:g}, reversals as events), and are fitted "
+             "by the ordinary joint fit with the smooth default model "
+             f"(`FitOptions({', '.join(f'{k}={v}' for k, v in rc['options'].items())})`). "
+             f"Tests: plain sines of 1 in, {rc['cycles']} cycles at 100 Hz: {tests}. "
+             "The same strokes generated by the smooth model give the circular reference. "
+             f"Noise: none, or the shipped sensor model (`NoiseModel()`, seed "
+             f"{rc['noise_seed']}, the same draw for both generators). Generated by "
+             "`python identification/run_study.py synthetic --recovery` "
+             "(`recovery.json`).", "",
+             "Bias in standard errors uses the standard errors of the fit with the shipped "
+             "noise on the same generator's data.", "",
+             "| parameter | sharp, noise-free: rel. error | in std. errors | sharp, shipped "
+             "noise: rel. error | in std. errors | smooth (circular), noise-free: rel. error "
+             "| smooth, shipped noise: in std. errors | flags (sharp, noisy) |",
+             "|---|---|---|---|---|---|---|---|"]
+    sn = {e["name"]: e for e in f["sharp_noise_free"]["estimates"]}
+    sz = {e["name"]: e for e in f["sharp_noisy"]["estimates"]}
+    mn = {e["name"]: e for e in f["smooth_noise_free"]["estimates"]}
+    mz = {e["name"]: e for e in f["smooth_noisy"]["estimates"]}
+    worst, worst_se = 0.0, 0.0
+    for n, e in sz.items():
+        flag = flags({"free": True, "identifiable": e["identifiable"],
+                      "at_bound": e["at_bound"]})
+        lines.append(f"| {n} | {100 * sn[n]['rel_error']:+.3f}% | "
+                     f"{sn[n]['error_in_stderr']:+.2f} | {100 * e['rel_error']:+.3f}% | "
+                     f"{e['error_in_stderr']:+.2f} | {100 * mn[n]['rel_error']:+.3f}% | "
+                     f"{mz[n]['error_in_stderr']:+.2f} | {flag} |")
+        if e["identifiable"]:
+            worst = max(worst, abs(sn[n]["rel_error"]))
+            worst_se = max(worst_se, abs(sn[n]["error_in_stderr"]))
+    st = ", ".join(f"{k.replace('_', ' ')}: {v['status']}" for k, v in f.items())
+    lines += ["", f"Fits: {st}. Over the parameters identifiable in the noisy sharp fit, the "
+              f"noise-free bias the smoothing leaves is at most {100 * worst:.3f}% of the value "
+              f"and {worst_se:.2f} standard errors of the shipped-noise fit.", ""]
+    return lines
 
 
 # --------------------------------------------------------------------------- BRFD
@@ -353,19 +595,25 @@ def write_brfd_report(r: dict, out: Path) -> None:
     lines += ["", f"The 3-stage model is better on {better} of {r3.size} tests; median RMSE "
               f"{np.median(r3):.0f} N against {np.median(rl):.0f} N for LuGre "
               f"({100 * (1 - np.median(r3) / np.median(rl)):.0f}% lower).", "",
-              "## Parameters", "", "| parameter | mfd3 | std. error | LuGre | std. error |",
-              "|---|---|---|---|---|"]
-    el = {e["name"]: e for e in fl["estimates"]}
-    for e in f3["estimates"]:
+              "## Parameters", "",
+              "Every parameter of each model; flags: *fixed* (held, here the actuation gains "
+              "at 0 since the files carry no actuation), *not identifiable* (relative "
+              "standard error above 50% or in the null space of the Jacobian), *at bound*. "
+              "The standard error of a flagged parameter says little.", "",
+              "| parameter | mfd3 | std. error | flags | LuGre | std. error | flags |",
+              "|---|---|---|---|---|---|---|"]
+    rows3 = complete_rows(f3["estimates"], out / "fitted_mfd3.json")
+    el = {e["name"]: e for e in complete_rows(fl["estimates"], out / "fitted_lugre.json")}
+
+    def se(e):
+        return fmt(e["stderr"], 2) if e.get("free", True) else "-"
+
+    for e in rows3:
         o = el.get(e["name"])
-        ni3 = "" if e["identifiable"] else " (n.i.)"
-        other = "- | -"
-        if o:
-            nil = "" if o["identifiable"] else " (n.i.)"
-            other = f"{fmt(o['value'])} | {fmt(o['stderr'], 2)}{nil}"
-        lines.append(f"| {e['name']} [{e['unit']}] | {fmt(e['value'])} | "
-                     f"{fmt(e['stderr'], 2)}{ni3} | {other} |")
-    lines += ["", "(n.i.: flagged not identifiable by the fit.)", ""]
+        other = f"{fmt(o['value'])} | {se(o)} | {flags(o)}" if o else "- | - | not in model"
+        lines.append(f"| {e['name']} [{e['unit']}] | {fmt(e['value'])} | {se(e)} | "
+                     f"{flags(e)} | {other} |")
+    lines += [""]
     for m in ("mfd3", "lugre"):
         warns = r["fits"][m]["warnings"]
         if warns:
@@ -458,10 +706,15 @@ def main() -> None:
     ap.add_argument("study", choices=["synthetic", "brfd"])
     ap.add_argument("--report-only", action="store_true",
                     help="rewrite report.md from the stored results.json")
+    ap.add_argument("--recovery", action="store_true",
+                    help="synthetic: run the recovery study from sharp reference data")
     args = ap.parse_args()
     folder = HERE / args.study
     cfg = json.loads((folder / "config.json").read_text())
-    if args.report_only:
+    if args.recovery:
+        run_recovery(cfg, folder)
+        write_synthetic_report(json.loads((folder / "results.json").read_text()), folder)
+    elif args.report_only:
         results = json.loads((folder / "results.json").read_text())
         {"synthetic": write_synthetic_report, "brfd": write_brfd_report}[args.study](
             results, folder)
