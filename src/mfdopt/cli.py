@@ -56,6 +56,10 @@ def build_parser() -> argparse.ArgumentParser:
     from mfdopt.report import commands_sim
 
     commands_sim.add_parsers(sub)
+
+    from mfdopt.report import commands_campaign
+
+    commands_campaign.add_parsers(sub)
     return p
 
 
