@@ -134,7 +134,14 @@ class _LocalPool:
         self.pool = cf.ProcessPoolExecutor(max_workers=processes)
 
     def submit(self, key: str, fn, *args):
-        return self.pool.submit(fn, *args)
+        from concurrent.futures.process import BrokenProcessPool
+
+        try:
+            return self.pool.submit(fn, *args)
+        except BrokenProcessPool as exc:  # died since the last wait: fail like a run in flight
+            fut: cf.Future = cf.Future()
+            fut.set_exception(exc)
+            return fut
 
     def wait(self, futures):
         done, _ = cf.wait(futures, return_when=cf.FIRST_COMPLETED)
