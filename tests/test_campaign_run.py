@@ -206,3 +206,50 @@ def test_killed_command_resumes_without_loss_or_duplicates(tmp_path):
     lines = out.stderr.strip().splitlines()
     assert "\r" not in out.stderr
     assert len([ln for ln in lines if ln.startswith("mfdopt campaign: [")]) == 12 - k
+
+
+def test_histories_match_their_row_and_a_temporary_file_is_no_row(tmp_path):
+    import pyarrow.parquet as pq
+
+    spec = spec_file(tmp_path, ONE_HAZARD)
+    store = tmp_path / "store"
+    # what a worker killed while writing leaves behind: a hidden temporary file
+    (store / "runs").mkdir(parents=True)
+    (store / "runs" / ".0123456789abcdef.parquet.x1y2.tmp").write_bytes(b"PAR1 half a row")
+    res = run_campaign(spec, store, processes=1, histories=True, progress=False)
+    assert res.done == 3 and Store(store).finished_ids() == set(load_spec(spec).runs)
+    df = rows(store)
+    assert len(df) == 3
+    heights = np.full(10, 4.0)  # the short building's story heights [m]
+    for r in df.itertuples():
+        h = pq.read_table(store / r.histories).to_pandas()
+        drift = h[[c for c in h.columns if c.startswith("drift")]].to_numpy()
+        assert drift.shape[1] == 10
+        assert np.max(np.abs(drift) / heights) == pytest.approx(r.peak_drift_ratio, rel=1e-12)
+        assert h["time_s"].iloc[-1] == pytest.approx(1.0, abs=0.011)
+
+
+def test_a_registered_control_plugs_in(tmp_path):
+    from mfdopt.campaign.controls import ControlCase, register_control
+    from mfdopt.control.passive import PassiveController
+
+    def factory(arg):
+        frac = float(arg)
+
+        def make(structure, needed, seed):
+            return structure, PassiveController(frac * structure.actuation_max, f"frac:{arg}")
+
+        return ControlCase(f"frac:{arg}", True, (), make)
+
+    register_control("frac", factory)  # before the pool forks its workers
+    body = ONE_HAZARD.replace('["passive-on", "viscous"]', '["passive-on", "frac:1.0", '
+                              '"frac:0.0", "passive-off"]')
+    store = tmp_path / "store"
+    res = run_campaign(spec_file(tmp_path, body), store, processes=1, progress=False)
+    assert res.done == 5 and res.failed == 0
+    df = rows(store).set_index("control")
+    # full and zero actuation are the passive-on and passive-off cases
+    for a, b in (("frac:1.0", "passive-on"), ("frac:0.0", "passive-off")):
+        for j in ("J1", "J2", "J4"):
+            assert df.loc[a, j] == pytest.approx(df.loc[b, j], rel=1e-12)
+    assert df.loc["passive-on", "J4"] > df.loc["passive-off", "J4"]
