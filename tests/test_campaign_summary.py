@@ -77,3 +77,26 @@ def test_summary_cli_json_and_text(store):
 def test_summary_of_a_missing_store_is_an_input_error(tmp_path):
     with pytest.raises(InputError, match="no runs/ folder"):
         summarize(tmp_path / "none")
+
+
+def test_progress_bar_on_a_terminal_plain_lines_otherwise():
+    import io
+
+    from mfdopt.campaign.runner import _Progress
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    for stream, tty in ((Tty(), True), (io.StringIO(), False)):
+        p = _Progress(3, True, stream)
+        for k in range(3):
+            p.update(f"run {k}", "ok", 0.5)
+        p.close()
+        text = stream.getvalue()
+        if tty:  # tqdm: one line redrawn with carriage returns, with the count and ETA
+            assert "\r" in text and "3/3" in text and "<00:00" in text
+        else:
+            lines = text.splitlines()
+            assert "\r" not in text and len(lines) == 3
+            assert lines[2].startswith("mfdopt campaign: [3/3] run 2: ok (0.50 s), ETA 0 s")
