@@ -167,9 +167,10 @@ def test_killed_worker_loses_nothing_local_pool(tmp_path):
     spec = spec_file(tmp_path, GRID8)
     store = tmp_path / "store"
     killed = []
+    before = {p.pid for p in psutil.Process().children(recursive=True)}
 
-    def kill() -> None:
-        kids = psutil.Process().children(recursive=True)
+    def kill() -> None:  # a worker of the campaign's pool, not a helper process of pytest
+        kids = [p for p in psutil.Process().children() if p.pid not in before]
         if kids:
             kids[0].send_signal(signal.SIGKILL)
             killed.append(kids[0].pid)

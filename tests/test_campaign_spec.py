@@ -241,3 +241,14 @@ def test_any_input_change_gives_a_new_run_id(tmp_path):
     # the uncontrolled run ignores layouts and draws
     s = load_spec(write(tmp_path, changed["layout"], "l3.toml"))
     assert ref_unc.run_id in s.runs
+
+
+def test_cli_bad_spec_exits_2_with_one_line(tmp_path):
+    p = write(tmp_path, HEAD + grid(controls='["passive-maybe"]'))
+    out = subprocess.run([sys.executable, "-m", "mfdopt", "campaign", "run", str(p), "--store",
+                          str(tmp_path / "s"), "--json"], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 2 and out.stdout == ""
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"mfdopt: error: {p}: [[grid]] 1: controls")
+    assert not (tmp_path / "s").exists()
