@@ -9,7 +9,10 @@ a local process pool (``--processes``, default the CPU count), on a Dask
 ``LocalCluster`` of ``--workers`` processes, or on the Dask cluster of
 ``--scheduler``. Progress goes to stderr (a bar on a terminal, else one line
 per finished run). ``--json`` prints ``{"runs": N, "done": n, "skipped": k,
-"failed": f, "wall_s": t}`` as the last line of stdout. The exit code is 0
+"failed": f, "wall_s": t}`` as the last line of stdout (``runs``: the grid's
+runs and the runs they need, e.g. the uncontrolled reference of each hazard;
+``failed``: rows with a status other than "ok", and runs lost with their
+worker). The exit code is 0
 when every run has a row (failed runs included), 1 when runs were lost with
 their worker process (rerun to retry them).
 
