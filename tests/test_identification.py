@@ -310,3 +310,27 @@ def test_fit_and_predict_define_the_model_force_the_same_way(tmp_path):
     pred = json.loads(r.stdout.strip().splitlines()[-1])["tests"]
     for p, row in zip(pred, res0.tests, strict=True):
         assert p["rmse_N"] == pytest.approx(row["rmse_N"], rel=1e-9)
+
+
+def test_fitted_set_carries_its_covariance_for_parameter_draws(tmp_path):
+    # campaigns and design robustness draw parameter sets from the fit's joint covariance
+    import warnings
+
+    from mfdopt.campaign.draws import covariance_of
+    from mfdopt.models.parameters import load_parameter_set, save_parameter_set
+
+    files = [SYNTH / f"synthetic_mfd_harmonic_0.5Hz_{p}psi.csv" for p in (800, 1500)]
+    res = fit([read_lab_csv(f) for f in files], "mfd3",
+              options=FitOptions(n_starts=1, input_noise_draws=0))
+    path = tmp_path / "p.json"
+    save_parameter_set(res.parameters, path)
+    ps = load_parameter_set(str(path))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no "correlations ignored" fallback
+        names, cov, full = covariance_of(ps, str(path))
+    assert full
+    se = np.array([res.estimates[n].stderr for n in names])
+    np.testing.assert_allclose(np.sqrt(np.diag(cov)), se, rtol=1e-12)
+    # a real joint covariance: some friction levels are correlated
+    corr = cov / np.outer(se, se)
+    assert np.max(np.abs(corr - np.eye(len(names)))) > 0.1

@@ -507,8 +507,13 @@ def fit(
             "fitted at one constant actuation level: levels are constants (gains fixed at 0)",
         ),
         bounds={n: (float(lo_all[i]), float(hi_all[i])) for i, n in enumerate(free)},
-        uncertainty={n: {"stderr": estimates[n].stderr, "ci95": list(estimates[n].ci95)}
-                     for n in free},
+        uncertainty={
+            **{n: {"stderr": estimates[n].stderr, "ci95": list(estimates[n].ci95)}
+               for n in free},
+            # the joint covariance of the free parameters [SI^2], for draws of
+            # parameter sets (campaigns, robustness of a design)
+            "covariance": {"names": list(free), "matrix": cov[:nf, :nf].tolist()},
+        },
     )
     f0s = problem.initial_force_values(xs)
     _, diags = evaluate_tests(problem, theta, values, offsets, gaps, f0s)
