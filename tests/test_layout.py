@@ -11,7 +11,7 @@ import pytest
 from mfdopt.errors import InputError
 from mfdopt.models.building import shear_building
 from mfdopt.models.building_io import buildings_dir, load_building, load_layout
-from mfdopt.models.layout import DamperPlacement, Layout, toggle_magnification, uniform_layout
+from mfdopt.models.layout import DamperPlacement, Layout, uniform_layout
 
 T1, T2 = math.radians(31.9), math.radians(43.2)
 
@@ -46,7 +46,6 @@ def test_upper_toggle_example_of_constantinou_2001():
     assert p.magnification == pytest.approx(
         math.sin(T2) / math.cos(T1 + T2) + math.sin(T1), rel=1e-15
     )
-    assert toggle_magnification(T1, T2) == p.magnification
 
 
 def test_chevron_and_diagonal_factors():

@@ -19,7 +19,12 @@ from mfdopt.errors import InputError, SolverError
 from mfdopt.identification.labdata import LabTest
 from mfdopt.identification.signals import drive_from_samples
 from mfdopt.models.parameters import ParameterSet
-from mfdopt.simulate.device import DeviceResponse, DeviceSimulator, DriveInput
+from mfdopt.simulate.device import (
+    DeviceResponse,
+    DeviceSimulator,
+    DriveInput,
+    initial_state_expression,
+)
 
 
 @dataclass(frozen=True)
@@ -150,7 +155,7 @@ def _start_functions(sim: DeviceSimulator) -> tuple[ca.Function, ca.Function]:
         m = sim.model
         x0, f0, d0, u0, q0 = (ca.SX.sym(n) for n in ("x0", "f0", "d0", "u0", "q0"))
         th = ca.SX.sym("theta", m.np)
-        st = ca.vertcat(m.initial_z(f0, th, u0), m.initial_latch(x0, f0, d0, th, q0))
+        st = initial_state_expression(m, x0, f0, d0, u0, th, q0)
         init = ca.Function(f"{m.name}_init_gap", [x0, f0, d0, u0, th, q0], [st])
         s = ca.SX.sym("st", m.nz + m.nlatch)
         x, v, u = ca.SX.sym("x"), ca.SX.sym("v"), ca.SX.sym("u")

@@ -9,9 +9,8 @@ forward sensitivity, in SX,
     dF[k]  = (d F / d state) S[k] + d F / d theta,
 
 and the augmented step is mapped over the history. The steps are compiled to
-native code (:mod:`mfdopt.simulate.compile`, cached on disk), about 5x faster
-than the SX virtual machine; without a compiler we fall back to the virtual
-machine and say so.
+native code (:mod:`mfdopt.simulate.compile`, cached on disk); without a
+compiler they run on the SX virtual machine and a warning says so.
 """
 
 from __future__ import annotations
