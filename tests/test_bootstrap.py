@@ -15,9 +15,10 @@ import pytest
 from mfdopt.identification.bootstrap import BootstrapOptions, bootstrap_intervals
 from mfdopt.identification.joint import FitOptions, fit
 from mfdopt.identification.labdata import LabTest
+from mfdopt.identification.signals import drive_from_samples
 from mfdopt.identification.synthetic import harmonic_motion
 from mfdopt.models.parameters import MODEL_PARAMS
-from mfdopt.simulate.device import DeviceSimulator, drive_from_samples
+from mfdopt.simulate.device import DeviceSimulator
 
 TRUTH = {"Cc_fwd": 0.0, "Cc_bwd": 0.0, "Fc0_fwd": 1000.0, "Fc0_bwd": 800.0, "sigma2": 2000.0}
 NOISE_N = 20.0

@@ -67,8 +67,8 @@ from mfdopt.errors import InputError, SolverError
 from mfdopt.identification.joint import FitOptions, FitResult, fit
 from mfdopt.identification.labdata import LabTest
 from mfdopt.identification.prepare import prepare_tests
+from mfdopt.identification.signals import drive_from_samples
 from mfdopt.models.friction import DeviceModel
-from mfdopt.simulate.device import drive_from_samples
 from mfdopt.simulate.sensitivity import SensitivitySimulator
 
 METHODS = ("basic", "percentile", "normal")
