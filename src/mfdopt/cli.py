@@ -21,21 +21,45 @@ from collections.abc import Sequence
 from mfdopt import jsonout
 
 
-def _cmd_data_check(args: argparse.Namespace) -> int:
-    from mfdopt.identification.labdata import check_files, format_summary
+#: top-level help text (plain text: argparse prints it as is)
+DESCRIPTION = (
+    "mfdopt: semi-active structural control with the Modified Friction Device (MFD). "
+    "Fit device models to lab tests, simulate buildings under wind, blast and earthquakes, "
+    "and write figures and reports. Errors in your input print one line and exit with "
+    "code 2. Start with 'mfdopt list buildings' or 'mfdopt demo'."
+)
 
-    summaries = check_files(args.files)
+
+def _cmd_data_check(args: argparse.Namespace) -> int:
+    """Check every file; one error line per bad file; exit 2 at the end if any failed."""
+    from mfdopt.errors import InputError
+    from mfdopt.identification.labdata import format_summary, read_lab_csv, summarize
+
+    results = []
+    for f in args.files:
+        try:
+            results.append({"file": str(f), "ok": True, **summarize(read_lab_csv(f))})
+        except InputError as exc:
+            text = " ".join(str(exc).split())
+            results.append({"file": str(f), "ok": False, "error": text})
+            print(f"mfdopt: error: {text}", file=sys.stderr, flush=True)
+            continue
+        if not args.json:
+            print(format_summary(results[-1]), flush=True)
+    bad = [r for r in results if not r["ok"]]
     if args.json:
-        print(jsonout.dumps({"files": summaries}, indent=2))
-    else:
-        for s in summaries:
-            print(format_summary(s))
-    return 0
+        print(jsonout.dumps({"files": results, "ok": not bad}, indent=2))
+    if bad and len(results) > 1:
+        print(f"mfdopt: {len(bad)} of {len(results)} files failed the check", file=sys.stderr)
+    return 2 if bad else 0
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Build the argument parser of every sub-command."""
-    p = argparse.ArgumentParser(prog="mfdopt", description=__doc__.splitlines()[0])
+    from mfdopt import __version__
+
+    p = argparse.ArgumentParser(prog="mfdopt", description=DESCRIPTION)
+    p.add_argument("--version", action="version", version=f"mfdopt {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
     data = sub.add_parser("data", help="lab-test data files")
@@ -56,6 +80,10 @@ def build_parser() -> argparse.ArgumentParser:
     from mfdopt.report import commands_sim
 
     commands_sim.add_parsers(sub)
+
+    from mfdopt.report import commands_list
+
+    commands_list.add_parsers(sub)
     return p
 
 
@@ -108,6 +136,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                 text += _inputs_note(args, text)
             print(f"mfdopt: error: {text}", file=sys.stderr)
             return 2
+        except BrokenPipeError:  # `mfdopt list ... | head`: the reader left, not an error
+            import os
+
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return 0
         except KeyboardInterrupt:
             print("mfdopt: interrupted; no partial output was written", file=sys.stderr)
             return 130

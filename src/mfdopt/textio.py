@@ -15,6 +15,14 @@ a supported encoding, with the line and byte where decoding failed.
 :func:`csv_rows` splits lines with the :mod:`csv` module and turns its
 field-size error (a cell longer than :data:`MAX_FIELD` characters) into one
 line naming the file and line.
+
+:func:`sniff_dialect` recognises, once for every reader, the two CSV dialects
+spreadsheets write: ``,`` separators with ``.`` decimals, and ``;``
+separators (Excel in most of Europe), with ``,`` or ``.`` decimals. With
+decimal commas, :func:`csv_rows` turns every cell that is a number written
+with a decimal comma (``-1,25``, ``3,5E-03``) into its ``.`` form; other cells
+are left as they are, so a thousands separator (``1.234,5``) still fails as
+"not a number" in the reader.
 """
 
 from __future__ import annotations
@@ -22,13 +30,25 @@ from __future__ import annotations
 import codecs
 import csv
 import os
+import re
 import stat as statmod
 from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 from mfdopt.errors import InputError
 
-__all__ = ["ENCODINGS_HELP", "MAX_BYTES", "MAX_FIELD", "csv_rows", "decode", "read_text"]
+__all__ = [
+    "COMMA",
+    "ENCODINGS_HELP",
+    "MAX_BYTES",
+    "MAX_FIELD",
+    "CsvDialect",
+    "csv_rows",
+    "decode",
+    "read_text",
+    "sniff_dialect",
+]
 
 #: what a user is told the readers accept
 ENCODINGS_HELP = "UTF-8 (with or without BOM) or UTF-16 with BOM"
@@ -164,10 +184,85 @@ def read_text(path: str | os.PathLike, what: str = "file") -> str:
     return decode(raw, where)
 
 
+@dataclass(frozen=True)
+class CsvDialect:
+    """Separator and decimal mark of a CSV file.
+
+    Attributes
+    ----------
+    delimiter : {",", ";"}
+    decimal : {".", ","}
+    """
+
+    delimiter: str = ","
+    decimal: str = "."
+
+    def describe(self) -> str:
+        """``"';' separators, ',' decimals"`` for messages."""
+        return f"{self.delimiter!r} separators, {self.decimal!r} decimals"
+
+
+#: the default dialect: comma separators, decimal point
+COMMA = CsvDialect()
+
+# a number written with a decimal comma (and no point): 1,5  -0,25  3,5E-03  ,5
+_DECIMAL_COMMA = re.compile(r"[+-]?(?:\d+,\d*|,\d+)(?:[eE][+-]?\d+)?", re.ASCII)
+
+
+def sniff_dialect(lines: Iterable[str], comments: str = "#", probe: int = 50) -> CsvDialect:
+    """Dialect of a CSV file from its first lines.
+
+    The separator is ``;`` when the first line that is not blank or a comment
+    splits into more cells at ``;`` than at ``,``; otherwise ``,``. With
+    ``;`` separators the decimal mark is ``,`` when any cell of the first
+    ``probe`` lines is a number with a decimal comma.
+
+    Parameters
+    ----------
+    lines : iterable of str
+        Lines of the file (header and data).
+    comments : str
+        Characters that start a comment line.
+    probe : int
+        Lines looked at.
+
+    Returns
+    -------
+    CsvDialect
+    """
+    first: str | None = None
+    decimal = "."
+    seen = 0
+    for line in lines:
+        s = line.strip()
+        if not s or s[0] in comments:
+            continue
+        if first is None:
+            first = s
+            if s.count(";") <= s.count(","):
+                return COMMA
+        if any(_DECIMAL_COMMA.fullmatch(c.strip().strip('"')) for c in s.split(";")):
+            decimal = ","
+            break
+        seen += 1
+        if seen >= probe:
+            break
+    if first is None:
+        return COMMA
+    return CsvDialect(";", decimal)
+
+
+def _point_decimals(cells: list[str]) -> list[str]:
+    return [c.replace(",", ".") if _DECIMAL_COMMA.fullmatch(c.strip()) else c for c in cells]
+
+
 def csv_rows(
-    lines: Iterable[str], where: str, linenos: Iterable[int] | None = None
+    lines: Iterable[str],
+    where: str,
+    linenos: Iterable[int] | None = None,
+    dialect: CsvDialect = COMMA,
 ) -> Iterator[list[str]]:
-    """Split comma-separated lines into cells with the :mod:`csv` module.
+    """Split separated lines into cells with the :mod:`csv` module.
 
     Parameters
     ----------
@@ -177,11 +272,13 @@ def csv_rows(
         File name for the messages.
     linenos : iterable of int, optional
         1-based line number of each line in the file (default 1, 2, ...).
+    dialect : CsvDialect, optional
+        Separator and decimal mark (:func:`sniff_dialect`); default ``,`` and ``.``.
 
     Yields
     ------
     list of str
-        The cells of each line.
+        The cells of each line; with decimal commas, numeric cells in ``.`` form.
 
     Raises
     ------
@@ -194,7 +291,8 @@ def csv_rows(
         lineno = next(numbers, k) if numbers is not None else k
         try:
             # one reader per line: an unclosed quote must not swallow the following lines
-            yield next(csv.reader([line]), [])
+            cells = next(csv.reader([line], delimiter=dialect.delimiter), [])
+            yield _point_decimals(cells) if dialect.decimal == "," else cells
         except csv.Error as exc:
             if "field larger than field limit" in str(exc):
                 raise InputError(

@@ -6,7 +6,8 @@ file's unit with the factors of :mod:`mfdopt.units` (``ACCELERATION``,
 
 File formats read by :func:`read_record`:
 
-* two-column text/CSV ``time_s,accel_<unit>`` with ``<unit>`` one of
+* two-column text/CSV ``time_s,accel_<unit>`` (``,`` or ``;`` separators;
+  with ``;``, decimal commas too: :func:`mfdopt.textio.sniff_dialect`) with ``<unit>`` one of
   ``m_s2``, ``cm_s2``, ``g``, ``in_s2`` (the header suffix decides; ``time_ms``
   is accepted for the time column);
 * one column of accelerations (header ``accel_<unit>`` or none), with the time
@@ -44,7 +45,7 @@ from scipy.interpolate import CubicSpline
 
 from mfdopt.errors import InputError, InputWarning
 from mfdopt.paths import data_dir
-from mfdopt.textio import read_text
+from mfdopt.textio import COMMA, CsvDialect, csv_rows, read_text, sniff_dialect
 from mfdopt.units import ACCELERATION, G0, TIME
 
 #: names of the records shipped in ``data/ground_motions/`` (see its README)
@@ -260,7 +261,9 @@ def _read_at2(lines: list[str], path: Path, dt: float | None, units: str | None)
     return _finish(path.stem, accel, file_dt, 0.0, f"{where} (PEER AT2)", where)
 
 
-def _split(line: str) -> list[str]:
+def _split(line: str, dialect: CsvDialect = COMMA, where: str = "", ln: int = 0) -> list[str]:
+    if dialect.delimiter == ";":  # ';' separators, maybe decimal commas (Excel in Europe)
+        return [t.strip().strip('"') for t in next(csv_rows([line], where, [ln], dialect))]
     if "," in line:
         return [t.strip().strip('"').strip("'") for t in line.split(",")]
     if ";" in line:
@@ -369,11 +372,12 @@ def read_record(
     ncol: int | None = None
     rows: list[list[float]] = []
     row_lines: list[int] = []
+    dialect = sniff_dialect(lines, comments="#%")
     for ln, raw in enumerate(lines, start=1):
         line = raw.strip()
         if not line or line[0] in "#%":
             continue
-        tokens = _split(line)
+        tokens = _split(line, dialect, where, ln)
         if ncol is None:
             ncol = len(tokens)
             if not all(_NUMBER.fullmatch(t) for t in tokens):

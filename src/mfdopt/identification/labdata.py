@@ -33,7 +33,7 @@ from mfdopt import units
 from mfdopt.errors import InputError, InputWarning
 from mfdopt.fileio import write_text_atomic
 from mfdopt.identification.signals import find_reversals
-from mfdopt.textio import csv_rows, read_text
+from mfdopt.textio import csv_rows, read_text, sniff_dialect
 
 __all__ = [
     "LabTest",
@@ -207,8 +207,72 @@ def _known(prefix: str, table: Mapping[str, float]) -> str:
     return ", ".join(prefix + u for u in table)
 
 
+#: quantity words of the ``Name (unit)`` header form -> column-name prefix
+_WORDS = {p[:-1].replace("_", " "): p for p, _, _ in _PREFIXES}
+#: other words test machines use for a quantity (suggested, never accepted)
+_ALIASES = {"t": "time", "disp": "displacement", "stroke": "displacement",
+            "position": "displacement", "x": "displacement", "load": "force", "f": "force",
+            "vel": "velocity", "v": "velocity", "speed": "velocity", "p": "pressure"}
+#: unit spellings suggested as the unit the schema knows
+_UNIT_ALIASES = {"sec": "s", "secs": "s", "msec": "ms", "inch": "in", "inches": "in",
+                 "lb": "lbf", "lbs": "lbf", "kips": "kip", "kn": "kN", "n": "N", "mpa": "MPa",
+                 "kpa": "kPa", "pa": "Pa", "mm/s": "mm_s", "m/s": "m_s", "in/s": "in_s"}
+_PAREN = re.compile(r"([A-Za-z][A-Za-z _]*?)\s*[(\[]\s*([^)\]]*?)\s*[)\]]")
+
+
+def _name_parts(name: str) -> tuple[str, str | None]:
+    """``("displacement", "mm")`` of ``Displacement (mm)``; ``(word, None)`` without unit."""
+    m = _PAREN.fullmatch(name.strip())
+    if m:
+        return " ".join(m.group(1).lower().replace("_", " ").split()), m.group(2)
+    low = name.strip().lower()
+    for prefix in _WORDS.values():
+        if low.startswith(prefix):
+            return prefix[:-1].replace("_", " "), name.strip()[len(prefix):]
+    return " ".join(low.replace("_", " ").split()), None
+
+
+def _suggest(name: str) -> tuple[str, str] | None:
+    """(quantity, the schema name to rename ``name`` to) if ``name`` looks like a quantity."""
+    word, unit = _name_parts(name)
+    word = _ALIASES.get(word, word)
+    if word not in _WORDS:
+        return None
+    prefix = _WORDS[word]
+    quantity, table = next((q, t) for p, q, t in _PREFIXES if p == prefix)
+    if unit is not None:
+        unit = unit.replace("/", "_") if unit.replace("/", "_") in table else unit
+        unit = _UNIT_ALIASES.get(unit, _UNIT_ALIASES.get(unit.lower(), unit))
+    if unit in table:
+        return quantity, prefix + unit
+    return quantity, "one of " + _known(prefix, table)
+
+
 def _classify(name: str, where: str, path: str) -> tuple[str, str, float] | None:
-    """Quantity, unit and SI factor of a column (or header key) name, None if extra."""
+    """Quantity, unit and SI factor of a column (or header key) name, None if extra.
+
+    Besides the schema names (``displacement_mm``), the form ``Quantity (unit)``
+    or ``Quantity [unit]`` is accepted when the quantity word is one of the
+    schema's (time, displacement, force, friction force, velocity, pressure,
+    tension; any case) and the unit one of its units for that quantity, written
+    as in the schema or with ``/`` for ``_`` (``Velocity (m/s)``): ``Time (s)``,
+    ``Displacement (mm)``, ``Force (kN)``, ``Pressure [psi]``.
+    """
+    m = _PAREN.fullmatch(name.strip())
+    if m:
+        word, unit = _name_parts(name)
+        if word in _WORDS:
+            prefix = _WORDS[word]
+            quantity, table = next((q, t) for p, q, t in _PREFIXES if p == prefix)
+            u = unit.replace("/", "_")  # type: ignore[union-attr]
+            if u in table:
+                return quantity, u, table[u]
+            hint = _suggest(name)
+            raise InputError(
+                f"{path}: {where} {name!r} has unknown unit {unit!r}; rename it to "
+                f"{hint[1] if hint else _known(prefix, table)}"
+            )
+        return None
     low = name.lower()
     if low in _BARE_NAMES:
         _, table, prefix = _BARE_NAMES[low]
@@ -319,6 +383,7 @@ def read_lab_csv(path, *, min_samples: int = 20, max_gap_factor: float = 1.5) ->
     if not max_gap_factor > 1:
         raise InputError(f"max_gap_factor={max_gap_factor} must be greater than 1")
     lines = _split_lines(_decode(path))
+    dialect = sniff_dialect(lines)  # ';' separators, decimal commas: Excel in most of Europe
 
     # ---- comment header, header line, data lines
     metadata: dict[str, str] = {}
@@ -352,10 +417,12 @@ def read_lab_csv(path, *, min_samples: int = 20, max_gap_factor: float = 1.5) ->
             continue
         if header is None:
             # names quoted after a space keep their quotes in the csv module; drop them
-            cells = next(csv_rows([line], path, [i]))
+            cells = next(csv_rows([line], path, [i], dialect))
             header = [c.strip().strip('"').strip() for c in cells]
             header_line = i
-        elif stripped[0] == "," and not stripped.replace(",", "").strip():
+        elif stripped[0] == dialect.delimiter and not stripped.replace(
+            dialect.delimiter, ""
+        ).strip():
             continue  # ",,,," lines that spreadsheets leave at the end
         else:
             data_text.append(line)
@@ -367,11 +434,10 @@ def read_lab_csv(path, *, min_samples: int = 20, max_gap_factor: float = 1.5) ->
         )
 
     # ---- columns
-    if len(header) == 1 and (";" in header[0] or "\t" in header[0]):
-        sep = "';'" if ";" in header[0] else "tab"
+    if len(header) == 1 and "\t" in header[0]:
         raise InputError(
-            f"{path}: line {header_line}: columns are separated by {sep}; "
-            "re-export with commas as separators and '.' as the decimal mark"
+            f"{path}: line {header_line}: columns are separated by tabs; "
+            "re-export with commas (or ';') as separators"
         )
     if any(header) and all(_NUMBER.fullmatch(c) for c in header if c):
         raise InputError(
@@ -405,6 +471,12 @@ def read_lab_csv(path, *, min_samples: int = 20, max_gap_factor: float = 1.5) ->
             _, table, prefix = _BARE_NAMES[quantity]
             alias = " (or friction_force_*)" if quantity == "force" else ""
             found = ", ".join(c for c in header if c) or "none"
+            close = [(c, h[1]) for c in header if c and (h := _suggest(c)) and h[0] == quantity]
+            if close:
+                c, new = close[0]
+                raise InputError(
+                    f"{path}: line {header_line}: no {quantity} column; rename {c!r} to {new}"
+                )
             raise InputError(
                 f"{path}: line {header_line}: no {quantity} column (found: {found}); "
                 f"add one of {_known(prefix, table)}{alias}"
@@ -422,7 +494,8 @@ def read_lab_csv(path, *, min_samples: int = 20, max_gap_factor: float = 1.5) ->
     rows = []
     linenos = []
     ncol = len(header)
-    for lineno, fields in zip(data_lineno, csv_rows(data_text, path, data_lineno), strict=True):
+    for lineno, fields in zip(data_lineno, csv_rows(data_text, path, data_lineno, dialect),
+                              strict=True):
         if len(fields) != ncol and (
             len(fields) < ncol or any(f.strip() for f in fields[ncol:])
         ):
