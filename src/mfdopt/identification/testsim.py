@@ -17,7 +17,7 @@ def actuation_for_test(test: LabTest, params: ParameterSet) -> np.ndarray:
     A file with an actuation column or header constant must match the kind of
     the parameter set. A file without one is taken at the set's nominal
     actuation (constant), which is how sets fitted with constant levels are
-    meant to be used.
+    meant to be used; an :class:`mfdopt.errors.InputWarning` says so.
     """
     if test.actuation is not None:
         if params.actuation_kind not in ("none", test.actuation_kind):
@@ -26,6 +26,17 @@ def actuation_for_test(test: LabTest, params: ParameterSet) -> np.ndarray:
                 f"{params.name!r} is driven by {params.actuation_kind}; use a matching set"
             )
         return np.asarray(test.actuation, float)
+    if params.actuation_kind != "none":
+        import warnings
+
+        from mfdopt.errors import InputWarning
+
+        unit = "Pa" if params.actuation_kind == "pressure" else "N"
+        warnings.warn(
+            f"{test.path or 'test'}: no {params.actuation_kind} column or header; simulated at "
+            f"the nominal {params.actuation_nominal:.6g} {unit} of {params.name} (add e.g. "
+            f"'# pressure_psi: 1500' to the file)",
+            InputWarning, stacklevel=2)
     return np.full(test.n, float(params.actuation_nominal))
 
 

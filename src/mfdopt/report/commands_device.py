@@ -57,6 +57,31 @@ def _parse_harmonic(text: str) -> tuple[float, float, float]:
     return parts[0], parts[1], parts[2] if len(parts) == 3 else 10.0
 
 
+def _actuation_arg(text: str | None, params) -> float:
+    """``--actuation`` in SI: units parsed, a bare number or the default said on stderr."""
+    import warnings
+
+    from mfdopt.errors import InputWarning
+    from mfdopt.units import parse_actuation
+
+    si_unit = {"pressure": "Pa", "tension": "N"}.get(params.actuation_kind, "")
+    if text is None:
+        if params.actuation_kind != "none":
+            warnings.warn(f"no --actuation given: the {params.actuation_kind} is the nominal "
+                          f"{params.actuation_nominal:.6g} {si_unit} of {params.name}",
+                          InputWarning, stacklevel=2)
+        return float(params.actuation_nominal)
+    if params.actuation_kind == "none":
+        raise InputError(f"--actuation {text}: parameter set {params.name!r} has no actuation "
+                         "input; drop --actuation")
+    value, had_unit = parse_actuation(text, params.actuation_kind)
+    if not had_unit:
+        warnings.warn(f"--actuation {text} has no unit: taken as {value:g} {si_unit}; write "
+                      f"e.g. 1500psi or 10.3MPa" + ("" if si_unit == "Pa" else " or 800N"),
+                      InputWarning, stacklevel=2)
+    return value
+
+
 def cmd_simulate_test(args: argparse.Namespace) -> int:
     """Simulate one displacement-controlled test, from a CSV or a generated sine."""
     from mfdopt.identification.labdata import read_lab_csv
@@ -80,7 +105,7 @@ def cmd_simulate_test(args: argparse.Namespace) -> int:
         label = f"{Path(args.csv).name} with {params.name}"
     else:
         amp, freq, cycles = _parse_harmonic(args.harmonic)
-        actuation = params.actuation_nominal if args.actuation is None else args.actuation
+        actuation = _actuation_arg(args.actuation, params)
         if actuation < 0 or (params.actuation_max > 0 and actuation > params.actuation_max):
             raise InputError(
                 f"--actuation {actuation:g}: must be within [0, {params.actuation_max:g}] "
@@ -131,7 +156,9 @@ def add_parsers(sub, data_sub) -> None:
     st.add_argument("csv", nargs="?", help="lab-test CSV (its displacement drives the model)")
     st.add_argument("--params", required=True, help="parameter set name or JSON file")
     st.add_argument("--harmonic", help="generated input instead of a CSV: AMP_M,FREQ_HZ[,CYCLES]")
-    st.add_argument("--actuation", type=float, help="actuation for --harmonic [Pa or N]")
+    st.add_argument("--actuation", metavar="VALUE[UNIT]",
+                    help="actuation for --harmonic: 1500psi, 10.3MPa, 1500 kPa, 800N (tension "
+                         "devices); a bare number is Pa or N")
     st.add_argument("--rate", type=float, default=100.0, help="sampling rate for --harmonic [Hz]")
     st.add_argument("--out", required=True, help="output CSV")
     st.add_argument("--plot", help="hysteresis PNG")

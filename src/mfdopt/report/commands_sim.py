@@ -41,6 +41,7 @@ from mfdopt.fileio import atomic_write
 from mfdopt.simulate.scenarios import (
     PASSIVE_CASES,
     SITES,
+    HazardSettings,
     Site,
     earthquake_record,
     hazard_excitation,
@@ -84,6 +85,102 @@ def _run(structure, excitation, controller, duration, label, progress):
     return replace(r, controller=label)
 
 
+#: a device's peak |force| may exceed its capacity by this fraction before a warning: the
+#: capacity is the mean of the forward and backward friction levels, and the 3-stage
+#: model's forward level alone lies about 6.5% above that mean for the shipped sets
+#: (13% direction asymmetry); 15% leaves room for it and for the stiffening transitions
+CAPACITY_MARGIN = 0.15
+
+
+def over_capacity(result, margin: float = CAPACITY_MARGIN) -> list[dict]:
+    """Model devices whose peak |force| exceeds their capacity by more than ``margin``.
+
+    The capacity of a device is its steady friction level at maximum actuation,
+    from the model's own actuation law
+    (:func:`mfdopt.simulate.structure.device_friction_levels`).
+
+    Parameters
+    ----------
+    result : SimulationResult
+    margin : float [-]
+        Allowed excess over the capacity (0.15: 15%).
+
+    Returns
+    -------
+    list of dict
+        ``{"block", "story", "params", "peak_N", "capacity_N"}``, worst excess first.
+    """
+    from mfdopt.simulate.structure import device_friction_levels
+
+    st = result.structure
+    if not st.m or st.layout is None:
+        return []
+    peaks = np.max(np.abs(np.asarray(result.device_force, float)), axis=0)
+    out = []
+    for j in np.asarray(st.nonlinear, int):
+        ps = st.params[j]
+        if ps is None:
+            continue
+        cap = device_friction_levels(ps, float(ps.actuation_max))
+        if cap > 0 and peaks[j] > (1.0 + margin) * cap:
+            out.append({"block": int(j) + 1, "story": int(st.layout.placements[j].story),
+                        "params": ps.name, "peak_N": float(peaks[j]), "capacity_N": cap})
+    return sorted(out, key=lambda d: -d["peak_N"] / d["capacity_N"])
+
+
+def warn_over_capacity(result, margin: float = CAPACITY_MARGIN) -> list[dict]:
+    """One warning line naming the devices of :func:`over_capacity` (the worst three)."""
+    import warnings
+
+    from mfdopt.errors import InputWarning
+
+    over = over_capacity(result, margin)
+    if over:
+        shown = "; ".join(
+            f"story {d['story']} device {d['block']} ({d['params']}): peak "
+            f"{d['peak_N'] / 1e3:.4g} kN vs capacity {d['capacity_N'] / 1e3:.4g} kN"
+            for d in over[:3])
+        more = f"; and {len(over) - 3} more" if len(over) > 3 else ""
+        warnings.warn(
+            f"{result.controller}: {len(over)} device(s) exceed their capacity (friction level "
+            f"at maximum actuation) by more than {100 * margin:g}%: {shown}{more}; the "
+            "devices are undersized for this hazard", InputWarning, stacklevel=2)
+    return over
+
+
+def hazard_settings(args: argparse.Namespace) -> HazardSettings:
+    """:class:`HazardSettings` of the ``--wind-speed ... --site-class`` options."""
+    return HazardSettings(
+        wind_speed=getattr(args, "wind_speed", None), exposure=getattr(args, "exposure", None),
+        charge_kg=getattr(args, "charge_kg", None), standoff_m=getattr(args, "standoff_m", None),
+        Ss=getattr(args, "Ss", None), S1=getattr(args, "S1", None),
+        site_class=getattr(args, "site_class", None))
+
+
+def report_scaling(info: dict) -> None:
+    """Say on stderr by how much ``--scale design`` scaled the record, and to what."""
+    if info.get("scale") == "design":
+        print(f"mfdopt: {info['record_name']} scaled by {info['scale_factor']:.4g} to the ASCE 7 "
+              f"design spectrum (Ss {info['Ss_g']:g} g, S1 {info['S1_g']:g} g, site class "
+              f"{info['site_class']}) over 0.2-1.5 T1 (T1 {info['T1_s']:.4g} s)",
+              file=sys.stderr, flush=True)
+
+
+def add_hazard_options(p: argparse.ArgumentParser) -> None:
+    """``--wind-speed``, ``--exposure``, ``--charge-kg``, ``--standoff-m``, ``--Ss``, ..."""
+    g = p.add_argument_group("hazard settings (default: the building's site and presets)")
+    g.add_argument("--wind-speed", type=float, metavar="M_S",
+                   help="wind: mean speed at the preset's reference height [m/s]")
+    g.add_argument("--exposure", choices=("B", "C", "D"), type=str.upper,
+                   help="wind: ASCE 7-16 exposure (profile exponent and turbulence intensity)")
+    g.add_argument("--charge-kg", type=float, metavar="KG", help="blast: charge, TNT [kg]")
+    g.add_argument("--standoff-m", type=float, metavar="M", help="blast: standoff [m]")
+    g.add_argument("--Ss", type=float, metavar="G", help="--scale design: mapped Ss [g]")
+    g.add_argument("--S1", type=float, metavar="G", help="--scale design: mapped S1 [g]")
+    g.add_argument("--site-class", metavar="CLASS",
+                   help="--scale design: ASCE 7 site class (A, B, C, D, E, ...)")
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
     """``mfdopt simulate``: one hazard, one control case; indices, parquet, plots."""
     from mfdopt.control.passive import passive_case
@@ -101,9 +198,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             "--control uncontrolled"
         )
     scenario = hazard_scenario(
-        args.hazard, building, duration=args.duration, seed=args.seed, scale=args.scale
+        args.hazard, building, duration=args.duration, seed=args.seed, scale=args.scale,
+        settings=hazard_settings(args),
     )
     exc, duration, info = scenario.excitation, scenario.duration, scenario.info
+    report_scaling(info)
     out = Path(args.out)
     if out.suffix != ".parquet":
         raise InputError(f"--out {out}: give a .parquet file name")
@@ -121,6 +220,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     else:
         c_st, ctrl = passive_case(args.control, structure)
         res = _run(c_st, exc, ctrl, duration, args.control, progress)
+    over = warn_over_capacity(res)
     ind = performance_indices(res, unc)
     pk = ind.controlled
     meta = {
@@ -155,6 +255,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             "indices": ind.as_dict(),
             "peak_drift_ratio": pk.peak_drift_ratio,
             "peak_accel_m_s2": pk.peak_accel,
+            "hazard": {k: v for k, v in info.items()},
+            "over_capacity": over,
             "wall_s": wall,
         }))
     return 0
@@ -186,11 +288,16 @@ def cmd_hazard_show(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.suffix.lower() != ".png":
         raise InputError(f"--out {out}: give a .png file name")
+    try:  # like every other command: create the output folder
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"--out {out}: cannot create the folder {out.parent} "
+                         f"({exc.strerror}); check the path") from None
     name = args.building or ("tall" if args.hazard in ("wind", "blast") else None)
     building = load_building(name)[0] if name else None
     if args.hazard in ("wind", "blast"):
         load = hazard_scenario(args.hazard, building, duration=args.duration,
-                               seed=args.seed).load
+                               seed=args.seed, settings=hazard_settings(args)).load
         if args.hazard == "wind":
             hazard_plots.plot_wind(load, out)
         else:
@@ -228,6 +335,7 @@ def add_parsers(subparsers) -> None:
     sim.add_argument("--json", action="store_true", help="print the indices as one JSON line")
     sim.add_argument("--plot", default=None, metavar="DIR", help="write PNG figures to DIR")
     sim.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    add_hazard_options(sim)
     sim.set_defaults(func=cmd_simulate)
 
     bld = subparsers.add_parser("building", help="shear buildings")
@@ -246,4 +354,5 @@ def add_parsers(subparsers) -> None:
     hshow.add_argument("--out", required=True, help="PNG file")
     hshow.add_argument("--duration", type=float, default=None, help="length of the series [s]")
     hshow.add_argument("--seed", type=int, default=0, help="seed of the wind phases")
+    add_hazard_options(hshow)
     hshow.set_defaults(func=cmd_hazard_show)

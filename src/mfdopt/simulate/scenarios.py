@@ -27,6 +27,17 @@ Hazard specs
     ``"design"`` scales it to the ASCE 7 design spectrum of the building's
     site over 0.2-1.5 T1 (:func:`mfdopt.hazards.spectra.scale_to_spectrum`).
 
+Hazard settings
+---------------
+:class:`HazardSettings` (keyword ``settings`` of :func:`hazard_scenario`,
+the CLI's ``--wind-speed``, ``--exposure``, ``--charge-kg``, ``--standoff-m``,
+``--Ss``, ``--S1``, ``--site-class``) overrides the site's values: the mean
+wind speed at the wind preset's reference height, the ASCE 7-16 exposure
+(power-law exponent ``1/alpha_bar`` and turbulence intensity ``c`` of Table
+26.11-1; the mean speed at the reference height is kept), the blast charge
+[kg TNT] and standoff [m], and the mapped accelerations and site class of the
+design spectrum. Each value used is in ``info``.
+
 Site data [OURS]
 ----------------
 Building files carry no site data yet, so the sites are kept here, per
@@ -82,6 +93,7 @@ __all__ = [
     "PASSIVE_CASES",
     "SITES",
     "HazardScenario",
+    "HazardSettings",
     "PassiveCase",
     "Site",
     "earthquake_record",
@@ -193,6 +205,91 @@ class HazardScenario:
     load: Any
 
 
+@dataclass(frozen=True)
+class HazardSettings:
+    """User settings of a hazard; None keeps the site's or the preset's value.
+
+    Attributes
+    ----------
+    wind_speed : float or None [m/s]
+        Mean wind speed at the wind preset's reference height.
+    exposure : {"B", "C", "D"} or None
+        ASCE 7-16 exposure: profile exponent and turbulence intensity of
+        Table 26.11-1.
+    charge_kg : float or None [kg]
+        Blast charge, TNT equivalent.
+    standoff_m : float or None [m]
+        Blast standoff distance from the facade.
+    Ss, S1 : float or None [g]
+        ASCE 7 mapped spectral accelerations of the design spectrum.
+    site_class : str or None
+        ASCE 7 site class of the design spectrum.
+    """
+
+    wind_speed: float | None = None
+    exposure: str | None = None
+    charge_kg: float | None = None
+    standoff_m: float | None = None
+    Ss: float | None = None
+    S1: float | None = None
+    site_class: str | None = None
+
+    def __post_init__(self) -> None:
+        for name, flag in (("wind_speed", "--wind-speed"), ("charge_kg", "--charge-kg"),
+                           ("standoff_m", "--standoff-m"), ("Ss", "--Ss"), ("S1", "--S1")):
+            v = getattr(self, name)
+            if v is not None and not (np.isfinite(v) and v > 0):
+                raise InputError(f"{flag} {v!r}: give a positive number")
+        from mfdopt.hazards.wind import _ASCE7_EXPOSURE
+
+        if self.exposure is not None and self.exposure.upper() not in _ASCE7_EXPOSURE:
+            raise InputError(f"--exposure {self.exposure!r}: use one of "
+                             f"{', '.join(_ASCE7_EXPOSURE)} (ASCE 7-16)")
+        from mfdopt.hazards.spectra import SITE_CLASSES
+
+        if self.site_class is not None and self.site_class.strip().upper() not in SITE_CLASSES:
+            raise InputError(f"--site-class {self.site_class!r}: use one of "
+                             f"{', '.join(SITE_CLASSES)} (ASCE 7-16)")
+
+    def unused(self, spec: str, scale: str | None) -> list[str]:
+        """Flags of the settings that do nothing for hazard ``spec``."""
+        groups = {"wind": ("wind_speed", "exposure"), "blast": ("charge_kg", "standoff_m"),
+                  "design": ("Ss", "S1", "site_class")}
+        used = {"wind": "wind", "blast": "blast"}.get(spec)
+        if spec.startswith("eq:") and scale == "design":
+            used = "design"
+        return ["--" + n.replace("_m", "-m").replace("_kg", "-kg").replace("_", "-")
+                for g, names in groups.items() if g != used
+                for n in names if getattr(self, n) is not None]
+
+    def site(self, site: Site) -> Site:
+        """``site`` with the seismic values of these settings."""
+        changes = {k: getattr(self, k) for k in ("Ss", "S1", "site_class")
+                   if getattr(self, k) is not None}
+        return replace(site, **changes)
+
+
+def _warn_if_cut(rec, T: float, name: str) -> None:
+    """Warn when a run ends before the record's peak ground acceleration."""
+    import warnings
+
+    from mfdopt.errors import InputWarning
+    from mfdopt.units import G0
+
+    t = rec.time - rec.time[0]
+    k = int(np.argmax(np.abs(rec.accel)))
+    if t[k] > T + 0.5 * rec.dt:
+        kept = float(np.max(np.abs(rec.accel[t <= T + 0.5 * rec.dt]), initial=0.0))
+        peak = float(abs(rec.accel[k]))
+        warnings.warn(
+            f"{name}: --duration {T:g} s cuts the record ({t[-1]:.4g} s long) before its "
+            f"peak ground acceleration {peak:.3g} m/s^2 ({peak / G0:.3g} g) at {t[k]:.4g} s; "
+            f"the run sees at most {kept:.3g} m/s^2 ({kept / G0:.3g} g)",
+            InputWarning,
+            stacklevel=3,
+        )
+
+
 def _excitation(time: np.ndarray, **kw) -> Excitation:
     from mfdopt.simulate.loads import Excitation
 
@@ -200,7 +297,8 @@ def _excitation(time: np.ndarray, **kw) -> Excitation:
 
 
 def hazard_scenario(spec: str, building: ShearBuilding, *, duration: float | None = None,
-                    seed: int = 0, scale: str | None = None) -> HazardScenario:
+                    seed: int = 0, scale: str | None = None,
+                    settings: HazardSettings | None = None) -> HazardScenario:
     """Excitation of a hazard spec for a building (see the module docstring).
 
     Parameters
@@ -214,6 +312,9 @@ def hazard_scenario(spec: str, building: ShearBuilding, *, duration: float | Non
         Seed of the wind phases.
     scale : {None, "design"}
         Scale a record to the site's design spectrum.
+    settings : HazardSettings, optional
+        Wind speed and exposure, blast charge and standoff, design-spectrum
+        site values; default: the site's and the presets'.
 
     Returns
     -------
@@ -232,7 +333,19 @@ def hazard_scenario(spec: str, building: ShearBuilding, *, duration: float | Non
     from mfdopt.hazards.ground_motion import warn_if_shorter
     from mfdopt.models.building import modal_analysis
 
-    site = site_of(building)
+    settings = HazardSettings() if settings is None else settings
+    site = settings.site(site_of(building))
+    unused = settings.unused(spec, scale)
+    if unused:
+        import warnings
+
+        from mfdopt.errors import InputWarning
+
+        what = "--scale design" if any(u in ("--Ss", "--S1", "--site-class") for u in unused) \
+            else "another hazard"
+        warnings.warn(f"{', '.join(unused)} do nothing for --hazard {spec}"
+                      f"{' without --scale design' if what == '--scale design' else ''}; "
+                      "ignored", InputWarning, stacklevel=2)
     z = building.floor_elevations
     T1 = float(modal_analysis(building).periods[0])
     if duration is not None and not (np.isfinite(duration) and duration > 0):
@@ -244,24 +357,43 @@ def hazard_scenario(spec: str, building: ShearBuilding, *, duration: float | Non
         params = presets.get(site.wind, lambda **kw: WindParams(**kw))()
         if duration is not None:
             params = replace(params, duration=float(duration))
+        if settings.exposure is not None:
+            from mfdopt.hazards.wind import _ASCE7_EXPOSURE
+
+            inv_alpha, _, c = _ASCE7_EXPOSURE[settings.exposure.upper()]
+            params = replace(params, profile="power", alpha=1.0 / inv_alpha,
+                             turbulence_intensity=c, friction_velocity=None)
+        if settings.wind_speed is not None:
+            params = replace(params, mean_speed=float(settings.wind_speed))
         width = facade_width(building, site)
         load = wind_floor_forces(z, tributary_areas(z, width), params, seed=seed)
         exc = _excitation(load.time, floor_forces=load.force, name=f"wind {params.name}",
                           static_floor_forces=load.force.mean(axis=0))
         info = {"hazard": "wind", "preset": params.name, "seed": seed, "facade_width_m": width,
-                "dt_s": params.dt}
+                "dt_s": params.dt, "mean_speed_m_s": params.mean_speed,
+                "reference_height_m": params.reference_height, "alpha": params.alpha,
+                "exposure": settings.exposure.upper() if settings.exposure else None}
         return HazardScenario(exc, float(load.time[-1]), info, load)
     if spec == "blast":
         width = facade_width(building, site)
         T = float(duration) if duration is not None else max(1.0, 5.0 * T1)
         params = oklahoma_city(facade_width=width)
+        if settings.charge_kg is not None or settings.standoff_m is not None:
+            params = replace(
+                params, name="custom", source="--charge-kg/--standoff-m",
+                charge_mass=params.charge_mass if settings.charge_kg is None
+                else float(settings.charge_kg),
+                standoff=params.standoff if settings.standoff_m is None
+                else float(settings.standoff_m))
         load = blast_floor_forces(z, None, params, duration=min(T, 1.0))
         exc = _excitation(load.time - load.time[0], floor_forces=load.force,
                           name=f"blast {params.name}")
-        info = {"hazard": "blast", "preset": params.name, "facade_width_m": width}
+        info = {"hazard": "blast", "preset": params.name, "facade_width_m": width,
+                "charge_kg": params.charge_mass, "standoff_m": params.standoff}
         return HazardScenario(exc, T, info, load)
     if spec.startswith("eq:"):
         rec = earthquake_record(spec[3:])
+        base_name = rec.name
         factor = 1.0
         if scale == "design":
             factor, _ = scale_to_spectrum(rec, site.spectrum, T1)
@@ -269,16 +401,20 @@ def hazard_scenario(spec: str, building: ShearBuilding, *, duration: float | Non
         exc = _excitation(rec.time - rec.time[0], ground_accel=rec.accel, name=rec.name)
         T = float(duration) if duration is not None else float(rec.time[-1] - rec.time[0])
         warn_if_shorter(rec, T)
+        _warn_if_cut(rec, T, base_name)
         info = {"hazard": "earthquake", "record": rec.name, "scale_factor": factor,
+                "record_name": base_name, "scale": scale, "T1_s": T1,
                 "Ss_g": site.Ss, "S1_g": site.S1, "site_class": site.site_class}
         return HazardScenario(exc, T, info, rec)
     raise InputError(f"unknown hazard {spec!r}; use wind, blast or eq:NAME_OR_PATH")
 
 
 def hazard_excitation(spec: str, building: ShearBuilding, *, duration: float | None = None,
-                      seed: int = 0, scale: str | None = None):
+                      seed: int = 0, scale: str | None = None,
+                      settings: HazardSettings | None = None):
     """:func:`hazard_scenario` as a tuple ``(excitation, duration [s], info, load)``."""
-    s = hazard_scenario(spec, building, duration=duration, seed=seed, scale=scale)
+    s = hazard_scenario(spec, building, duration=duration, seed=seed, scale=scale,
+                        settings=settings)
     return s.excitation, s.duration, s.info, s.load
 
 
