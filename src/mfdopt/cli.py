@@ -20,7 +20,6 @@ from collections.abc import Sequence
 
 from mfdopt import jsonout
 
-
 #: top-level help text (plain text: argparse prints it as is)
 DESCRIPTION = (
     "mfdopt: semi-active structural control with the Modified Friction Device (MFD). "

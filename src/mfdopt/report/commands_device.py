@@ -89,7 +89,7 @@ def cmd_simulate_test(args: argparse.Namespace) -> int:
     from mfdopt.identification.synthetic import harmonic_motion
     from mfdopt.identification.testsim import simulate_lab_test
     from mfdopt.models.parameters import load_parameter_set
-    from mfdopt.report.device_plots import LoopData, plot_hysteresis
+    from mfdopt.report.device_plots import LoopData, actuation_text, plot_hysteresis
     from mfdopt.simulate.device import DeviceSimulator, drive_from_function
 
     params = load_parameter_set(args.params)
@@ -103,6 +103,7 @@ def cmd_simulate_test(args: argparse.Namespace) -> int:
         resp = simulate_lab_test(params, test, sim)
         measured = np.asarray(test.force)
         label = f"{Path(args.csv).name} with {params.name}"
+        act_text = actuation_text(test)
     else:
         amp, freq, cycles = _parse_harmonic(args.harmonic)
         actuation = _actuation_arg(args.actuation, params)
@@ -115,6 +116,8 @@ def cmd_simulate_test(args: argparse.Namespace) -> int:
         t = np.arange(0.0, t_end + 0.5 / args.rate, 1.0 / args.rate)
         resp = sim.simulate(params, drive_from_function(t, x, v, actuation))
         label = f"harmonic {amp * 1e3:g} mm at {freq:g} Hz with {params.name}"
+        act_text = {"pressure": f"{actuation / 1e6:.4g} MPa",
+                    "tension": f"{actuation:.4g} N"}.get(params.actuation_kind)
     wall = time.perf_counter() - t0
     cols = {
         "time_s": resp.time,
@@ -132,8 +135,10 @@ def cmd_simulate_test(args: argparse.Namespace) -> int:
         summary.update(fit_metrics(measured, resp.force).to_dict())
     jsonout.require_finite(summary, args.csv or "simulate-test")
     if args.plot:
+        if measured is not None:
+            label += f": RMSE {summary['rmse_N']:.4g} N"
         plot_hysteresis([LoopData(label, resp.time, resp.displacement, resp.velocity,
-                                  resp.force, measured)], args.plot)
+                                  resp.force, measured, act_text)], args.plot)
     if args.json:
         print(jsonout.dumps(summary))
     else:

@@ -13,7 +13,9 @@ from mfdopt.errors import InputError
 
 
 def _progress(msg: str) -> None:
-    print(msg, file=sys.stderr, flush=True)
+    from mfdopt.progress import stage
+
+    stage("fit", msg)
 
 
 def parse_fix(items: list[str] | None) -> dict[str, float]:
@@ -30,24 +32,30 @@ def parse_fix(items: list[str] | None) -> dict[str, float]:
     return out
 
 
-def _predict_rows(params, files, plot_dir=None, align_lag=None):
+def _predict_rows(params, files, plot_dir=None, align_lag=None, progress=False):
     from mfdopt.identification.align import simulate_aligned
     from mfdopt.identification.labdata import read_lab_csv
     from mfdopt.identification.metrics import fit_metrics
-    from mfdopt.report.device_plots import LoopData, plot_hysteresis
+    from mfdopt.progress import Progress
+    from mfdopt.report.device_plots import LoopData, actuation_text, plot_hysteresis
     from mfdopt.simulate.device import DeviceSimulator
 
     sim = DeviceSimulator(params.model)
     rows, loops = [], []
-    for f in files:
+    bar = Progress("predict", f"{params.name} on {len(files)} tests", len(files), unit="tests",
+                   enabled=progress and len(files) > 1)
+    for i, f in enumerate(files, 1):
         test, resp, extra = simulate_aligned(params, read_lab_csv(f), sim, align_lag)
+        bar.update(i)
         m = fit_metrics(test.force, resp.force)
         rows.append({"file": str(f), "rmse_N": m.rmse_N, "nrmse": m.nrmse, "mae_N": m.mae_N,
                      "trac": m.trac, **extra})
         jsonout.require_finite(rows[-1], str(f))
         if plot_dir:
-            loops.append(LoopData(Path(f).name, test.time, test.displacement, resp.velocity,
-                                  resp.force, np.asarray(test.force)))
+            loops.append(LoopData(f"{Path(f).name}: RMSE {m.rmse_N:.4g} N", test.time,
+                                  test.displacement, resp.velocity, resp.force,
+                                  np.asarray(test.force), actuation_text(test)))
+    bar.close()
     if plot_dir:
         for i in range(0, len(loops), 6):
             plot_hysteresis(loops[i:i + 6], Path(plot_dir) / f"predict_{i // 6 + 1}.png",
@@ -60,7 +68,8 @@ def cmd_predict(args: argparse.Namespace) -> int:
     from mfdopt.models.parameters import load_parameter_set
 
     params = load_parameter_set(args.params)
-    rows = _predict_rows(params, args.files, args.plot, args.align_lag)
+    rows = _predict_rows(params, args.files, args.plot, args.align_lag,
+                         progress=not args.quiet)
     if args.json:
         print(jsonout.dumps({"tests": rows}))
     else:
@@ -171,4 +180,5 @@ def add_parsers(sub) -> None:
                    help="first estimate and remove a time lag of the displacement channel "
                         "behind the force, searched within +/-MAX_S s (default 0.1); the "
                         "parameters are not changed (reports lag_s and rmse_unaligned_N)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=cmd_predict)

@@ -71,17 +71,19 @@ def _write_parquet(path: Path, columns: dict[str, np.ndarray], meta: dict) -> No
 
 
 def _run(structure, excitation, controller, duration, label, progress):
+    from mfdopt.progress import Progress, stage
     from mfdopt.simulate.engine import Engine, EngineOptions
 
     eng = Engine(structure, EngineOptions())
     h, _ = eng.step_sizes()
     steps = int(math.ceil(duration / h))
-    show = progress and steps > 20000
     if progress:
-        print(f"mfdopt simulate: {label}: {steps} steps of {h * 1e3:.3g} ms", file=sys.stderr,
-              flush=True)
-    opts = EngineOptions(progress=show, raise_on_failure=True)  # exit 2 on divergence
-    r = Engine(structure, opts).run(excitation, controller, duration=duration)
+        stage("simulate", f"{label}: {steps} steps of {h * 1e3:.3g} ms")
+    bar = Progress("simulate", label, steps, enabled=progress)
+    # the engine's own bar writes carriage returns (one giant line in a log): off
+    opts = EngineOptions(progress=False, raise_on_failure=True)  # exit 2 on divergence
+    with bar:
+        r = Engine(structure, opts).run(excitation, controller, duration=duration)
     return replace(r, controller=label)
 
 
@@ -236,7 +238,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.plot:
         from mfdopt.report.simulation_plots import write_all
 
-        write_all(res, args.plot, reference=unc if res is not unc else None)
+        write_all(res, args.plot, reference=unc if res is not unc else None, info=info)
     wall = time.perf_counter() - t0
     if not args.json:
         print(f"building {building.name}, hazard {args.hazard}, control {args.control}: "

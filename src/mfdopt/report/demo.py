@@ -30,12 +30,18 @@ def _say(msg: str) -> None:
     print(msg, flush=True)
 
 
+def _fit_progress(msg: str) -> None:
+    from mfdopt.progress import stage
+
+    stage("demo", f"fit: {msg}")
+
+
 def _run_set(files, params, sim, label, out_png, max_rows=6):
     """Simulate each file with ``params``; return per-test metrics and write a figure."""
     from mfdopt.identification.labdata import read_lab_csv
     from mfdopt.identification.metrics import fit_metrics
     from mfdopt.identification.testsim import simulate_lab_test
-    from mfdopt.report.device_plots import LoopData, plot_hysteresis
+    from mfdopt.report.device_plots import LoopData, actuation_text, plot_hysteresis
 
     rows, loops = [], []
     for i, f in enumerate(files, 1):
@@ -47,8 +53,9 @@ def _run_set(files, params, sim, label, out_png, max_rows=6):
         _say(f"  [{i}/{len(files)}] {Path(f).name}: RMSE {m.rmse_N:8.1f} N  "
              f"NRMSE {m.nrmse:.4f}  TRAC {m.trac:.4f}")
         if len(loops) < max_rows:
-            loops.append(LoopData(Path(f).stem, test.time, test.displacement, resp.velocity,
-                                  resp.force, np.asarray(test.force)))
+            loops.append(LoopData(f"{Path(f).stem}: RMSE {m.rmse_N:.4g} N", test.time,
+                                  test.displacement, resp.velocity, resp.force,
+                                  np.asarray(test.force), actuation_text(test)))
     plot_hysteresis(loops, out_png, title=label)
     return rows
 
@@ -69,8 +76,13 @@ def cmd_demo(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     data = data_dir()
-    synth = sorted((data / "synthetic_mfd").glob("synthetic_*.csv"))
-    brfd = sorted((data / "friction_tests" / "brfd_dataset2").glob("harmonic_test*.csv"))
+    from mfdopt.report.device_plots import natural_key
+
+    # numbers compared as numbers: 500psi before 1200psi
+    synth = sorted((data / "synthetic_mfd").glob("synthetic_*.csv"),
+                   key=lambda p: natural_key(p.name))
+    brfd = sorted((data / "friction_tests" / "brfd_dataset2").glob("harmonic_test*.csv"),
+                  key=lambda p: natural_key(p.name))
     if not synth:
         raise InputError(
             f"{data / 'synthetic_mfd'}: no synthetic files; run "
@@ -105,7 +117,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     train = [f for f in harmonic if "0.5Hz" in f.name]
     _say(f"3/5 fitting the 3-stage model jointly to {len(train)} synthetic harmonic tests")
     res = fit([read_lab_csv(f) for f in train], "mfd3",
-              options=FitOptions(n_starts=1 if args.quick else 2), progress=_say)
+              options=FitOptions(n_starts=1 if args.quick else 2), progress=_fit_progress)
     save_parameter_set(res.parameters, out / "fitted_synthetic.json")
     result["fit"] = {
         "status": res.status, "wall_s": res.wall_s, "warnings": res.warnings,

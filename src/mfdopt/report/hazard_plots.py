@@ -147,7 +147,8 @@ def plot_blast(
     if window is None:
         end = float(np.max(load.arrival[idx] + load.duration[idx])) * 1.2
         window = (0.0, min(end, float(t[-1])))
-    sel = (t >= window[0]) & (t <= window[1])
+    # log time axis: the shock rises in microseconds and decays over milliseconds
+    sel = (t >= window[0]) & (t <= window[1]) & (t > 0)
     fig = Figure(figsize=(11, 4.5), layout="constrained")
     ax_t, ax_p, ax_a = fig.subplots(1, 3)
     for i in idx:
@@ -157,16 +158,22 @@ def plot_blast(
             lw=1.0,
             label=f"floor {i + 1} (R = {load.distance[i]:.1f} m)",
         )
-    ax_t.set_xlabel("time after detonation [ms]")
+    ax_t.set_xscale("log")
+    ax_t.set_xlabel("time after detonation [ms] (log)")
     ax_t.set_ylabel("facade overpressure [kPa]")
     ax_t.set_title("(a) pressure at the facade")
     ax_t.legend(fontsize=8)
-    ax_p.semilogx(load.peak_pressure / 1e3, load.heights, "o-", ms=3, label="peak [kPa]")
-    ax_p.semilogx(load.impulse / 1e3, load.heights, "s--", ms=3, label="impulse [kPa s]")
-    ax_p.set_xlabel("peak overpressure [kPa] / impulse [kPa s]")
+    # peak pressure on the bottom axis, impulse on its own (top) axis: different units
+    (l_p,) = ax_p.semilogx(load.peak_pressure / 1e3, load.heights, "o-", ms=3, color="C0",
+                           label="peak overpressure [kPa]")
+    ax_i = ax_p.twiny()
+    (l_i,) = ax_i.semilogx(load.impulse, load.heights, "s--", ms=3, color="C1",
+                           label="impulse [Pa s]")
+    ax_p.set_xlabel("peak overpressure [kPa]", color="C0")
+    ax_i.set_xlabel("impulse [Pa s]", color="C1")
     ax_p.set_ylabel("height above ground [m]")
     ax_p.set_title("(b) peak and impulse by height")
-    ax_p.legend(fontsize=8)
+    ax_p.legend(handles=[l_p, l_i], fontsize=8)
     ax_a.plot(load.arrival * 1e3, load.heights, "o-", ms=3, label="arrival")
     ax_a.plot(
         (load.arrival + load.duration) * 1e3, load.heights, "s--", ms=3, label="end of +phase"

@@ -17,7 +17,8 @@ from mfdopt.errors import InputError
 from mfdopt.report.figures import save_png
 from mfdopt.units import G0
 
-__all__ = ["plot_hysteresis", "plot_peak_profiles", "plot_time_histories", "write_all"]
+__all__ = ["plot_hysteresis", "plot_peak_profiles", "plot_time_histories", "run_subtitle",
+           "write_all"]
 
 _DPI = 130
 
@@ -26,7 +27,38 @@ def _save(fig: Figure, path: str | os.PathLike) -> Path:
     return save_png(fig, path, dpi=_DPI, make_dirs=False)
 
 
-def plot_time_histories(result, path, reference=None, *, title: str | None = None) -> Path:
+def _title(text: str, subtitle: str | None) -> str:
+    return f"{text}\n{subtitle}" if subtitle else text
+
+
+def run_subtitle(info: dict) -> str:
+    """``"hazard eq:kobe1995_jma_ns, scaled x0.547 to the design spectrum"`` from run metadata.
+
+    Parameters
+    ----------
+    info : dict
+        :attr:`mfdopt.simulate.scenarios.HazardScenario.info`.
+    """
+    h = info.get("hazard", "")
+    if h == "earthquake":
+        name = info.get("record_name") or info.get("record", "")
+        if info.get("scale") == "design":
+            return (f"earthquake {name}, scaled x{info['scale_factor']:.4g} to the ASCE 7 design "
+                    f"spectrum (Ss {info['Ss_g']:g} g, S1 {info['S1_g']:g} g, site class "
+                    f"{info['site_class']})")
+        return f"earthquake {name}, unscaled"
+    if h == "wind":
+        exp = f", exposure {info['exposure']}" if info.get("exposure") else ""
+        return (f"wind {info.get('preset', '')}: mean {info.get('mean_speed_m_s', 0):.3g} m/s "
+                f"at {info.get('reference_height_m', 0):.3g} m{exp}, seed {info.get('seed')}")
+    if h == "blast":
+        return (f"blast {info.get('preset', '')}: {info.get('charge_kg', 0):.4g} kg TNT at "
+                f"{info.get('standoff_m', 0):.3g} m")
+    return str(h)
+
+
+def plot_time_histories(result, path, reference=None, *, title: str | None = None,
+                        subtitle: str | None = None) -> Path:
     """Roof displacement, largest story drift ratio, roof acceleration, device forces.
 
     Parameters
@@ -69,11 +101,13 @@ def plot_time_histories(result, path, reference=None, *, title: str | None = Non
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8, loc="upper right")
     axes[-1].set_xlabel("time [s]")
-    fig.suptitle(title or f"{st.building.name}: time histories ({result.controller})")
+    fig.suptitle(_title(title or f"{st.building.name}: time histories ({result.controller})",
+                        subtitle))
     return _save(fig, path)
 
 
-def plot_peak_profiles(result, path, reference=None, *, title: str | None = None) -> Path:
+def plot_peak_profiles(result, path, reference=None, *, title: str | None = None,
+                       subtitle: str | None = None) -> Path:
     """Peak story drift ratio and peak absolute acceleration over the height.
 
     Parameters
@@ -104,11 +138,13 @@ def plot_peak_profiles(result, path, reference=None, *, title: str | None = None
     for ax in (ax_d, ax_a):
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
-    fig.suptitle(title or f"{st.building.name}: peak responses over the height")
+    fig.suptitle(_title(title or f"{st.building.name}: peak responses over the height",
+                        subtitle))
     return _save(fig, path)
 
 
-def plot_hysteresis(result, path, *, devices=None, title: str | None = None) -> Path:
+def plot_hysteresis(result, path, *, devices=None, title: str | None = None,
+                    subtitle: str | None = None) -> Path:
     """Device force against stroke for a few devices.
 
     Parameters
@@ -132,12 +168,16 @@ def plot_hysteresis(result, path, *, devices=None, title: str | None = None) -> 
         ax.set_ylabel("force [kN]")
         ax.set_title(f"device {j + 1}, story {st.layout.placements[j].story}")
         ax.grid(True, alpha=0.3)
-    fig.suptitle(title or f"{st.building.name}: device hysteresis ({result.controller})")
+    fig.suptitle(_title(title or f"{st.building.name}: device hysteresis ({result.controller})",
+                        subtitle))
     return _save(fig, path)
 
 
-def write_all(result, folder, reference=None) -> list[Path]:
+def write_all(result, folder, reference=None, info: dict | None = None) -> list[Path]:
     """Write every figure of a run to ``folder`` (created if missing).
+
+    ``info`` (the scenario's metadata) puts the hazard and its scaling in every
+    title (:func:`run_subtitle`).
 
     Returns
     -------
@@ -147,10 +187,11 @@ def write_all(result, folder, reference=None) -> list[Path]:
     """
     d = Path(folder)
     d.mkdir(parents=True, exist_ok=True)
+    sub = run_subtitle(info) if info else None
     out = [
-        plot_time_histories(result, d / "time_histories.png", reference),
-        plot_peak_profiles(result, d / "peak_profiles.png", reference),
+        plot_time_histories(result, d / "time_histories.png", reference, subtitle=sub),
+        plot_peak_profiles(result, d / "peak_profiles.png", reference, subtitle=sub),
     ]
     if result.structure.m:
-        out.append(plot_hysteresis(result, d / "hysteresis.png"))
+        out.append(plot_hysteresis(result, d / "hysteresis.png", subtitle=sub))
     return out
