@@ -33,7 +33,10 @@ def test_simulate_earthquake_passive_on_json_parquet_plots(tmp_path):
             "passive-on", "--duration", "4", "--out", out, "--json", "--plot", plots)
     assert r.returncode == 0, r.stderr
     res = _json(r)
-    assert set(res) == {"indices", "peak_drift_ratio", "peak_accel_m_s2", "wall_s"}
+    assert set(res) == {"indices", "peak_drift_ratio", "peak_accel_m_s2", "hazard",
+                        "over_capacity", "wall_s"}
+    assert res["hazard"]["record_name"] == "elcentro1940_ns"
+    assert res["hazard"]["scale_factor"] == 1.0
     assert set(res["indices"]) == {"J1", "J2", "J3", "J4"}
     assert 0 < res["indices"]["J1"] < 1.0
     assert res["indices"]["J4"] > 0

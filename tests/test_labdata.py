@@ -83,7 +83,6 @@ MALFORMED_EXPECTED: dict[str, list[str]] = {
     "negative_pressure.csv": ["line 19", "'pressure_psi'", "negative pressure -3.5 psi"],
     "negative_pressure_header.csv": ["line 1", "'# pressure_kPa: -100'", "negative"],
     "pressure_and_tension.csv": ["both pressure and tension", "'pressure_psi'", "tension_lbf"],
-    "semicolon_separated.csv": ["';'", "commas"],
     "no_header.csv": ["line 1 looks like data", "time_s,displacement_m,force_N"],
 }
 
@@ -454,9 +453,82 @@ def test_cli_accepts_brfd_files():
     assert paths[0] in res.stdout and "reversals" in res.stdout
 
 
-def test_cli_stops_at_first_bad_file():
+def test_cli_checks_every_file_and_reports_each_bad_one():
     good = str(MESSY / "band_tension_header.csv")
-    bad = str(MALFORMED / "nan_cell.csv")
-    res = run_cli("data", "check", good, bad)
+    bad1 = str(MALFORMED / "nan_cell.csv")
+    bad2 = str(MALFORMED / "ragged_row.csv")
+    res = run_cli("data", "check", bad1, good, bad2)
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    errors = [ln for ln in res.stderr.splitlines() if ln.startswith("mfdopt: error: ")]
+    assert len(errors) == 2
+    assert "nan_cell.csv" in errors[0] and "line 13" in errors[0]
+    assert "ragged_row.csv" in errors[1] and "line 11" in errors[1]
+    assert res.stderr.splitlines()[-1] == "mfdopt: 2 of 3 files failed the check"
+    assert f"{good}: OK" in res.stdout  # the good file after a bad one is still checked
+    res = run_cli("data", "check", "--json", bad1, good, bad2)
     assert res.returncode == 2
-    assert "nan_cell.csv" in res.stderr and "Traceback" not in res.stderr
+    out = json.loads(res.stdout)
+    assert out["ok"] is False
+    assert [(f["file"], f["ok"]) for f in out["files"]] == [(bad1, False), (good, True),
+                                                            (bad2, False)]
+    assert "NaN or inf" in out["files"][0]["error"] and out["files"][1]["samples"] > 0
+
+
+# --------------------------------------------------------------------------- dialects, headers
+
+
+def _sine_rows(n=400):
+    # the rows the messy excel_europe and unit_in_parentheses files were written from
+    return [(k * 0.01, 5 * math.sin(2 * math.pi * 0.5 * k * 0.01),
+             3.2 * math.copysign(1, math.cos(2 * math.pi * 0.5 * k * 0.01))) for k in range(n)]
+
+
+def test_semicolon_decimal_comma_file_reads_like_its_comma_twin():
+    """Excel (most of Europe): ';' separators, decimal commas; values in SI like the '.' file."""
+    eu = read_lab_csv(MESSY / "excel_europe_semicolon.csv")
+    par = read_lab_csv(MESSY / "unit_in_parentheses.csv")
+    rows = _sine_rows()
+    np.testing.assert_allclose(eu.time, [r[0] for r in rows], atol=1e-12)
+    np.testing.assert_allclose(eu.displacement, [round(r[1], 5) * 1e-3 for r in rows], atol=1e-12)
+    np.testing.assert_allclose(eu.force, [round(r[2], 4) * 1e3 for r in rows], rtol=1e-12)
+    np.testing.assert_array_equal(eu.displacement, par.displacement)
+    np.testing.assert_array_equal(eu.force, par.force)
+    assert eu.actuation_kind == "pressure"
+    assert eu.actuation[0] == pytest.approx(500 * units.PSI, rel=1e-12)
+
+
+def test_semicolon_with_decimal_point_reads():
+    t = read_lab_csv(MESSY / "semicolon_point_decimal.csv")
+    assert t.n > 20 and t.time[1] == pytest.approx(0.01)
+
+
+def test_thousands_separator_is_not_a_number(tmp_path):
+    p = tmp_path / "eu.csv"
+    lines = ["time_s;displacement_mm;force_N"] + [f"{k},00;{k},5;1.234,5" for k in range(30)]
+    p.write_text("\n".join(lines) + "\n")
+    with pytest.raises(InputError, match=r"line 2, column 'displacement_mm'|'1.234,5'"):
+        read_lab_csv(p)
+
+
+def test_unit_in_parentheses_headers_accepted_with_units():
+    t = read_lab_csv(MESSY / "unit_in_parentheses.csv")
+    assert t.units["time"] == "s" and t.units["displacement"] == "mm"
+    assert t.units["force"] == "kN" and t.units["pressure"] == "psi"
+    assert np.max(t.displacement) == pytest.approx(5e-3, rel=1e-4)
+    assert np.max(t.force) == pytest.approx(3.2e3, rel=1e-12)
+
+
+@pytest.mark.parametrize("header, expected", [
+    ("Time (sec),Displacement (mm),Force (kN)", "column 'Time (sec)' has unknown unit 'sec'; "
+                                                 "rename it to time_s"),
+    ("Time (s),Disp (mm),Force (kN)", "no displacement column; rename 'Disp (mm)' to "
+                                       "displacement_mm"),
+    ("Time (s),Displacement (mm),Load (kN)", "no force column; rename 'Load (kN)' to force_kN"),
+    ("Time (s),Displacement (furlong),Force (kN)", "rename it to one of displacement_m, "),
+])
+def test_header_suggests_the_schema_name(tmp_path, header, expected):
+    p = tmp_path / "h.csv"
+    p.write_text(header + "\n" + "".join(f"{k * 0.01},{k},1\n" for k in range(30)))
+    with pytest.raises(InputError) as info:
+        read_lab_csv(p)
+    assert expected in str(info.value)

@@ -29,13 +29,20 @@ def actuation_for_test(test: LabTest, params: ParameterSet) -> np.ndarray:
     if params.actuation_kind != "none":
         import warnings
 
+        from mfdopt import units
         from mfdopt.errors import InputWarning
 
-        unit = "Pa" if params.actuation_kind == "pressure" else "N"
+        # no file name in the text: the CLI prints a repeated text once, for every file
+        if params.actuation_kind == "pressure":
+            nominal = params.actuation_nominal
+            value = f"{nominal:.6g} Pa ({nominal / units.PSI:.5g} psi)"
+            hint = "# pressure_psi: 1500"
+        else:
+            value = f"{params.actuation_nominal:.6g} N"
+            hint = "# tension_N: 160"
         warnings.warn(
-            f"{test.path or 'test'}: no {params.actuation_kind} column or header; simulated at "
-            f"the nominal {params.actuation_nominal:.6g} {unit} of {params.name} (add e.g. "
-            f"'# pressure_psi: 1500' to the file)",
+            f"test file(s) without a {params.actuation_kind} column or header: simulated at the "
+            f"nominal {value} of {params.name}; add e.g. '{hint}' to a file to say otherwise",
             InputWarning, stacklevel=2)
     return np.full(test.n, float(params.actuation_nominal))
 

@@ -61,6 +61,7 @@ def _actuation_arg(text: str | None, params) -> float:
     """``--actuation`` in SI: units parsed, a bare number or the default said on stderr."""
     import warnings
 
+    from mfdopt import units
     from mfdopt.errors import InputWarning
     from mfdopt.units import parse_actuation
 
@@ -75,6 +76,12 @@ def _actuation_arg(text: str | None, params) -> float:
         raise InputError(f"--actuation {text}: parameter set {params.name!r} has no actuation "
                          "input; drop --actuation")
     value, had_unit = parse_actuation(text, params.actuation_kind)
+    if params.actuation_max > 0 and value > params.actuation_max:
+        extra = f" ({params.actuation_max / units.PSI:.5g} psi)" if si_unit == "Pa" else ""
+        raise InputError(
+            f"--actuation {text} ({value:.6g} {si_unit}): must be within [0, "
+            f"{params.actuation_max:.6g}] {si_unit}{extra} for {params.name}"
+        )
     if not had_unit:
         warnings.warn(f"--actuation {text} has no unit: taken as {value:g} {si_unit}; write "
                       f"e.g. 1500psi or 10.3MPa" + ("" if si_unit == "Pa" else " or 800N"),

@@ -88,32 +88,55 @@ def _run(structure, excitation, controller, duration, label, progress):
 
 
 #: a device's peak |force| may exceed its capacity by this fraction before a warning: the
-#: capacity is the mean of the forward and backward friction levels, and the 3-stage
-#: model's forward level alone lies about 6.5% above that mean for the shipped sets
-#: (13% direction asymmetry); 15% leaves room for it and for the stiffening transitions
-CAPACITY_MARGIN = 0.15
+#: bristle damping and the stage transitions of the 3-stage model add a little force on top
+#: of the friction level; 10% is our choice of what is still "at capacity"
+CAPACITY_MARGIN = 0.10
+
+_CAPACITY: dict = {}
+
+
+def device_capacity(ps) -> float:
+    """Capacity of a device [N]: its largest steady friction level at maximum actuation.
+
+    The largest of the forward and backward Coulomb and static levels of the
+    model's own actuation law (:meth:`mfdopt.models.friction.DeviceModel.levels`)
+    at ``ps.actuation_max``; for ``mfd-200kN`` the static forward level, 200 kN.
+
+    Parameters
+    ----------
+    ps : ParameterSet
+    """
+    import casadi as ca
+
+    from mfdopt.models.friction import DeviceModel
+
+    if ps.model not in _CAPACITY:
+        model = DeviceModel(ps.model)
+        th, u = ca.SX.sym("theta", model.np), ca.SX.sym("u")
+        lv = model.levels(th, u)
+        levels = [lv[k] for k in ("Fc_fwd", "Fc_bwd", "Fs_fwd", "Fs_bwd") if k in lv]
+        _CAPACITY[ps.model] = ca.Function("capacity", [th, u], [ca.vertcat(*levels)])
+    return float(np.max(np.abs(np.asarray(
+        _CAPACITY[ps.model](ps.vector(), float(ps.actuation_max))))))
 
 
 def over_capacity(result, margin: float = CAPACITY_MARGIN) -> list[dict]:
     """Model devices whose peak |force| exceeds their capacity by more than ``margin``.
 
-    The capacity of a device is its steady friction level at maximum actuation,
-    from the model's own actuation law
-    (:func:`mfdopt.simulate.structure.device_friction_levels`).
+    The capacity of a device is its largest steady friction level at maximum
+    actuation (:func:`device_capacity`).
 
     Parameters
     ----------
     result : SimulationResult
     margin : float [-]
-        Allowed excess over the capacity (0.15: 15%).
+        Allowed excess over the capacity (0.10: 10%).
 
     Returns
     -------
     list of dict
         ``{"block", "story", "params", "peak_N", "capacity_N"}``, worst excess first.
     """
-    from mfdopt.simulate.structure import device_friction_levels
-
     st = result.structure
     if not st.m or st.layout is None:
         return []
@@ -123,7 +146,7 @@ def over_capacity(result, margin: float = CAPACITY_MARGIN) -> list[dict]:
         ps = st.params[j]
         if ps is None:
             continue
-        cap = device_friction_levels(ps, float(ps.actuation_max))
+        cap = device_capacity(ps)
         if cap > 0 and peaks[j] > (1.0 + margin) * cap:
             out.append({"block": int(j) + 1, "story": int(st.layout.placements[j].story),
                         "params": ps.name, "peak_N": float(peaks[j]), "capacity_N": cap})
@@ -144,8 +167,8 @@ def warn_over_capacity(result, margin: float = CAPACITY_MARGIN) -> list[dict]:
             for d in over[:3])
         more = f"; and {len(over) - 3} more" if len(over) > 3 else ""
         warnings.warn(
-            f"{result.controller}: {len(over)} device(s) exceed their capacity (friction level "
-            f"at maximum actuation) by more than {100 * margin:g}%: {shown}{more}; the "
+            f"{result.controller}: {len(over)} device(s) exceed their capacity (largest friction "
+            f"level at maximum actuation) by more than {100 * margin:g}%: {shown}{more}; the "
             "devices are undersized for this hazard", InputWarning, stacklevel=2)
     return over
 

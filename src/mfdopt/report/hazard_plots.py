@@ -172,7 +172,10 @@ def plot_blast(
     ax_p.set_xlabel("peak overpressure [kPa]", color="C0")
     ax_i.set_xlabel("impulse [Pa s]", color="C1")
     ax_p.set_ylabel("height above ground [m]")
-    ax_p.set_title("(b) peak and impulse by height")
+    from matplotlib.ticker import NullFormatter
+
+    ax_i.xaxis.set_minor_formatter(NullFormatter())  # minor labels crowd the top axis
+    ax_i.set_title("(b) peak and impulse by height")  # on the twin: placed above its labels
     ax_p.legend(handles=[l_p, l_i], fontsize=8)
     ax_a.plot(load.arrival * 1e3, load.heights, "o-", ms=3, label="arrival")
     ax_a.plot(
