@@ -324,7 +324,8 @@ def test_progress_plain_lines_every_ten_percent():
     from mfdopt.progress import Progress
 
     buf = io.StringIO()
-    with Progress("simulate", "passive-on", 1000, stream=buf, tty=False) as p:
+    with Progress("simulate", "passive-on", 1000, stream=buf, tty=False,
+                  quiet_below_s=0) as p:
         for k in range(1, 1001):
             p.update(k)
     lines = buf.getvalue().splitlines()
@@ -333,7 +334,7 @@ def test_progress_plain_lines_every_ten_percent():
     assert lines[-1].startswith("mfdopt simulate: passive-on: done, 1000 steps in ")
     # coarse updates still give one line per 10% passed, never more
     buf = io.StringIO()
-    p = Progress("fit", "start 1", 10, unit="tests", stream=buf, tty=False)
+    p = Progress("fit", "start 1", 10, unit="tests", stream=buf, tty=False, quiet_below_s=0)
     p.update(3)
     p.update(10)
     p.close()
@@ -349,6 +350,17 @@ def test_progress_on_a_terminal_is_a_labelled_bar():
         p.update(50)
     text = buf.getvalue()
     assert "mfdopt simulate: viscous" in text and "50/50" in text
+
+
+def test_progress_quick_run_has_no_percent_lines():
+    from mfdopt.progress import Progress
+
+    buf = io.StringIO()
+    with Progress("simulate", "x", 10, stream=buf, tty=False, quiet_below_s=3600) as p:
+        for k in range(11):
+            p.update(k)
+    (line,) = buf.getvalue().splitlines()
+    assert line.startswith("mfdopt simulate: x: done, 10 steps in ")
 
 
 def test_progress_disabled_prints_nothing():

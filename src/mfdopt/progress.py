@@ -6,8 +6,9 @@ returns and every line says which run or stage it belongs to:
 * on a terminal (stderr is a TTY) a :mod:`tqdm` bar labelled with the run;
 * otherwise (a file, a pipe, a batch job) plain lines
   ``mfdopt simulate: passive-on: 30% (2100/7000 steps)``, one every
-  ``every`` of the total (10% by default), and one at the end with the wall
-  time.
+  ``every`` of the total (10% by default) once the run has lasted
+  ``quiet_below_s`` (1 s by default: a quick run gets no percent lines), and
+  one at the end with the wall time.
 
 :func:`stage` prints one labelled line (a stage starting, a fit iteration).
 """
@@ -56,11 +57,13 @@ class Progress:
     tty : bool, optional
         Force the terminal (True) or the plain-line (False) form; default:
         whether ``stream`` is a terminal.
+    quiet_below_s : float [s]
+        Plain form: no percent line before the run has lasted this long.
     """
 
     def __init__(self, command: str, label: str, total: int, *, unit: str = "steps",
                  every: float = 0.1, enabled: bool = True, stream: TextIO | None = None,
-                 tty: bool | None = None) -> None:
+                 tty: bool | None = None, quiet_below_s: float = 1.0) -> None:
         self.command, self.label, self.unit = command, label, unit
         self.total = max(int(total), 1)
         self.every = float(every) if every > 0 else 0.1
@@ -68,6 +71,7 @@ class Progress:
         self.stream = sys.stderr if stream is None else stream
         self.tty = _isatty(self.stream) if tty is None else tty
         self.done = 0
+        self.quiet_below_s = float(quiet_below_s)
         self._next = self.every
         self._t0 = time.perf_counter()
         self._bar = None
@@ -93,12 +97,14 @@ class Progress:
             return
         self.done = done
         frac = done / self.total
-        if frac + 1e-12 >= self._next and done < self.total:
+        if frac + 1e-12 < self._next or done >= self.total:
+            return
+        if time.perf_counter() - self._t0 >= self.quiet_below_s:
             pct = int(100 * frac // (100 * self.every) * (100 * self.every))
             stage(self.command, f"{self.label}: {pct}% ({done}/{self.total} {self.unit})",
                   self.stream)
-            while self._next <= frac + 1e-12:
-                self._next += self.every
+        while self._next <= frac + 1e-12:
+            self._next += self.every
 
     def __call__(self, done: int, total: int | None = None) -> None:
         """Same as :meth:`update` (so a Progress is a ``(done, total)`` callback)."""

@@ -75,7 +75,7 @@ def _run(structure, excitation, controller, duration, label, progress):
     from mfdopt.simulate.engine import Engine, EngineOptions
 
     eng = Engine(structure, EngineOptions())
-    h, _ = eng.step_sizes()
+    h, n_sub = eng.step_sizes()  # sub-step [s], sub-steps per control period
     steps = int(math.ceil(duration / h))
     if progress:
         stage("simulate", f"{label}: {steps} steps of {h * 1e3:.3g} ms")
