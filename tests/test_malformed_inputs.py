@@ -342,7 +342,8 @@ def test_cli_data_check_json_refuses_1e308_in_one_line(tmp_path):
     p = _lab_file(tmp_path / "big.csv", rows)
     proc = run_cli("data", "check", "--json", str(p))
     assert "'displacement_m'" in _cli_error(proc)
-    assert proc.stdout == ""
+    assert json.loads(proc.stdout)["files"] == [
+        {"file": str(p), "ok": False, "error": _cli_error(proc)[len("mfdopt: error: "):]}]
 
 
 def test_cli_json_valid_and_warning_one_line(tmp_path):
