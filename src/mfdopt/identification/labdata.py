@@ -9,7 +9,13 @@ tables of :mod:`mfdopt.units`; nothing downstream sees a file unit.
 Files from test machines are messy, so the reader tolerates UTF-8 with or
 without a byte-order mark and UTF-16 with one (:mod:`mfdopt.textio`), CRLF
 line endings, spaces around names and cells, extra columns, blank
-lines and comment lines. Everything else that is wrong raises
+lines and comment lines, ``;`` separators with decimal commas (Excel in most
+of Europe, :func:`mfdopt.textio.sniff_dialect`) and headers written as
+``Quantity (unit)`` or ``Quantity [unit]`` with a schema quantity and unit
+(``Time (s)``, ``Displacement (mm)``, ``Force (kN)``, ``Velocity (m/s)``); a
+header the reader does not accept but recognises (``Time (sec)``,
+``Disp (mm)``, ``Load (kN)``) is named in the error with the schema name to
+rename it to. Everything else that is wrong raises
 :class:`mfdopt.errors.InputError` with one line naming the file, the line
 (1-based, counting header and comment lines, as a text editor shows it) or the
 column, and what to do about it. Values beyond what the quantity can

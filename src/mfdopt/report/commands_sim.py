@@ -16,8 +16,13 @@ Outputs
 names), written to a temporary file and renamed; the file's metadata holds
 the building, hazard, control case, step and the indices. ``--json`` prints
 ``{"indices": {"J1": ..., "J2": ..., "J3": ..., "J4": ...},
-"peak_drift_ratio": ..., "peak_accel_m_s2": ..., "wall_s": ...}`` as the last
-line of stdout, ``wall_s`` being the wall time of the whole command [s]. The
+"peak_drift_ratio": ..., "peak_accel_m_s2": ..., "hazard": {...},
+"over_capacity": [...], "wall_s": ...}`` as the last line of stdout,
+``hazard`` being the scenario's metadata (record, ``scale_factor``, site
+values, wind speed, blast charge), ``over_capacity`` the devices of
+:func:`over_capacity` and ``wall_s`` the wall time of the whole command [s].
+``--scale design`` says its factor on stderr; a device whose peak force
+passes its capacity by more than :data:`CAPACITY_MARGIN` is warned about. The
 J indices need the uncontrolled building under the same hazard, so that run
 is always made first; the viscous case also runs passive-on first to take its
 peak strokes as the design stroke amplitudes.
