@@ -66,7 +66,7 @@ def actuation_for_test(test: LabTest, params: ParameterSet) -> np.ndarray:
     A file with an actuation column or header constant must match the kind of
     the parameter set. A file without one is taken at the set's nominal
     actuation (constant), which is how sets fitted with constant levels are
-    meant to be used.
+    meant to be used; an :class:`mfdopt.errors.InputWarning` says so.
     """
     if test.actuation is not None:
         if params.actuation_kind not in ("none", test.actuation_kind):
@@ -75,6 +75,24 @@ def actuation_for_test(test: LabTest, params: ParameterSet) -> np.ndarray:
                 f"{params.name!r} is driven by {params.actuation_kind}; use a matching set"
             )
         return np.asarray(test.actuation, float)
+    if params.actuation_kind != "none":
+        import warnings
+
+        from mfdopt import units
+        from mfdopt.errors import InputWarning
+
+        # no file name in the text: the CLI prints a repeated text once, for every file
+        if params.actuation_kind == "pressure":
+            nominal = params.actuation_nominal
+            value = f"{nominal:.6g} Pa ({nominal / units.PSI:.5g} psi)"
+            hint = "# pressure_psi: 1500"
+        else:
+            value = f"{params.actuation_nominal:.6g} N"
+            hint = "# tension_N: 160"
+        warnings.warn(
+            f"test file(s) without a {params.actuation_kind} column or header: simulated at the "
+            f"nominal {value} of {params.name}; add e.g. '{hint}' to a file to say otherwise",
+            InputWarning, stacklevel=2)
     return np.full(test.n, float(params.actuation_nominal))
 
 

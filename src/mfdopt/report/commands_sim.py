@@ -16,8 +16,13 @@ Outputs
 names), written to a temporary file and renamed; the file's metadata holds
 the building, hazard, control case, step and the indices. ``--json`` prints
 ``{"indices": {"J1": ..., "J2": ..., "J3": ..., "J4": ...},
-"peak_drift_ratio": ..., "peak_accel_m_s2": ..., "wall_s": ...}`` as the last
-line of stdout, ``wall_s`` being the wall time of the whole command [s]. The
+"peak_drift_ratio": ..., "peak_accel_m_s2": ..., "hazard": {...},
+"over_capacity": [...], "wall_s": ...}`` as the last line of stdout,
+``hazard`` being the scenario's metadata (record, ``scale_factor``, site
+values, wind speed, blast charge), ``over_capacity`` the devices of
+:func:`over_capacity` and ``wall_s`` the wall time of the whole command [s].
+``--scale design`` says its factor on stderr; a device whose peak force
+passes its capacity by more than :data:`CAPACITY_MARGIN` is warned about. The
 J indices need the uncontrolled building under the same hazard, so that run
 is always made first; the viscous case also runs passive-on first to take its
 peak strokes as the design stroke amplitudes.
@@ -41,6 +46,7 @@ from mfdopt.fileio import atomic_write
 from mfdopt.simulate.scenarios import (
     PASSIVE_CASES,
     SITES,
+    HazardSettings,
     Site,
     earthquake_record,
     hazard_excitation,
@@ -70,18 +76,139 @@ def _write_parquet(path: Path, columns: dict[str, np.ndarray], meta: dict) -> No
 
 
 def _run(structure, excitation, controller, duration, label, progress):
+    from mfdopt.progress import Progress, stage
     from mfdopt.simulate.engine import Engine, EngineOptions
 
     eng = Engine(structure, EngineOptions())
-    h, _ = eng.step_sizes()
+    h, n_sub = eng.step_sizes()  # sub-step [s], sub-steps per control period
     steps = int(math.ceil(duration / h))
-    show = progress and steps > 20000
     if progress:
-        print(f"mfdopt simulate: {label}: {steps} steps of {h * 1e3:.3g} ms", file=sys.stderr,
-              flush=True)
-    opts = EngineOptions(progress=show, raise_on_failure=True)  # exit 2 on divergence
-    r = Engine(structure, opts).run(excitation, controller, duration=duration)
+        stage("simulate", f"{label}: {steps} steps of {h * 1e3:.3g} ms")
+    bar = Progress("simulate", label, steps, enabled=progress)
+    # the engine's own bar writes carriage returns (one giant line in a log): off
+    opts = EngineOptions(progress=False, raise_on_failure=True)  # exit 2 on divergence
+    with bar:
+        r = Engine(structure, opts).run(excitation, controller, duration=duration)
     return replace(r, controller=label)
+
+
+#: a device's peak |force| may exceed its capacity by this fraction before a warning: the
+#: bristle damping and the stage transitions of the 3-stage model add a little force on top
+#: of the friction level; 10% is our choice of what is still "at capacity"
+CAPACITY_MARGIN = 0.10
+
+_CAPACITY: dict = {}
+
+
+def device_capacity(ps) -> float:
+    """Capacity of a device [N]: its largest steady friction level at maximum actuation.
+
+    The largest of the forward and backward Coulomb and static levels of the
+    model's own actuation law (:meth:`mfdopt.models.friction.DeviceModel.levels`)
+    at ``ps.actuation_max``; for ``mfd-200kN`` the static forward level, 200 kN.
+
+    Parameters
+    ----------
+    ps : ParameterSet
+    """
+    import casadi as ca
+
+    from mfdopt.models.friction import DeviceModel
+
+    if ps.model not in _CAPACITY:
+        model = DeviceModel(ps.model)
+        th, u = ca.SX.sym("theta", model.np), ca.SX.sym("u")
+        lv = model.levels(th, u)
+        levels = [lv[k] for k in ("Fc_fwd", "Fc_bwd", "Fs_fwd", "Fs_bwd") if k in lv]
+        _CAPACITY[ps.model] = ca.Function("capacity", [th, u], [ca.vertcat(*levels)])
+    return float(np.max(np.abs(np.asarray(
+        _CAPACITY[ps.model](ps.vector(), float(ps.actuation_max))))))
+
+
+def over_capacity(result, margin: float = CAPACITY_MARGIN) -> list[dict]:
+    """Model devices whose peak |force| exceeds their capacity by more than ``margin``.
+
+    The capacity of a device is its largest steady friction level at maximum
+    actuation (:func:`device_capacity`).
+
+    Parameters
+    ----------
+    result : SimulationResult
+    margin : float [-]
+        Allowed excess over the capacity (0.10: 10%).
+
+    Returns
+    -------
+    list of dict
+        ``{"block", "story", "params", "peak_N", "capacity_N"}``, worst excess first.
+    """
+    st = result.structure
+    if not st.m or st.layout is None:
+        return []
+    peaks = np.max(np.abs(np.asarray(result.device_force, float)), axis=0)
+    out = []
+    for j in np.asarray(st.nonlinear, int):
+        ps = st.params[j]
+        if ps is None:
+            continue
+        cap = device_capacity(ps)
+        if cap > 0 and peaks[j] > (1.0 + margin) * cap:
+            out.append({"block": int(j) + 1, "story": int(st.layout.placements[j].story),
+                        "params": ps.name, "peak_N": float(peaks[j]), "capacity_N": cap})
+    return sorted(out, key=lambda d: -d["peak_N"] / d["capacity_N"])
+
+
+def warn_over_capacity(result, margin: float = CAPACITY_MARGIN) -> list[dict]:
+    """One warning line naming the devices of :func:`over_capacity` (the worst three)."""
+    import warnings
+
+    from mfdopt.errors import InputWarning
+
+    over = over_capacity(result, margin)
+    if over:
+        shown = "; ".join(
+            f"story {d['story']} device {d['block']} ({d['params']}): peak "
+            f"{d['peak_N'] / 1e3:.4g} kN vs capacity {d['capacity_N'] / 1e3:.4g} kN"
+            for d in over[:3])
+        more = f"; and {len(over) - 3} more" if len(over) > 3 else ""
+        warnings.warn(
+            f"{result.controller}: {len(over)} device(s) exceed their capacity (largest friction "
+            f"level at maximum actuation) by more than {100 * margin:g}%: {shown}{more}; the "
+            "devices are undersized for this hazard", InputWarning, stacklevel=2)
+    return over
+
+
+def hazard_settings(args: argparse.Namespace) -> HazardSettings:
+    """:class:`HazardSettings` of the ``--wind-speed ... --site-class`` options."""
+    return HazardSettings(
+        wind_speed=getattr(args, "wind_speed", None), exposure=getattr(args, "exposure", None),
+        charge_kg=getattr(args, "charge_kg", None), standoff_m=getattr(args, "standoff_m", None),
+        Ss=getattr(args, "Ss", None), S1=getattr(args, "S1", None),
+        site_class=getattr(args, "site_class", None))
+
+
+def report_scaling(info: dict) -> None:
+    """Say on stderr by how much ``--scale design`` scaled the record, and to what."""
+    if info.get("scale") == "design":
+        print(f"mfdopt: {info['record_name']} scaled by {info['scale_factor']:.4g} to the ASCE 7 "
+              f"design spectrum (Ss {info['Ss_g']:g} g, S1 {info['S1_g']:g} g, site class "
+              f"{info['site_class']}) over 0.2-1.5 T1 (T1 {info['T1_s']:.4g} s)",
+              file=sys.stderr, flush=True)
+
+
+def add_hazard_options(p: argparse.ArgumentParser) -> None:
+    """``--wind-speed``, ``--exposure``, ``--charge-kg``, ``--standoff-m``, ``--Ss``, ..."""
+    g = p.add_argument_group("hazard settings (default: the building's site and presets)")
+    g.add_argument("--wind-speed", type=float, metavar="M_S",
+                   help="wind: mean speed at the preset's reference height [m/s]")
+    g.add_argument("--exposure", choices=("B", "C", "D"), type=str.upper,
+                   help="wind: ASCE 7-16 exposure (profile exponent and turbulence intensity)")
+    g.add_argument("--charge-kg", type=float, metavar="KG", help="blast: charge, TNT [kg]")
+    g.add_argument("--standoff-m", type=float, metavar="M", help="blast: standoff [m]")
+    g.add_argument("--Ss", type=float, metavar="G", help="--scale design: mapped Ss [g]")
+    g.add_argument("--S1", type=float, metavar="G", help="--scale design: mapped S1 [g]")
+    g.add_argument("--site-class", metavar="CLASS",
+                   help="--scale design: ASCE 7 site class (A, B, C, D, E, ...)")
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
@@ -101,9 +228,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             "--control uncontrolled"
         )
     scenario = hazard_scenario(
-        args.hazard, building, duration=args.duration, seed=args.seed, scale=args.scale
+        args.hazard, building, duration=args.duration, seed=args.seed, scale=args.scale,
+        settings=hazard_settings(args),
     )
     exc, duration, info = scenario.excitation, scenario.duration, scenario.info
+    report_scaling(info)
     out = Path(args.out)
     if out.suffix != ".parquet":
         raise InputError(f"--out {out}: give a .parquet file name")
@@ -121,6 +250,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     else:
         c_st, ctrl = passive_case(args.control, structure)
         res = _run(c_st, exc, ctrl, duration, args.control, progress)
+    over = warn_over_capacity(res)
     ind = performance_indices(res, unc)
     pk = ind.controlled
     meta = {
@@ -136,7 +266,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.plot:
         from mfdopt.report.simulation_plots import write_all
 
-        write_all(res, args.plot, reference=unc if res is not unc else None)
+        write_all(res, args.plot, reference=unc if res is not unc else None, info=info)
     wall = time.perf_counter() - t0
     if not args.json:
         print(f"building {building.name}, hazard {args.hazard}, control {args.control}: "
@@ -155,6 +285,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             "indices": ind.as_dict(),
             "peak_drift_ratio": pk.peak_drift_ratio,
             "peak_accel_m_s2": pk.peak_accel,
+            "hazard": {k: v for k, v in info.items()},
+            "over_capacity": over,
             "wall_s": wall,
         }))
     return 0
@@ -186,11 +318,16 @@ def cmd_hazard_show(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.suffix.lower() != ".png":
         raise InputError(f"--out {out}: give a .png file name")
+    try:  # like every other command: create the output folder
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"--out {out}: cannot create the folder {out.parent} "
+                         f"({exc.strerror}); check the path") from None
     name = args.building or ("tall" if args.hazard in ("wind", "blast") else None)
     building = load_building(name)[0] if name else None
     if args.hazard in ("wind", "blast"):
         load = hazard_scenario(args.hazard, building, duration=args.duration,
-                               seed=args.seed).load
+                               seed=args.seed, settings=hazard_settings(args)).load
         if args.hazard == "wind":
             hazard_plots.plot_wind(load, out)
         else:
@@ -228,6 +365,7 @@ def add_parsers(subparsers) -> None:
     sim.add_argument("--json", action="store_true", help="print the indices as one JSON line")
     sim.add_argument("--plot", default=None, metavar="DIR", help="write PNG figures to DIR")
     sim.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    add_hazard_options(sim)
     sim.set_defaults(func=cmd_simulate)
 
     bld = subparsers.add_parser("building", help="shear buildings")
@@ -246,4 +384,5 @@ def add_parsers(subparsers) -> None:
     hshow.add_argument("--out", required=True, help="PNG file")
     hshow.add_argument("--duration", type=float, default=None, help="length of the series [s]")
     hshow.add_argument("--seed", type=int, default=0, help="seed of the wind phases")
+    add_hazard_options(hshow)
     hshow.set_defaults(func=cmd_hazard_show)
