@@ -291,7 +291,8 @@ def _one_replica(k: int) -> tuple[int, dict | None, str]:
     rep, res, fopt, fixed, opts = (_STATE[n] for n in ("rep", "fit", "fopt", "fixed", "opts"))
     rng = np.random.default_rng([opts.seed, k])
     tests = rep.draw(rng)
-    ropt = replace(fopt, n_starts=1, max_iter=opts.max_iter, input_noise_draws=0)
+    # max_iter of the bootstrap bounds the residual evaluations of each refit
+    ropt = replace(fopt, n_starts=1, max_evaluations=opts.max_iter, input_noise_draws=0)
     try:
         r = fit(tests, res.model, init=res.parameters, fixed=fixed, options=ropt)
     except (InputError, SolverError, np.linalg.LinAlgError) as exc:
@@ -300,7 +301,7 @@ def _one_replica(k: int) -> tuple[int, dict | None, str]:
     if not all(np.isfinite(v) for v in vals.values()):
         return k, None, f"replica {k}: non-finite estimates"
     if not r.success:
-        limit = "iteration limit" in r.message
+        limit = r.status in ("max_iterations", "max_evaluations")
         note = f"replica {k}: {r.status}: {r.message}"
         return k, (vals if (limit and opts.keep_iteration_limit) else None), note
     return k, vals, ""
