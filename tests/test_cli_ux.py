@@ -67,7 +67,7 @@ def test_version_and_plain_help():
     ("buildings", {"dyke3", "short", "tall"}),
     ("records", {"elcentro1940_ns", "kobe1995_jma_ns", "northridge1994_sylmar_360",
                  "hachinohe1968_ns"}),
-    ("params", {"brfd-36lb", "mfd-200kN", "mfd-prototype"}),
+    ("params", {"brfd-36lb", "mfd-200kN", "mfd-prototype", "mr-dyke1996"}),
     ("layouts", {"short-toggle-lower7", "tall-toggle-lower25", "tall-toggle-all"}),
 ])
 def test_list_names_each_shipped_item_with_a_description(kind, expected):
