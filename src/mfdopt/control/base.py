@@ -18,6 +18,13 @@ Two kinds, both duck-typed by the engine (simulate never imports control):
   it into the loop (many periods per call). Its ``command`` evaluates the same
   law numerically, so it works in either mode.
 
+  Gains as inputs: ``law`` may take a third input, the gains ``g``,
+  ``law(y, c, g) -> (commands, c_next)``, with the controller's values given
+  by ``gains()``. The engine then compiles the law once for any gain values
+  (a gain sweep is one compilation) and can differentiate a response with
+  respect to them (:mod:`mfdopt.simulate.gradients`). Two-input laws keep
+  working (no gains).
+
 Measurements arrive in the order of the engine's
 :class:`mfdopt.simulate.sensors.Sensors` channels. A controller that needs a
 history (ISDC's delay vectors, an observer's state) keeps it in its own state:
@@ -38,7 +45,8 @@ import numpy as np
 
 from mfdopt.errors import InputError
 
-__all__ = ["Controller", "MeasurementHistory", "SymbolicController", "shift_window"]
+__all__ = ["Controller", "MeasurementHistory", "SymbolicController", "law_with_gains",
+           "shift_window"]
 
 
 @runtime_checkable
@@ -96,6 +104,10 @@ class SymbolicController(ABC):
             Control period.
         """
 
+    def gains(self) -> np.ndarray:
+        """Values of the third input of the law (empty for a two-input law)."""
+        return np.zeros(0)
+
     def reset(self, n_devices: int, dt_control: float) -> None:
         """Forget the law and its state; they are rebuilt for the next measurement size."""
         self._n_devices = int(n_devices)
@@ -109,9 +121,37 @@ class SymbolicController(ABC):
         if self._law is None:
             self._law, c0 = self.build_law(self._n_devices, y.size, self._dt)
             self._state = np.asarray(c0, dtype=float).ravel()
-        u, c = self._law(y, self._state)
+        if self._law.n_in() == 3:
+            u, c = self._law(y, self._state, self.gains())
+        else:
+            u, c = self._law(y, self._state)
         self._state = np.asarray(c).ravel()
         return np.asarray(u).ravel()
+
+
+def law_with_gains(law: ca.Function) -> ca.Function:
+    """``law`` as a three-input Function ``law(y, c, g)`` (an empty ``g`` for a two-input law).
+
+    Parameters
+    ----------
+    law : casadi.Function
+        ``law(y, c) -> (commands, c_next)`` or ``law(y, c, g) -> ...``.
+
+    Raises
+    ------
+    InputError
+        A law with another number of inputs or outputs.
+    """
+    if law.n_out() != 2 or law.n_in() not in (2, 3):
+        raise InputError(f"controller law {law.name()!r} has {law.n_in()} inputs and "
+                         f"{law.n_out()} outputs; give law(y, c[, g]) -> (commands, c_next)")
+    if law.n_in() == 3:
+        return law
+    y = ca.MX.sym("y", law.sparsity_in(0))
+    c = ca.MX.sym("c", law.sparsity_in(1))
+    g = ca.MX.sym("g", 0)
+    u, c1 = law(y, c)
+    return ca.Function(f"{law.name()}_g", [y, c, g], [u, c1], ["y", "c", "g"], ["u", "c_next"])
 
 
 def shift_window(c, y, depth: int):

@@ -45,8 +45,7 @@ class PassiveController(SymbolicController):
         self.actuation = a
         self.name = name
 
-    def build_law(self, n_devices: int, n_measurements: int, dt_control: float):
-        """``law(y, c) -> (actuation, c)`` with an empty state."""
+    def _full(self, n_devices: int) -> np.ndarray:
         a = self.actuation
         if a.size == 1:
             a = np.full(n_devices, float(a[0]))
@@ -55,9 +54,19 @@ class PassiveController(SymbolicController):
                 f"{self.name}: {a.size} actuation values for {n_devices} devices; give one or "
                 f"{n_devices}"
             )
+        return a
+
+    def gains(self) -> np.ndarray:
+        """The held commands (the law's gains: a sweep over them compiles once)."""
+        return self._full(self._n_devices) if self._n_devices else self.actuation
+
+    def build_law(self, n_devices: int, n_measurements: int, dt_control: float):
+        """``law(y, c, g) -> (g, c)`` with an empty state; ``g`` the actuation per device."""
+        self._full(n_devices)
         y = ca.SX.sym("y", n_measurements)
         c = ca.SX.sym("c", 0)
-        law = ca.Function("law_passive", [y, c], [ca.DM(a), c], ["y", "c"], ["u", "c_next"])
+        g = ca.SX.sym("g", n_devices)
+        law = ca.Function("law_passive", [y, c, g], [g, c], ["y", "c", "g"], ["u", "c_next"])
         return law, np.zeros(0)
 
 

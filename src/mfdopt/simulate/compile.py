@@ -29,7 +29,13 @@ from typing import Any
 
 import casadi as ca
 
-__all__ = ["LRUCache", "cache_dir", "compile_function", "compile_functions", "find_compiler"]
+__all__ = ["COUNTS", "LRUCache", "cache_dir", "compile_function", "compile_functions",
+           "find_compiler"]
+
+#: compilation counters of this process: ``requested`` (calls of
+#: :func:`compile_functions`, whether the library was already on disk) and
+#: ``compiled`` (runs of the C compiler)
+COUNTS = {"requested": 0, "compiled": 0}
 
 
 def cache_dir() -> Path:
@@ -76,6 +82,7 @@ def compile_functions(functions: list[ca.Function], *, flags: tuple[str, ...] = 
     compiled : bool
         False when the originals are returned.
     """
+    COUNTS["requested"] += 1
     cc = find_compiler()
     cg = ca.CodeGenerator("mfdopt_gen.c", {"with_header": False})
     for f in functions:
@@ -94,6 +101,7 @@ def compile_functions(functions: list[ca.Function], *, flags: tuple[str, ...] = 
             with tempfile.TemporaryDirectory(dir=folder) as tmp:
                 src = Path(tmp) / "gen.c"
                 src.write_text(code, encoding="utf-8")
+                COUNTS["compiled"] += 1
                 out = Path(tmp) / "gen.so"
                 proc = subprocess.run(
                     [cc, *flags, "-shared", "-fPIC", "-o", str(out), str(src), "-lm"],

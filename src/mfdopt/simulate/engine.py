@@ -92,8 +92,9 @@ import hashlib
 import math
 import sys
 import time as _time
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
+import casadi as ca
 import numpy as np
 
 from mfdopt.errors import InputError, SolverError
@@ -103,22 +104,26 @@ from mfdopt.simulate.graph import (
     call,
     chunk_sizes,
     configuration,
-    device_functions,
     discretize,
     flat,
+    is_viscous,
     law_chunk,
 )
+from mfdopt.simulate.inputs import EngineParameters
 from mfdopt.simulate.loads import Excitation, load_increments
+from mfdopt.simulate.measures import MeasureOptions, measures_from_state
 from mfdopt.simulate.reference import reference_response
 from mfdopt.simulate.results import SimulationResult
-from mfdopt.simulate.sensors import Sensors
-from mfdopt.simulate.structure import Structure
+from mfdopt.simulate.sensors import Sensors, measurement_matrices
+from mfdopt.simulate.structure import Structure, with_viscous_coefficients
 
 __all__ = [
     "ACCURACY_STEP",
     "Engine",
     "EngineOptions",
+    "EngineParameters",
     "Excitation",
+    "MeasureOptions",
     "SimulationResult",
     "compile_function",
     "discretize",
@@ -167,6 +172,12 @@ class EngineOptions:
         happen between calls). Default: blocks of 100, the rest by 10 and 1.
     progress : bool
         Print a percent line on stderr.
+    measures : bool
+        Accumulate the response measures in the loop
+        (:mod:`mfdopt.simulate.measures`; ``SimulationResult.measures``).
+    measure_options : MeasureOptions
+        Sharpness and scales of the smooth maxima (inputs of the loop: other
+        values do not recompile).
     """
 
     dt: float | None = None
@@ -177,6 +188,8 @@ class EngineOptions:
     jit: bool | str = "auto"
     chunk: int | None = None
     progress: bool = False
+    measures: bool = True
+    measure_options: MeasureOptions = field(default_factory=MeasureOptions)
 
     def __post_init__(self) -> None:
         if self.dt is not None and not (np.isfinite(self.dt) and self.dt > 0):
@@ -197,6 +210,67 @@ class EngineOptions:
 
 def _is_symbolic(controller) -> bool:
     return controller is not None and callable(getattr(controller, "build_law", None))
+
+
+def _controller_gains(controller) -> np.ndarray:
+    gains = getattr(controller, "gains", None)
+    return np.asarray(gains(), dtype=float).ravel() if callable(gains) else np.zeros(0)
+
+
+def _zero_law(mm: int, ny: int) -> ca.Function:
+    y, c, g = ca.SX.sym("y", ny), ca.SX.sym("c", 0), ca.SX.sym("g", 0)
+    return ca.Function("law_zero", [y, c, g], [ca.SX.zeros(mm), c], ["y", "c", "g"],
+                       ["u", "c_next"])
+
+
+def _with_gains(law: ca.Function) -> ca.Function:
+    """A two-input law ``law(y, c)`` as ``law(y, c, g)`` with no gains (simulate never
+    imports control, so this mirrors :func:`mfdopt.control.base.law_with_gains`)."""
+    if law.n_out() != 2 or law.n_in() not in (2, 3):
+        raise InputError(f"controller law {law.name()!r} has {law.n_in()} inputs and "
+                         f"{law.n_out()} outputs; give law(y, c[, g]) -> (commands, c_next)")
+    if law.n_in() == 3:
+        return law
+    y = ca.MX.sym("y", law.sparsity_in(0))
+    c = ca.MX.sym("c", law.sparsity_in(1))
+    u, c1 = law(y, c)
+    return ca.Function(f"{law.name()}_g", [y, c, ca.MX.sym("g", 0)], [u, c1],
+                       ["y", "c", "g"], ["u", "c_next"])
+
+
+@dataclass(frozen=True, eq=False)
+class Prepared:
+    """A run set up by :meth:`Engine.prepare` (Functions, loads, inputs, initial state)."""
+
+    st: Structure
+    cfg: object
+    h: float
+    n_sub: int
+    dtc: float
+    T: float
+    n_ctrl: int
+    K: int
+    t: np.ndarray
+    p: np.ndarray
+    ff: np.ndarray
+    ag: np.ndarray
+    E: np.ndarray
+    W: np.ndarray
+    s0: np.ndarray
+    dir0: np.ndarray
+    X0: np.ndarray
+    y0: np.ndarray
+    noise: np.ndarray
+    drop: np.ndarray
+    Ps: np.ndarray
+    Pm: np.ndarray
+    rho: np.ndarray
+    params: EngineParameters
+    symbolic: bool
+    law: ca.Function | None
+    law_key: str | None
+    c0: np.ndarray
+    g: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -277,6 +351,99 @@ class Engine:
         return s0
 
     # -- run -----------------------------------------------------------------
+    def parameters(self, controller=None) -> EngineParameters:
+        """The nominal engine inputs of this structure, with the controller's gains.
+
+        See :mod:`mfdopt.simulate.inputs`; change them with
+        :meth:`EngineParameters.with_value` or ``dataclasses.replace`` and
+        pass them to :meth:`run` (no new compilation).
+        """
+        g = _controller_gains(controller)
+        return EngineParameters.nominal(self.structure, g)
+
+    def prepare(self, excitation: Excitation, controller=None, *,
+                params: EngineParameters | None = None, duration: float | None = None,
+                initial_state: np.ndarray | None = None, symbolic: bool | None = None,
+                complex_viscous=None) -> Prepared:
+        """Everything a run needs before its loop: Functions, loads, inputs, initial state.
+
+        Used by :meth:`run`, :mod:`mfdopt.simulate.gradients` and
+        :mod:`mfdopt.simulate.batch`. ``symbolic=True`` turns a missing
+        controller into the zero law (for gradients and batches).
+        """
+        st0 = self.structure
+        o = self.options
+        h, n_sub = self.step_sizes()
+        dtc = h * n_sub
+        T = excitation.duration if duration is None else float(duration)
+        if not (np.isfinite(T) and T > 0):
+            raise InputError(f"simulation duration = {T!r} s must be > 0")
+        n_ctrl = max(1, int(math.ceil(T / dtc - 1e-9)))
+        K = n_ctrl * n_sub
+        cfg = configuration(st0, h, n_sub, rate_limit=o.rate_limit, sensors=self.sensors,
+                            jit=o.jit, n_steps=K, measures=o.measures)
+        mm = st0.n_nonlinear
+        if controller is not None:
+            controller.reset(mm, dtc)
+        is_sym = _is_symbolic(controller) if symbolic is None else symbolic
+        if is_sym and controller is not None and not _is_symbolic(controller):
+            raise InputError(f"controller {_name(controller)!r} has no build_law; gradients "
+                             "and batches need a symbolic controller (or none)")
+        if params is None:
+            params = EngineParameters.nominal(st0, _controller_gains(controller))
+        params.check(st0)
+        st = st0
+        if is_viscous(st0) and not np.array_equal(params.viscous_c, st0.viscous_c):
+            st = with_viscous_coefficients(st0, params.viscous_c)
+        n = st.n
+        if cfg.layout.viscous:
+            # the dashpots are in A: a cached configuration may come from other values
+            Phi, G0, G1 = discretize(st.A, st.B, h)
+        else:
+            Phi, G0, G1 = cfg.Phi, cfg.G0, cfg.G1
+        t = np.arange(K + 1) * h
+        p, ff, ag, E = load_increments(st, excitation, h, K, Phi, G0, G1)
+        W = np.vstack([p[1:].T, ag[None, 1:]])
+        if initial_state is not None:
+            s0 = np.asarray(initial_state, dtype=float).ravel()
+            if s0.size != 2 * n or not np.all(np.isfinite(s0)):
+                raise InputError(f"initial_state has {s0.size} values; give 2n = {2 * n} "
+                                 "finite values [m, m/s]")
+        else:
+            s0 = self.static_state(excitation)
+        ny = cfg.ny
+        noise, drop = self.sensors.draws(ny, n_ctrl + 1)
+        rho = o.measure_options.rho(st0)
+        Cy = measurement_matrices(st, self.sensors)[0] if cfg.layout.viscous else None
+        Ps, Pm = cfg.layout.pack(params, rho, Phi, Cy)
+        v_dev = st.S[st.nonlinear] @ s0[n:]
+        dir0 = np.where(v_dev < 0, -1.0, 1.0)
+        X0 = np.asarray(cfg.init(s0, dir0, Ps)).ravel()
+        y0 = np.asarray(cfg.measure0(X0, p[0], ag[0], np.zeros(ny), noise[:, 0], drop[:, 0],
+                                     Pm)).ravel()
+        law = law_key = None
+        c0 = np.zeros(0)
+        g = np.zeros(0)
+        if is_sym:
+            if controller is None:
+                law, c0 = _zero_law(mm, ny), np.zeros(0)
+            else:
+                law, c0 = controller.build_law(mm, ny, dtc)
+            law = _with_gains(law)
+            law_key = hashlib.sha1(law.serialize().encode()).hexdigest()
+            c0 = np.asarray(c0, dtype=float).ravel()
+            ng = law.size1_in(2)
+            g = np.asarray(params.gains, dtype=float).ravel()
+            if g.size != ng:
+                g = _controller_gains(controller)
+            if g.size != ng:
+                raise InputError(f"controller {_name(controller)!r}: its law takes {ng} gains, "
+                                 f"{g.size} given; set EngineParameters.gains")
+            params = replace(params, gains=g)
+        return Prepared(st, cfg, h, n_sub, dtc, T, n_ctrl, K, t, p, ff, ag,
+                        np.asfortranarray(E), np.asfortranarray(W), s0, dir0, X0, y0,
+                        noise, drop, Ps, Pm, rho, params, is_sym, law, law_key, c0, g)
+
     def run(
         self,
         excitation: Excitation,
@@ -284,6 +451,7 @@ class Engine:
         *,
         duration: float | None = None,
         initial_state: np.ndarray | None = None,
+        params: EngineParameters | None = None,
     ) -> SimulationResult:
         """Simulate the structure under ``excitation`` with ``controller`` in the loop.
 
@@ -303,6 +471,11 @@ class Engine:
             under ``excitation.static_floor_forces`` (:meth:`static_state`),
             at rest when there are none. The model devices start with zero
             held force, latched at their initial stroke.
+        params : EngineParameters, optional
+            Device parameters, capacity scales, command limits, dashpot
+            coefficients and controller gains of this run (default: the
+            structure's own, :meth:`parameters`). Other values reuse the same
+            compiled Functions.
 
         Returns
         -------
@@ -316,54 +489,21 @@ class Engine:
         SolverError
             Only with ``EngineOptions(raise_on_failure=True)``, on a failure.
         InputError
-            Bad duration, initial state or controller output size.
+            Bad duration, initial state, parameters or controller output size.
         """
         t_wall = _time.perf_counter()
-        st = self.structure
         o = self.options
-        h, n_sub = self.step_sizes()
-        dtc = h * n_sub
-        T = excitation.duration if duration is None else float(duration)
-        if not (np.isfinite(T) and T > 0):
-            raise InputError(f"simulation duration = {T!r} s must be > 0")
-        n_ctrl = max(1, int(math.ceil(T / dtc - 1e-9)))
-        K = n_ctrl * n_sub
-        cfg = configuration(st, h, n_sub, rate_limit=o.rate_limit, sensors=self.sensors,
-                            jit=o.jit, n_steps=K)
+        r = self.prepare(excitation, controller, params=params, duration=duration,
+                         initial_state=initial_state)
+        st, cfg, h, n_sub, dtc, n_ctrl, K = r.st, r.cfg, r.h, r.n_sub, r.dtc, r.n_ctrl, r.K
         n, mm = st.n, st.n_nonlinear
-        t = np.arange(K + 1) * h
-        p, ff, ag, E = load_increments(st, excitation, h, K, cfg.Phi, cfg.G0, cfg.G1)
-        if initial_state is not None:
-            s0 = np.asarray(initial_state, dtype=float).ravel()
-            if s0.size != 2 * n or not np.all(np.isfinite(s0)):
-                raise InputError(f"initial_state has {s0.size} values; give 2n = {2 * n} "
-                                 "finite values [m, m/s]")
-        else:
-            s0 = self.static_state(excitation)
+        E, W, noise, drop, Ps, Pm = r.E, r.W, r.noise, r.drop, r.Ps, r.Pm
+        X, y = r.X0, r.y0
         ny = cfg.ny
-        noise, drop = self.sensors.draws(ny, n_ctrl + 1)
-        if controller is not None:
-            controller.reset(mm, dtc)
-        symbolic = _is_symbolic(controller)
-        # devices: zero held force, latched at their initial stroke
-        Snl = st.S[st.nonlinear]
-        x_dev, v_dev = Snl @ s0[:n], Snl @ s0[n:]
-        X0_dev = []
-        steps = device_functions(st)
-        for gi, g in enumerate(st.groups):
-            init = steps[gi][1]
-            for c, j in enumerate(g.index):
-                d0 = -1.0 if v_dev[j] < 0 else 1.0
-                X0_dev.append(np.asarray(init(x_dev[j], 0.0, d0, 0.0, g.theta[:, c])).ravel())
-        X = np.concatenate([s0, *X0_dev, np.zeros(mm), np.zeros(mm)])
-        y = np.asarray(
-            cfg.measure0(X, p[0], ag[0], np.zeros(ny), noise[:, 0], drop[:, 0])
-        ).ravel()
         rec = np.empty((cfg.n_rec, K), order="F")
-        E = np.asfortranarray(E)
         cmds = np.zeros((n_ctrl, mm))
         meas = np.zeros((n_ctrl, ny))
-        umax = st.actuation_max
+        umax = np.asarray(r.params.actuation_max, dtype=float)
         progress = _Progress(o.progress, n_ctrl)
         inv_h = 1.0 / st.building.heights
 
@@ -385,19 +525,17 @@ class Engine:
 
         fail: _Failure | None = None
         j_done = 0  # control periods whose commands were issued
-        if symbolic:
-            law, c0 = controller.build_law(mm, ny, dtc)
-            law_key = hashlib.sha1(law.serialize().encode()).hexdigest()
-            c = np.asarray(c0, dtype=float).ravel()
+        if r.symbolic:
+            c = r.c0
             j = 0
             for J in chunk_sizes(n_ctrl, o.chunk):
-                f = law_chunk(cfg, law, law_key, c.size, J)
+                f = law_chunk(cfg, r.law, r.law_key, c.size, J)
                 k0, k1 = j * n_sub, (j + J) * n_sub
-                idx_end = np.arange(j + 1, j + J + 1) * n_sub
                 X1, c1 = np.empty(X.size), np.empty(c.size)
                 ys, U = np.empty((ny, J), order="F"), np.empty((mm, J), order="F")
-                call(f, [X, y, c, flat(E[:, k0:k1]), flat(p[idx_end].T), ag[idx_end].copy(),
-                         flat(noise[:, j + 1 : j + J + 1]), flat(drop[:, j + 1 : j + J + 1])],
+                call(f, [X, y, c, flat(E[:, k0:k1]), flat(W[:, k0:k1]),
+                         flat(noise[:, j + 1 : j + J + 1]), flat(drop[:, j + 1 : j + J + 1]),
+                         Ps, Pm, r.g],
                      [X1, flat(ys), c1, flat(rec[:, k0:k1]), flat(U)])
                 X, c = X1, c1
                 meas[j] = y
@@ -439,8 +577,8 @@ class Engine:
                         break
                 k0, k1 = j * n_sub, (j + 1) * n_sub
                 X1, y1 = np.empty(X.size), np.empty(ny)
-                call(period, [X, flat(E[:, k0:k1]), cmd, p[k1].copy(), np.array([ag[k1]]),
-                              y, noise[:, j + 1].copy(), drop[:, j + 1].copy()],
+                call(period, [X, flat(E[:, k0:k1]), flat(W[:, k0:k1]), cmd, y,
+                              noise[:, j + 1].copy(), drop[:, j + 1].copy(), Ps, Pm],
                      [X1, y1, flat(rec[:, k0:k1])])
                 X, y = X1, y1
                 # a non-finite state is named before the controller sees a NaN measurement
@@ -463,10 +601,10 @@ class Engine:
         n_calls = j_done if fail is None else min(j_done, k_end // n_sub + 1)
         cmds, meas = cmds[:n_calls], meas[:n_calls]
         u0 = np.clip(cmds[0], 0.0, umax) if mm and n_calls else np.zeros(mm)
-        first = np.concatenate([s0, np.zeros(mm), u0 if math.isinf(o.rate_limit) else
+        first = np.concatenate([r.s0, np.zeros(mm), u0 if math.isinf(o.rate_limit) else
                                 np.zeros(mm)])
         full = np.concatenate([first[:, None], rec[:, :k_end]], axis=1)
-        t, p, ff, ag = t[: k_end + 1], p[: k_end + 1], ff[: k_end + 1], ag[: k_end + 1]
+        t, p, ff, ag = r.t[: k_end + 1], r.p[: k_end + 1], r.ff[: k_end + 1], r.ag[: k_end + 1]
         x = full[:n].T
         xd = full[n : 2 * n].T
         f_nl = full[2 * n : 2 * n + mm].T
@@ -482,6 +620,9 @@ class Engine:
             status, message = "ok", f"{K} steps of {h:.4g} s, {n_ctrl} control periods"
         else:
             status, message = fail.status, fail.message
+        measures = None
+        if cfg.na:
+            measures = measures_from_state(X[cfg.n_x - cfg.na :], r.rho, n, st.m, K, K * h)
         return SimulationResult(
             time=t,
             displacement=x,
@@ -501,13 +642,37 @@ class Engine:
             dt=h,
             dt_control=dtc,
             controller=_name(controller),
-            compiled_loop=symbolic,
+            compiled_loop=r.symbolic,
             compiled_c=cfg.jit,
             wall_s=_time.perf_counter() - t_wall,
             status=status,
             message=message,
             success=fail is None,
+            measures=measures,
+            parameters=r.params,
         )
+
+    def gradient(self, excitation: Excitation, controller=None, *, measures, wrt,
+                 mode: str = "reverse", params: EngineParameters | None = None,
+                 duration: float | None = None):
+        """Derivatives of response measures with respect to engine inputs.
+
+        See :func:`mfdopt.simulate.gradients.gradient` (same arguments).
+        """
+        from mfdopt.simulate.gradients import gradient
+
+        return gradient(self, excitation, controller, measures=measures, wrt=wrt, mode=mode,
+                        params=params, duration=duration)
+
+    def run_batch(self, excitations, controller=None, *, params=None,
+                  duration: float | None = None):
+        """Many runs of this structure in one compiled call per chunk.
+
+        See :func:`mfdopt.simulate.batch.run_batch` (same arguments).
+        """
+        from mfdopt.simulate.batch import run_batch
+
+        return run_batch(self, excitations, controller, params=params, duration=duration)
 
     def _device_label(self, j: int) -> str:
         """1-based device block number (and its story) of model device ``j``."""

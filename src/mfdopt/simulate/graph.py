@@ -2,15 +2,31 @@
 
 Everything numeric inside one control period is one CasADi Function, built
 once per configuration and kept in a bounded cache (:class:`ConfigKey`: the
-structure's numbers, the step, the sub-steps per period, the coupling options,
-the rate limit, the sensors and the compilation choice), then reused by every
-run. The scheme itself is described in :mod:`mfdopt.simulate.engine`.
+*shape* of the structure, the step, the sub-steps per period, the rate limit,
+the sensors, the compilation choice and whether measures are accumulated),
+then reused by every run. The scheme itself is described in
+:mod:`mfdopt.simulate.engine`.
+
+The numbers a run may change are inputs, not constants
+(:mod:`mfdopt.simulate.inputs`): the device parameters, capacity scales,
+command limits and dashpot coefficients enter as the vector ``Ps``
+(:class:`ParamLayout`), the controller gains as ``g``. How the dashpots enter
+[decision]: their coefficients change the state matrix ``A``, so for a
+structure with dashpot blocks the discretisation ``Phi`` (and the sensor
+matrix ``Cy``, whose acceleration and force rows depend on them) are inputs
+too, computed per run in numpy (:func:`discretize`, exact, as before); the
+dashpots stay exact linear terms rather than becoming devices of the
+explicit predictor-corrector (which would limit the step for stiff
+dashpots). For structures with model devices only, ``Phi``, ``G0`` and ``G1``
+depend on the building alone and stay compiled in (a product with constant
+entries is cheaper than one whose entries are read from an input).
 
 Functions built here:
 
-* ``mfdopt_substep(X, e, cmd) -> (X_next, rec)``: one sub-step of building and
-  devices (:func:`substep_function`);
-* ``mfdopt_measure(X, p, ag, y_last, noise, drop) -> y``: the sensors
+* ``mfdopt_substep(X, e, w, cmd, Ps) -> (X_next, rec)``: one sub-step of
+  building and devices, with the measure accumulators (:func:`substep_function`);
+* ``mfdopt_init(s0, dir0, Ps) -> X0``: the initial loop state (:func:`initial_function`);
+* ``mfdopt_measure(X, p, ag, y_last, noise, drop, Pm) -> y``: the sensors
   (:func:`measure_function`);
 * ``mfdopt_period``: ``N`` sub-steps with the command held, then the sensors
   (:func:`configuration`);
@@ -20,6 +36,7 @@ Functions built here:
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -32,6 +49,8 @@ from mfdopt.errors import InputError, SolverError
 from mfdopt.models.friction import DeviceModel
 from mfdopt.simulate.compile import LRUCache, compile_function, find_compiler
 from mfdopt.simulate.device import build_initial_state, build_step
+from mfdopt.simulate.inputs import EngineParameters, capacity_mask
+from mfdopt.simulate.measures import accumulate, n_accumulators
 from mfdopt.simulate.sensors import Sensors, measurement_matrices
 from mfdopt.simulate.structure import Structure
 
@@ -47,8 +66,13 @@ __all__ = [
     "device_functions",
     "discretize",
     "flat",
+    "ParamLayout",
+    "derived_chunk",
+    "initial_function",
+    "is_viscous",
     "law_chunk",
     "measure_function",
+    "shape_key",
     "substep_function",
 ]
 
@@ -64,33 +88,42 @@ class StepKey(NamedTuple):
 
 
 class ConfigKey(NamedTuple):
-    """Cache key of one engine configuration (:class:`Config`)."""
+    """Cache key of one engine configuration (:class:`Config`): its shape only.
 
-    structure: str
+    ``shape`` hashes what is compiled in (:func:`shape_key`: the building,
+    the layout, the device models and their count); the device parameters,
+    capacities, limits, dashpot coefficients and gains are inputs and are
+    not part of it.
+    """
+
+    shape: str
     h: float
     n_sub: int
     rate_limit: float
     channels: tuple
     jit: bool | str
+    measures: bool
 
 
 class ChunkKey(NamedTuple):
-    """Cache key of a chunk Function: configuration, controller law, periods per call."""
+    """Cache key of a chunk Function: configuration, controller law, periods per call, kind."""
 
     config: ConfigKey
     law: str
     n_periods: int
+    kind: str
 
 
 #: device step Functions per model
 STEPS = LRUCache(16)
 #: compiled configurations (each holds its sub-step and period Functions)
 CONFIGS = LRUCache(32)
-#: chunk Functions with a symbolic law in the loop
+#: chunk Functions with a symbolic law in the loop (and their batched and reverse forms)
 CHUNKS = LRUCache(64)
 #: reusable FunctionBuffers, keyed by id of the Function they hold (the entry
 #: keeps the Function alive, so its id cannot be reused while cached)
 BUFFERS = LRUCache(128)
+
 
 def discretize(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, ...]:
     """Exact first-order-hold discretisation of ``sdot = A s + B g``.
@@ -98,6 +131,7 @@ def discretize(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, ...]
     Parameters
     ----------
     A : ndarray (N, N)
+        Real, or complex for a complex-step derivative.
     B : ndarray (N, q)
     h : float [s]
 
@@ -107,7 +141,8 @@ def discretize(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, ...]
         ``s[k+1] = Phi s[k] + G0 g[k] + G1 g[k+1]`` for ``g`` linear over the step.
     """
     N, q = B.shape
-    Z = np.zeros((N + 2 * q, N + 2 * q))
+    dtype = np.result_type(A, B, float)
+    Z = np.zeros((N + 2 * q, N + 2 * q), dtype=dtype)
     Z[:N, :N] = A * h
     Z[:N, N : N + q] = B * h
     Z[N : N + q, N + q :] = np.eye(q)
@@ -116,7 +151,6 @@ def discretize(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, ...]
     E12 = E[:N, N : N + q]
     E13 = E[:N, N + q :]
     return Phi, E12 - E13, E13
-
 
 
 def device_functions(structure: Structure) -> list[tuple[ca.Function, ca.Function, DeviceModel]]:
@@ -131,9 +165,89 @@ def device_functions(structure: Structure) -> list[tuple[ca.Function, ca.Functio
     return out
 
 
+def is_viscous(st: Structure) -> bool:
+    """True when the structure has dashpot blocks (their coefficients change ``A``)."""
+    return "viscous" in st.kinds
+
+
+def shape_key(st: Structure) -> str:
+    """Hash of what a configuration compiles in (see :class:`ConfigKey`).
+
+    The building's matrices and heights, the stroke and location matrices,
+    the block kinds, and the model and position of each model device. Not
+    the device parameters, limits or dashpot coefficients.
+    """
+    b = st.building
+    h = hashlib.sha1()
+    for a in (b.M, b.K, b.C, b.heights, st.S, st.Lam):
+        h.update(np.ascontiguousarray(np.asarray(a, dtype=float)).tobytes())
+        h.update(b"|")
+    h.update(",".join(st.kinds).encode())
+    h.update(";".join(f"{g.model}:{list(g.index)}" for g in st.groups).encode())
+    return h.hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class ParamLayout:
+    """Layout of the parameter inputs ``Ps`` (sub-step) and ``Pm`` (sensors) of the graphs.
+
+    ``Ps = [vec(theta) (np_max * mm); capacity (mm); actuation_max (mm);
+    viscous_c (m); rho (4); vec(Phi) (N * N, viscous structures only)]`` and
+    ``Pm = vec(Cy)`` (viscous structures only: the acceleration and force
+    channels depend on the dashpots).
+    """
+
+    n: int
+    m: int
+    mm: int
+    np_max: int
+    ny: int
+    viscous: bool
+
+    @property
+    def offsets(self) -> dict[str, tuple[int, int]]:
+        """Start and end of each field in ``Ps``."""
+        N = 2 * self.n
+        sizes = [("theta", self.np_max * self.mm), ("capacity", self.mm),
+                 ("actuation_max", self.mm), ("viscous_c", self.m), ("rho", 4),
+                 ("phi", N * N if self.viscous else 0)]
+        out, off = {}, 0
+        for k, s in sizes:
+            out[k] = (off, off + s)
+            off += s
+        return out
+
+    @property
+    def n_sub_params(self) -> int:
+        """Size of ``Ps``."""
+        return self.offsets["phi"][1]
+
+    @property
+    def n_meas_params(self) -> int:
+        """Size of ``Pm``."""
+        return self.ny * 2 * self.n if self.viscous else 0
+
+    def pack(self, params: EngineParameters, rho: np.ndarray, Phi=None, Cy=None
+             ) -> tuple[np.ndarray, np.ndarray]:
+        """``(Ps, Pm)`` of one run (real or complex arrays)."""
+        th = np.asarray(params.theta)
+        parts = [th[: self.np_max].reshape(-1, order="F") if self.mm else np.zeros(0),
+                 np.asarray(params.capacity, float), np.asarray(params.actuation_max),
+                 np.asarray(params.viscous_c), np.asarray(rho, float)]
+        if self.viscous:
+            parts.append(np.asarray(Phi).reshape(-1, order="F"))
+        Pm = np.asarray(Cy).reshape(-1, order="F") if self.viscous else np.zeros(0)
+        return np.concatenate(parts), Pm
+
+
 @dataclass(frozen=True, eq=False)
 class Config:
-    """Functions of one configuration, with the discretised building at its step ``h`` [s]."""
+    """Functions of one configuration, with the discretised building at its step ``h`` [s].
+
+    ``Phi``, ``G0``, ``G1`` are those of the structure the configuration was
+    built from (for a viscous structure they change with the dashpots and
+    are recomputed per run).
+    """
 
     h: float
     n_sub: int
@@ -142,18 +256,26 @@ class Config:
     G1: np.ndarray
     substep: ca.Function
     period: ca.Function
+    period_ad: ca.Function
     measure0: ca.Function
+    init: ca.Function
     n_x: int
     n_rec: int
     ny: int
     n_nl: int
+    nd: int
+    na: int
+    layout: ParamLayout
     jit: bool
     key: ConfigKey
 
 
+def _mat(a):
+    return ca.DM(ca.sparsify(ca.DM(np.asarray(a, dtype=float))))
 
-def substep_function(st: Structure, h: float, rate_limit: float):
-    """One sub-step of building and devices, ``sub(X, e, cmd) -> (X_next, rec)`` (SX, CSE).
+
+def substep_function(st: Structure, h: float, rate_limit: float, measures: bool = True):
+    """One sub-step of building and devices, ``sub(X, e, w, cmd, Ps) -> (X_next, rec)`` (SX, CSE).
 
     Parameters
     ----------
@@ -162,73 +284,97 @@ def substep_function(st: Structure, h: float, rate_limit: float):
         Sub-step.
     rate_limit : float [Pa/s]
         Largest rate of change of the applied actuation (``inf``: none).
+    measures : bool
+        Accumulate the response measures (:mod:`mfdopt.simulate.measures`).
 
     Returns
     -------
     sub : casadi.Function
-        ``X = [s; D; F; u]`` (building state, device states, model device
-        forces [N], applied actuation), ``e`` (2n,) the load's contribution
-        (:func:`mfdopt.simulate.loads.load_increments`), ``cmd`` the held
-        commands; ``rec = [s; F; u]`` at the end of the sub-step.
+        ``X = [s; D; F; u; A]`` (building state, device states, model device
+        forces [N], applied actuation, measure accumulators), ``e`` (2n,) the
+        load's contribution (:func:`mfdopt.simulate.loads.load_increments`),
+        ``w = [p; ag]`` (n+1) the floor load [N] and ground acceleration
+        [m/s^2] at the end of the sub-step, ``cmd`` the held commands, ``Ps``
+        the parameters (:class:`ParamLayout`); ``rec = [s; F; u]`` at the end
+        of the sub-step.
     Phi, G0, G1 : ndarray
-        :func:`discretize` at ``h``.
-    nd : int
-        Size of ``D``.
+        :func:`discretize` at ``h`` of the structure as built.
+    nd, na : int
+        Sizes of ``D`` and ``A``.
+    layout : ParamLayout (without ``ny``)
     """
-    n, mm = st.n, st.n_nonlinear
+    n, mm, m = st.n, st.n_nonlinear, st.m
     N = 2 * n
     A, B = st.A, st.B
     Phi, G0, G1 = discretize(A, B, h)
     steps = device_functions(st)
     ns = [s[2].nz + s[2].nlatch for s in steps]
     nd = sum(ns[gi] * g.index.size for gi, g in enumerate(st.groups))
+    na = n_accumulators(n, m) if measures else 0
+    np_max = max([s[2].np for s in steps], default=0)
+    lay = ParamLayout(n, m, mm, np_max, 0, is_viscous(st))
+    off = lay.offsets
+    Ps = ca.SX.sym("Ps", lay.n_sub_params)
+
+    def field(k):
+        a, b = off[k]
+        return Ps[a:b]
+
+    theta = ca.reshape(field("theta"), np_max, mm) if mm else None
+    cap, umax_in, vc, rho = field("capacity"), field("actuation_max"), field("viscous_c"), \
+        field("rho")
     s = ca.SX.sym("s", N)
     D = ca.SX.sym("D", nd)
     F = ca.SX.sym("F", mm)
     u = ca.SX.sym("u", mm)
+    Acc = ca.SX.sym("A", na)
     e = ca.SX.sym("e", N)
+    w = ca.SX.sym("w", n + 1)
     cmd = ca.SX.sym("cmd", mm)
-    X = ca.vertcat(s, D, F, u)
-
-    def mat(a):
-        return ca.DM(ca.sparsify(ca.DM(a)))
+    X = ca.vertcat(s, D, F, u, Acc)
+    PhiM = ca.reshape(field("phi"), N, N) if lay.viscous else _mat(Phi)
 
     if mm == 0:
-        s1 = ca.mtimes(mat(Phi), s) + e
-        Xn = s1
-        rec = s1
+        s1 = ca.mtimes(PhiM, s) + e
+        Dn, fk, u1 = D, F, u
     else:
         Lam = st.lam_nl
         Snl = st.S[st.nonlinear]
-        umax = ca.DM(st.actuation_max)
-        cmd_c = ca.fmin(ca.fmax(cmd, 0), umax)
+        cmd_c = ca.fmin(ca.fmax(cmd, 0), umax_in)
         if math.isinf(rate_limit):
             u1 = cmd_c
         else:
             du = rate_limit * h
             u1 = u + ca.fmin(ca.fmax(cmd_c - u, -du), du)
-        base = ca.mtimes(mat(Phi), s) + e + ca.mtimes(mat(G0 @ Lam), F)
+        base = ca.mtimes(PhiM, s) + e + ca.mtimes(_mat(G0 @ Lam), F)
         G1L = G1 @ Lam
-        Sx = mat(Snl)
+        Sx = _mat(Snl)
         x0 = ca.mtimes(Sx, s[:n])
         v0 = ca.mtimes(Sx, s[n:])
         xb = ca.mtimes(Sx, base[:n])
         vb = ca.mtimes(Sx, base[n:])
-        Kx = mat(Snl @ G1L[:n])
-        Kv = mat(Snl @ G1L[n:])
+        Kx = _mat(Snl @ G1L[:n])
+        Kv = _mat(Snl @ G1L[n:])
+        thetas = []
+        for gi, g in enumerate(st.groups):
+            npg = steps[gi][2].np
+            mask = capacity_mask(g.model)
+            for j in g.index:
+                # forces and stiffnesses scale with capacity, travels do not
+                thetas.append(theta[:npg, j] * (1 + (cap[j] - 1) * ca.DM(mask)))
 
         def evaluate(x1, v1):
             d_next = []
             f_next = [None] * mm
-            off = 0
+            off_d = 0
             for gi, g in enumerate(st.groups):
                 step = steps[gi][0]
                 k = ns[gi]
-                for c, j in enumerate(g.index):
-                    dj = D[off : off + k]
-                    off += k
+                for j in g.index:
+                    dj = D[off_d : off_d + k]
+                    off_d += k
                     inp = ca.vertcat(x0[j], x1[j], v0[j], v1[j], u1[j], 0, 0, 0, h)
-                    dn, out = step(dj, inp, ca.DM(g.theta[:, c]))
+                    dn, out = step(dj, inp, thetas[j])
                     d_next.append(dn)
                     f_next[j] = out[0]
             return ca.vertcat(*d_next), ca.vertcat(*f_next)
@@ -238,43 +384,119 @@ def substep_function(st: Structure, h: float, rate_limit: float):
         # passes and a final evaluation bought much less accuracy than halving the
         # step at the same cost, so the scheme has one pass.)
         Dn, fk = evaluate(xb + ca.mtimes(Kx, F), vb + ca.mtimes(Kv, F))
-        s1 = base + ca.mtimes(mat(G1L), fk)
-        Xn = ca.vertcat(s1, Dn, fk, u1)
-        rec = ca.vertcat(s1, fk, u1)
+        s1 = base + ca.mtimes(_mat(G1L), fk)
+    parts = [s1, Dn, fk, u1]
+    if measures:
+        b = st.building
+        Sm = _mat(st.S)
+        Pnl = np.zeros((m, mm))
+        Pnl[st.nonlinear, np.arange(mm)] = 1.0
+        x1, v1 = s1[:n], s1[n:]
+        sr0, sr1 = ca.mtimes(Sm, s[n:]), ca.mtimes(Sm, v1)
+        f_all0 = ca.mtimes(_mat(Pnl), F) + vc * sr0 if mm else vc * sr0
+        f_all1 = ca.mtimes(_mat(Pnl), fk) + vc * sr1 if mm else vc * sr1
+        dr = ca.mtimes(_mat(st.drift_matrix / b.heights[:, None]), x1)
+        Minv = st.Minv
+        acc = (ca.mtimes(_mat(Minv), w[:n]) + ca.mtimes(_mat(Minv @ st.Lam), f_all1)
+               - ca.mtimes(_mat(Minv @ b.K), x1) - ca.mtimes(_mat(Minv @ b.C), v1) + w[n])
+        parts.append(accumulate(Acc, dr, acc, f_all1, ca.mtimes(Sm, x1), f_all0 * sr0,
+                                f_all1 * sr1, rho, h))
+    Xn = ca.vertcat(*parts)
+    rec = ca.vertcat(s1, fk, u1)
     outs = ca.cse(ca.vertcat(Xn, rec))
     nx = X.size1()
-    sub = ca.Function("mfdopt_substep", [X, e, cmd], [outs[:nx], outs[nx:]],
-                      ["X", "e", "cmd"], ["X_next", "rec"])
-    return sub, Phi, G0, G1, nd
+    sub = ca.Function("mfdopt_substep", [X, e, w, cmd, Ps], [outs[:nx], outs[nx:]],
+                      ["X", "e", "w", "cmd", "Ps"], ["X_next", "rec"])
+    return sub, Phi, G0, G1, nd, na, lay
 
 
-def measure_function(st: Structure, sensors: Sensors, nd: int) -> tuple[ca.Function, int]:
-    """``meas(X, p, ag, y_last, noise, drop) -> y`` (SX) and the number of channels.
+def initial_function(st: Structure, nd: int, na: int, lay: ParamLayout) -> ca.Function:
+    """``init(s0, dir0, Ps) -> X0``: devices latched at their initial stroke, zero force.
+
+    ``dir0`` (n_model_devices,) is the direction of the first motion (+-1).
+    """
+    n, mm = st.n, st.n_nonlinear
+    s0 = ca.SX.sym("s0", 2 * n)
+    d0 = ca.SX.sym("dir0", mm)
+    Ps = ca.SX.sym("Ps", lay.n_sub_params)
+    off = lay.offsets
+    parts = [s0]
+    if mm:
+        theta = ca.reshape(Ps[off["theta"][0] : off["theta"][1]], lay.np_max, mm)
+        cap = Ps[off["capacity"][0] : off["capacity"][1]]
+        x_dev = ca.mtimes(_mat(st.S[st.nonlinear]), s0[:n])
+        steps = device_functions(st)
+        for gi, g in enumerate(st.groups):
+            init, model = steps[gi][1], steps[gi][2]
+            mask = ca.DM(capacity_mask(g.model))
+            for j in g.index:
+                th = theta[: model.np, j] * (1 + (cap[j] - 1) * mask)
+                parts.append(init(x_dev[j], 0.0, d0[j], 0.0, th))
+    parts += [ca.SX.zeros(2 * mm), ca.SX.zeros(na)]
+    X0 = ca.vertcat(*parts)
+    if X0.size1() != 2 * n + nd + 2 * mm + na:
+        raise SolverError("initial state size does not match the sub-step state")
+    return ca.Function("mfdopt_init", [s0, d0, Ps], [X0], ["s0", "dir0", "Ps"], ["X0"])
+
+
+def measure_function(st: Structure, sensors: Sensors, nd: int, na: int = 0
+                     ) -> tuple[ca.Function, int]:
+    """``meas(X, p, ag, y_last, noise, drop, Pm) -> y`` (SX) and the number of channels.
 
     ``drop`` (0/1 per channel) holds the last delivered value ``y_last``;
-    ``noise`` is added to the fresh samples.
+    ``noise`` is added to the fresh samples. ``Pm`` is ``vec(Cy)`` for a
+    viscous structure (the channels' dependence on the dashpots), else empty.
     """
     Cy, DyF, Dyp, Dyg = measurement_matrices(st, sensors)
     ny = Cy.shape[0]
     n, mm = st.n, st.n_nonlinear
-    X = ca.SX.sym("X", 2 * n + nd + 2 * mm)
+    X = ca.SX.sym("X", 2 * n + nd + 2 * mm + na)
     p = ca.SX.sym("p", n)
     ag = ca.SX.sym("ag")
     y_last = ca.SX.sym("y_last", ny)
     noise = ca.SX.sym("noise", ny)
     drop = ca.SX.sym("drop", ny)
+    viscous = is_viscous(st)
+    Pm = ca.SX.sym("Pm", ny * 2 * n if viscous else 0)
     s = X[: 2 * n]
     F = X[2 * n + nd : 2 * n + nd + mm]
-    y = ca.mtimes(ca.DM(Cy), s) + ca.mtimes(ca.DM(Dyp), p) + ca.DM(Dyg) * ag
+    CyM = ca.reshape(Pm, ny, 2 * n) if viscous else _mat(Cy)
+    y = ca.mtimes(CyM, s) + ca.mtimes(_mat(Dyp), p) + ca.DM(Dyg) * ag
     if mm:
-        y = y + ca.mtimes(ca.DM(DyF), F)
+        y = y + ca.mtimes(_mat(DyF), F)
     y = drop * y_last + (1 - drop) * (y + noise)
-    f = ca.Function("mfdopt_measure", [X, p, ag, y_last, noise, drop], [y])
+    f = ca.Function("mfdopt_measure", [X, p, ag, y_last, noise, drop, Pm], [y])
     return f, ny
 
 
+def _period(sub, meas, st, lay, n_sub, nx, ny, name):
+    """One control period: ``n_sub`` sub-steps with the command held, then the sensors."""
+    n = st.n
+    acc = sub.mapaccum(f"{name}_acc", n_sub)
+    X = ca.MX.sym("X", nx)
+    E = ca.MX.sym("E", 2 * n, n_sub)
+    W = ca.MX.sym("W", n + 1, n_sub)
+    cmd = ca.MX.sym("cmd", st.n_nonlinear)
+    y_last = ca.MX.sym("y_last", ny)
+    noise = ca.MX.sym("noise", ny)
+    drop = ca.MX.sym("drop", ny)
+    Ps = ca.MX.sym("Ps", lay.n_sub_params)
+    Pm = ca.MX.sym("Pm", lay.n_meas_params)
+    Xs, R = acc(X, E, W, ca.repmat(cmd, 1, n_sub), ca.repmat(Ps, 1, n_sub))
+    X_end = Xs[:, -1]
+    y = meas(X_end, W[:n, -1], W[n, -1], y_last, noise, drop, Pm)
+    return ca.Function(
+        name,
+        [X, E, W, cmd, y_last, noise, drop, Ps, Pm],
+        [X_end, y, R],
+        ["X", "E", "W", "cmd", "y_last", "noise", "drop", "Ps", "Pm"],
+        ["X_end", "y", "rec"],
+    )
+
+
 def configuration(st: Structure, h: float, n_sub: int, *, rate_limit: float,
-                  sensors: Sensors, jit: bool | str, n_steps: int) -> Config:
+                  sensors: Sensors, jit: bool | str, n_steps: int,
+                  measures: bool = True) -> Config:
     """The Functions of one configuration, from the cache or built (and maybe compiled).
 
     Parameters
@@ -292,9 +514,11 @@ def configuration(st: Structure, h: float, n_sub: int, *, rate_limit: float,
         ``n_steps`` exceeds :data:`JIT_THRESHOLD` and a compiler is found.
     n_steps : int
         Sub-steps of the coming run (for "auto").
+    measures : bool
+        Accumulate the response measures in the loop state.
     """
-    key = ConfigKey(st.key, round(h, 15), n_sub, rate_limit,
-                    sensors.channels, bool(jit) if jit != "auto" else "auto")
+    key = ConfigKey(shape_key(st), round(h, 15), n_sub, rate_limit,
+                    sensors.channels, bool(jit) if jit != "auto" else "auto", bool(measures))
     cached = CONFIGS.peek(key)
     if cached is not None:
         # "auto": a configuration first run briefly in the VM is compiled when a long run comes
@@ -302,88 +526,90 @@ def configuration(st: Structure, h: float, n_sub: int, *, rate_limit: float,
             return cached
         if cached.substep.n_instructions() * n_steps <= JIT_THRESHOLD:
             return cached
-    sub, Phi, G0, G1, nd = substep_function(st, h, rate_limit)
+    sub, Phi, G0, G1, nd, na, lay = substep_function(st, h, rate_limit, measures)
     use_jit = jit is True or (
         jit == "auto" and sub.n_instructions() * n_steps > JIT_THRESHOLD
         and find_compiler() is not None
     )
+    sub_sx = sub
     if use_jit:
         compiled = compile_function(sub)
         use_jit = compiled is not sub
         sub = compiled
-    meas, ny = measure_function(st, sensors, nd)
+    meas, ny = measure_function(st, sensors, nd, na)
+    lay = ParamLayout(lay.n, lay.m, lay.mm, lay.np_max, ny, lay.viscous)
     nx = sub.size1_in(0)
     n_rec = sub.size1_out(1)
-    # one control period: N sub-steps with the command held, then the sensors
-    acc = sub.mapaccum("mfdopt_period_acc", n_sub)
-    X = ca.MX.sym("X", nx)
-    E = ca.MX.sym("E", 2 * st.n, n_sub)
-    cmd = ca.MX.sym("cmd", st.n_nonlinear)
-    p_end = ca.MX.sym("p_end", st.n)
-    ag_end = ca.MX.sym("ag_end")
-    y_last = ca.MX.sym("y_last", ny)
-    noise = ca.MX.sym("noise", ny)
-    drop = ca.MX.sym("drop", ny)
-    Xs, R = acc(X, E, ca.repmat(cmd, 1, n_sub))
-    X_end = Xs[:, -1]
-    y = meas(X_end, p_end, ag_end, y_last, noise, drop)
-    period = ca.Function(
-        "mfdopt_period",
-        [X, E, cmd, p_end, ag_end, y_last, noise, drop],
-        [X_end, y, R],
-        ["X", "E", "cmd", "p_end", "ag_end", "y_last", "noise", "drop"],
-        ["X_end", "y", "rec"],
-    )
-    cfg = Config(h, n_sub, Phi, G0, G1, sub, period, meas, nx, n_rec, ny, st.n_nonlinear,
-                 use_jit, key)
+    period = _period(sub, meas, st, lay, n_sub, nx, ny, "mfdopt_period")
+    # derivatives go through the SX sub-step (a compiled one carries none)
+    period_ad = period if not use_jit else _period(sub_sx, meas, st, lay, n_sub, nx, ny,
+                                                   "mfdopt_period_ad")
+    init = initial_function(st, nd, na, lay)
+    cfg = Config(h, n_sub, Phi, G0, G1, sub, period, period_ad, meas, init, nx, n_rec, ny,
+                 st.n_nonlinear, nd, na, lay, use_jit, key)
     return CONFIGS.put(key, cfg)
 
 
-def law_chunk(cfg: Config, law: ca.Function, law_key: str, nc: int,
-              n_periods: int) -> ca.Function:
+def law_chunk(cfg: Config, law: ca.Function, law_key: str, nc: int, n_periods: int,
+              kind: str = "full") -> ca.Function:
     """``n_periods`` control periods with the symbolic law in the loop, one Function.
 
-    ``law(y, c) -> (commands, c_next)``; ``law_key`` identifies the law (a hash
-    of its serialisation), ``nc`` is the size of its state ``c``.
+    ``law(y, c, g) -> (commands, c_next)`` (gains ``g``); ``law_key``
+    identifies the law (a hash of its serialisation), ``nc`` is the size of
+    its state ``c``. Inputs ``[X, y, c, E, W, noise, drop, Ps, Pm, g]``.
+    ``kind="full"``: outputs ``[X_end, ys, c_end, rec, U]``; ``kind="lean"``:
+    ``[X_end, y_end, c_end]`` only (batches of measures); ``kind="ad"``: the
+    same through the SX sub-step, for derivatives.
     """
-    key = ChunkKey(cfg.key, law_key, n_periods)
+    key = ChunkKey(cfg.key, law_key, n_periods, kind)
     cached = CHUNKS.peek(key)
     if cached is not None:
         return cached
     nx, ny, mm = cfg.n_x, cfg.ny, cfg.n_nl
     n2 = cfg.Phi.shape[0]
+    n = n2 // 2
     X = ca.MX.sym("X", nx)
     y = ca.MX.sym("y", ny)
     c = ca.MX.sym("c", nc)
     E = ca.MX.sym("E", n2, cfg.n_sub)
-    p_end = ca.MX.sym("p_end", n2 // 2)
-    ag_end = ca.MX.sym("ag_end")
+    W = ca.MX.sym("W", n + 1, cfg.n_sub)
     noise = ca.MX.sym("noise", ny)
     drop = ca.MX.sym("drop", ny)
-    cmd, c1 = law(y, c)
+    Ps = ca.MX.sym("Ps", cfg.layout.n_sub_params)
+    Pm = ca.MX.sym("Pm", cfg.layout.n_meas_params)
+    g = ca.MX.sym("g", law.size1_in(2))
+    cmd, c1 = law(y, c, g)
     if cmd.size1() != mm:
         raise InputError(f"controller law returns {cmd.size1()} commands for {mm} devices")
-    X1, y1, rec = cfg.period(X, E, cmd, p_end, ag_end, y, noise, drop)
+    period = cfg.period_ad if kind == "ad" else cfg.period
+    X1, y1, rec = period(X, E, W, cmd, y, noise, drop, Ps, Pm)
     step = ca.Function(
         "mfdopt_ctrl_step",
-        [X, y, c, E, p_end, ag_end, noise, drop],
+        [X, y, c, E, W, noise, drop, Ps, Pm, g],
         [X1, y1, c1, rec, cmd],
     )
     acc = step.mapaccum("mfdopt_ctrl_acc", n_periods, 3)
     Ej = ca.MX.sym("E", n2, cfg.n_sub * n_periods)
-    Pj = ca.MX.sym("P", n2 // 2, n_periods)
-    Aj = ca.MX.sym("AG", 1, n_periods)
+    Wj = ca.MX.sym("W", n + 1, cfg.n_sub * n_periods)
     Nj = ca.MX.sym("N", ny, n_periods)
     Dj = ca.MX.sym("D", ny, n_periods)
-    Xs, ys, cs, R, U = acc(X, y, c, Ej, Pj, Aj, Nj, Dj)
+    rep = [ca.repmat(a, 1, n_periods) for a in (Ps, Pm, g)]
+    Xs, ys, cs, R, U = acc(X, y, c, Ej, Wj, Nj, Dj, *rep)
+    ins = [X, y, c, Ej, Wj, Nj, Dj, Ps, Pm, g]
     # only the final state leaves the Function: converting every period's state to
     # numpy would cost more than computing it
-    f = ca.Function(
-        "mfdopt_ctrl_chunk",
-        [X, y, c, Ej, Pj, Aj, Nj, Dj],
-        [Xs[:, -1], ys, cs[:, -1], R, U],
-    )
+    if kind == "full":
+        f = ca.Function("mfdopt_ctrl_chunk", ins, [Xs[:, -1], ys, cs[:, -1], R, U])
+    elif kind in ("lean", "ad"):
+        f = ca.Function(f"mfdopt_ctrl_{kind}", ins, [Xs[:, -1], ys[:, -1], cs[:, -1]])
+    else:
+        raise ValueError("kind must be 'full', 'lean' or 'ad'")
     return CHUNKS.put(key, f)
+
+
+def derived_chunk(base: ca.Function, key: ChunkKey, what: str, build) -> ca.Function:
+    """A Function derived from a chunk (its reverse, forward or batched form), cached."""
+    return CHUNKS.get(ChunkKey(key.config, key.law, key.n_periods, f"{key.kind}:{what}"), build)
 
 
 def flat(a: np.ndarray) -> np.ndarray:

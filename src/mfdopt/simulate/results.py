@@ -6,6 +6,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from mfdopt.simulate.inputs import EngineParameters
+from mfdopt.simulate.measures import ResponseMeasures
 from mfdopt.simulate.structure import Structure
 
 __all__ = ["STATUSES", "SimulationResult"]
@@ -74,6 +76,13 @@ class SimulationResult:
         and the likely cause.
     success : bool
         ``status == "ok"``.
+    measures : ResponseMeasures or None
+        Smooth and true maxima, RMS values and dissipated energies accumulated
+        in the loop (:mod:`mfdopt.simulate.measures`); None when
+        ``EngineOptions(measures=False)``. For a failed run they cover the
+        samples up to the end of the last compiled call.
+    parameters : EngineParameters or None
+        The engine inputs of the run (:mod:`mfdopt.simulate.inputs`).
     """
 
     time: np.ndarray
@@ -100,6 +109,8 @@ class SimulationResult:
     status: str = "ok"
     message: str = ""
     success: bool = True
+    measures: ResponseMeasures | None = None
+    parameters: EngineParameters | None = field(default=None, repr=False)
 
     @property
     def drift_ratio(self) -> np.ndarray:

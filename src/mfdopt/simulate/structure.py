@@ -41,7 +41,7 @@ Device blocks are of two kinds:
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
@@ -59,6 +59,7 @@ __all__ = [
     "device_friction_levels",
     "equivalent_viscous_coefficients",
     "viscous_structure",
+    "with_viscous_coefficients",
 ]
 
 
@@ -463,3 +464,27 @@ def viscous_structure(structure: Structure, stroke_amplitude: np.ndarray | float
     """
     c = equivalent_viscous_coefficients(structure, stroke_amplitude)
     return build_structure(structure.building, structure.layout, viscous_c=c)
+
+
+def with_viscous_coefficients(structure: Structure, viscous_c) -> Structure:
+    """The same structure with other dashpot coefficients (``A`` and ``C_total`` rebuilt).
+
+    Complex coefficients are accepted (complex-step derivatives of the
+    discretisation); the result is then only good for :func:`discretize`-like
+    linear algebra, not for a run.
+
+    Parameters
+    ----------
+    structure : Structure
+    viscous_c : array (m,) [N s/m]
+    """
+    st = structure
+    vc = np.asarray(viscous_c).ravel()
+    if vc.size != st.m:
+        raise InputError(f"viscous_c has {vc.size} values for {st.m} device blocks")
+    b = st.building
+    mult = st.layout.multiplicity if st.m else np.zeros(0)
+    C_total = b.C + st.S.T @ np.diag(mult * vc) @ st.S if st.m else np.array(b.C, float)
+    n = st.n
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-st.Minv @ b.K, -st.Minv @ C_total]])
+    return replace(st, A=A, C_total=C_total, viscous_c=vc)

@@ -1,0 +1,90 @@
+"""Response measures accumulated in the loop: true maxima, KS bound, RMS, dissipated energy."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from mfdopt.control.passive import PassiveController
+from mfdopt.simulate.engine import Engine, EngineOptions, Excitation, MeasureOptions
+from mfdopt.simulate.structure import viscous_structure
+
+
+def _quake(T=0.4, amp=2.0, f=4.0):
+    t = np.arange(0, T, 0.001)
+    return Excitation(t, ground_accel=amp * np.sin(2 * np.pi * f * t) * np.minimum(t / 0.1, 1))
+
+
+def _history(res):
+    st = res.structure
+    return {
+        "drift_ratio": res.drift_ratio[1:],
+        "acceleration": res.acceleration[1:],
+        "device_force": res.device_force[1:],
+        "stroke": res.stroke[1:],
+    }
+
+
+@pytest.fixture(scope="module")
+def run(lab_structure):
+    eng = Engine(lab_structure, EngineOptions(jit=False, dt=0.001))
+    return eng.run(_quake(), PassiveController(3e5))
+
+
+def test_true_maxima_rms_and_energy_match_the_history(run):
+    m = run.measures
+    hist = _history(run)
+    for q, v in hist.items():
+        np.testing.assert_allclose(getattr(m, f"max_{q}"), np.abs(v).max(axis=0), rtol=1e-12)
+    T = run.time[-1]
+    for q in ("drift_ratio", "acceleration"):
+        rms = np.sqrt(np.sum(hist[q] ** 2, axis=0) * run.dt / T)
+        np.testing.assert_allclose(getattr(m, f"rms_{q}"), rms, rtol=1e-10)
+    p = run.device_force * run.stroke_rate
+    energy = np.sum(0.5 * (p[1:] + p[:-1]), axis=0) * run.dt
+    np.testing.assert_allclose(m.energy, energy, rtol=1e-10)
+    assert np.all(m.energy > 0)  # a friction device only dissipates
+
+
+def test_ks_bound_holds(run):
+    m = run.measures
+    for i, q in enumerate(("drift_ratio", "acceleration", "device_force", "stroke")):
+        excess = getattr(m, f"ks_{q}") - getattr(m, f"max_{q}")
+        assert np.all(excess >= 0), q
+        assert np.all(excess <= m.ks_bound[i] * (1 + 1e-12)), q
+
+
+def test_ks_tends_to_the_true_maximum(lab_structure):
+    exc = _quake()
+    excess = []
+    for sharp in (30.0, 300.0, 3000.0, 30000.0):
+        o = EngineOptions(jit=False, dt=0.001, measure_options=MeasureOptions(sharpness=sharp))
+        m = Engine(lab_structure, o).run(exc, PassiveController(3e5)).measures
+        e = np.concatenate([m.ks_drift_ratio - m.max_drift_ratio,
+                            m.ks_device_force - m.max_device_force])
+        rel = e / np.concatenate([m.max_drift_ratio, m.max_device_force])
+        assert np.all(e >= 0)
+        excess.append(float(rel.max()))
+    assert all(b < a for a, b in zip(excess, excess[1:], strict=False))
+    assert excess[-1] < 1e-3
+
+
+def test_viscous_energy_is_c_v_squared(lab_structure):
+    vs = viscous_structure(lab_structure, 1e-3)
+    res = Engine(vs, EngineOptions(jit=False, dt=0.001)).run(_quake())
+    c = vs.viscous_c
+    pw = c * res.stroke_rate**2
+    energy = np.sum(0.5 * (pw[1:] + pw[:-1]), axis=0) * res.dt
+    np.testing.assert_allclose(res.measures.energy, energy, rtol=1e-10)
+    np.testing.assert_allclose(res.measures.max_device_force,
+                               np.abs(res.device_force[1:]).max(axis=0), rtol=1e-12)
+
+
+def test_measures_can_be_switched_off(lab_structure):
+    o = EngineOptions(jit=False, dt=0.001, measures=False)
+    res = Engine(lab_structure, o).run(_quake(0.05))
+    assert res.measures is None
+    on = Engine(lab_structure, replace(o, measures=True)).run(_quake(0.05))
+    np.testing.assert_allclose(res.displacement, on.displacement, rtol=0, atol=1e-15)
