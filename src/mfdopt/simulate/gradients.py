@@ -1,0 +1,337 @@
+"""Sensitivities of the loop's response measures with respect to the engine inputs.
+
+A run is ``X0 = init(Ps)``, ``(X, y, c)_{i+1} = chunk_i((X, y, c)_i; E_i, W_i,
+Ps, Pm, g)`` and the measures ``J = meas(X_K, Ps)``
+(:mod:`mfdopt.simulate.measures`), all CasADi Functions. The inputs a
+gradient can be taken for are those of :mod:`mfdopt.simulate.inputs`:
+
+* device parameters, capacity scales, command limits (entries of ``Ps``) and
+  controller gains (``g``): their tangents are unit vectors;
+* dashpot coefficients: they also enter ``Phi`` (in ``Ps``), the sensor
+  matrix ``Cy`` (``Pm``) and the load increments ``E``, all computed per run
+  in numpy; their derivatives are taken by a complex step through
+  :func:`~mfdopt.simulate.graph.discretize` and
+  :func:`~mfdopt.simulate.loads.load_increments` (exact to round-off, these
+  are analytic in the coefficients) and, for ``Cy``, which is linear in
+  them, by a unit difference.
+
+Modes
+-----
+``mode="forward"``: the chunks' ``forward`` Functions carry one tangent per
+input through the run with the state: cost grows with the number of inputs.
+``mode="reverse"`` (adjoint): a forward pass stores only the loop state at
+the chunk boundaries (the *checkpoints*, :attr:`GradientResult.checkpoints`;
+one per chunk of at most ``EngineOptions.chunk`` or 100 control periods), then
+the chunks are swept backwards, each re-run by its ``reverse`` Function from
+its checkpoint. Memory is the checkpoints plus one chunk's intermediate
+values, whatever the run length; cost grows with the number of measures.
+
+Reversals and smoothness
+------------------------
+The device step splits a sub-step at a stroke reversal (the velocity's sign
+against the latched direction, :func:`mfdopt.simulate.device.build_step`).
+The split fraction ``v0 / (v0 - v1)`` is a smooth function of the velocities,
+and the state at the end of a step that holds a reversal is continuous in
+the fraction, so the loop is continuous in the inputs and differentiable
+except where the *number* of reversals or the step holding one changes (a
+reversal that moves across a step boundary, a near-zero velocity that
+becomes a reversal). The derivative computed is that of the branch taken by
+the nominal run. Finite differences with steps small enough that no
+reversal is gained or lost agree with it to better than 1e-4 relative
+(tests/test_gradients.py: a 2 s broadband run of the laboratory model with
+over 20 stroke reversals, relative steps of 1e-6); where a design variation changes the reversal
+pattern the response is only piecewise smooth and a gradient describes one
+piece. The true maxima are piecewise smooth too (the active sample
+changes); use the KS measures for optimisation.
+"""
+
+from __future__ import annotations
+
+import re
+import time as _time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from mfdopt.errors import InputError
+from mfdopt.simulate.compile import compile_function
+from mfdopt.simulate.graph import ChunkKey, call, chunk_sizes, derived_chunk, discretize, flat, \
+    law_chunk
+from mfdopt.simulate.inputs import parse_name
+from mfdopt.simulate.loads import load_increments
+from mfdopt.simulate.measures import MEASURE_NAMES, measure_expressions
+from mfdopt.simulate.sensors import measurement_matrices
+from mfdopt.simulate.structure import with_viscous_coefficients
+
+__all__ = ["GradientResult", "gradient"]
+
+
+@dataclass(frozen=True)
+class GradientResult:
+    """Measures and their derivatives with respect to engine inputs.
+
+    Attributes
+    ----------
+    measures : list of str
+        One label per row, e.g. ``"ks_drift_ratio[0]"``.
+    wrt : list of str
+        One parameter name per column (:func:`mfdopt.simulate.inputs.parse_name`).
+    value : ndarray (n_measures,)
+    jacobian : ndarray (n_measures, n_wrt)
+        ``d value / d wrt`` [unit of the measure / unit of the parameter].
+    mode : str
+    checkpoints : int
+        Loop states stored for the reverse sweep (0 in forward mode).
+    chunks : int
+        Compiled calls per pass.
+    wall_s : float [s]
+    status, message : str
+    success : bool
+    """
+
+    measures: list
+    wrt: list
+    value: np.ndarray
+    jacobian: np.ndarray
+    mode: str
+    checkpoints: int
+    chunks: int
+    wall_s: float
+    status: str = "ok"
+    message: str = ""
+    success: bool = True
+
+
+_SPEC = re.compile(r"^(\w+?)(?:\[(\d+)\])?$")
+
+
+def _selection(measures, n: int, m: int) -> list[tuple[str, int]]:
+    sizes = {name: (n if ("drift" in name or "accel" in name) else m) for name in MEASURE_NAMES}
+    out = []
+    for spec in [measures] if isinstance(measures, str) else measures:
+        mt = _SPEC.match(str(spec).strip())
+        if mt is None or mt.group(1) not in sizes:
+            raise InputError(f"measure {spec!r}: use one of {', '.join(MEASURE_NAMES)}, "
+                             "optionally with [index]")
+        name = mt.group(1)
+        if mt.group(2) is None:
+            out += [(name, i) for i in range(sizes[name])]
+        else:
+            i = int(mt.group(2))
+            if i >= sizes[name]:
+                raise InputError(f"measure {spec!r}: index {i} out of range ({sizes[name]})")
+            out.append((name, i))
+    if not out:
+        raise InputError("no measure selected")
+    return out
+
+
+def _measure_function(cfg, sel, n: int, m: int, T: float) -> ca.Function:
+    X = ca.SX.sym("X", cfg.n_x)
+    Ps = ca.SX.sym("Ps", cfg.layout.n_sub_params)
+    a, b = cfg.layout.offsets["rho"]
+    ex = measure_expressions(X[cfg.n_x - cfg.na :], Ps[a:b], n, m, T)
+    J = ca.vertcat(*[ex[name][i] for name, i in sel])
+    return ca.Function("mfdopt_measures", [X, Ps], [J, ca.jacobian(J, X), ca.jacobian(J, Ps)])
+
+
+def _tangents(eng, r, exc, wrt) -> list[dict]:
+    """Per parameter: its tangent in ``Ps``, ``Pm``, ``g`` and ``E`` (None when zero)."""
+    lay = r.cfg.layout
+    off = lay.offsets
+    out = []
+    for name in wrt:
+        field, j, k = parse_name(name, eng.structure, r.params)
+        t = {"Ps": np.zeros(lay.n_sub_params), "Pm": np.zeros(lay.n_meas_params),
+             "g": np.zeros(r.g.size), "E": None}
+        if field == "theta":
+            t["Ps"][off["theta"][0] + j * lay.np_max + k] = 1.0
+        elif field == "gains":
+            t["g"][j] = 1.0
+        elif field in ("capacity", "actuation_max"):
+            t["Ps"][off[field][0] + j] = 1.0
+        else:  # viscous_c: Phi, Cy and E move with it
+            if not lay.viscous:
+                raise InputError(f"parameter {name!r}: the structure has no dashpot blocks")
+            t["Ps"][off["viscous_c"][0] + j] = 1.0
+            vc = np.asarray(r.params.viscous_c, dtype=float)
+            d = 1e-30 * max(1.0, abs(vc[j]))
+            vcc = vc.astype(complex)
+            vcc[j] += 1j * d
+            stc = with_viscous_coefficients(r.st, vcc)
+            Phi, G0, G1 = discretize(stc.A, stc.B, r.h)
+            a, b = off["phi"]
+            t["Ps"][a:b] = (Phi.imag / d).reshape(-1, order="F")
+            _, _, _, Ec = load_increments(stc, exc, r.h, r.K, Phi, G0, G1)
+            t["E"] = np.asfortranarray(np.asarray(Ec).imag / d)
+            vc1 = vc.copy()
+            vc1[j] += 1.0
+            Cy1 = measurement_matrices(with_viscous_coefficients(r.st, vc1), eng.sensors)[0]
+            Cy0 = measurement_matrices(r.st, eng.sensors)[0]
+            t["Pm"] = (Cy1 - Cy0).reshape(-1, order="F")
+        out.append(t)
+    return out
+
+
+def _dense(a) -> np.ndarray:
+    return np.asarray(ca.densify(a), dtype=float)
+
+
+def _ad_chunk(r, J: int, what: str, n_seeds: int) -> ca.Function:
+    """Forward or reverse Function of the AD chunk of ``J`` periods (compiled with the loop)."""
+    f = law_chunk(r.cfg, r.law, r.law_key, r.c0.size, J, kind="ad")
+    key = ChunkKey(r.cfg.key, r.law_key, J, "ad")
+
+    def build():
+        d = f.reverse(n_seeds) if what == "reverse" else f.forward(n_seeds)
+        return compile_function(d) if r.cfg.jit else d
+
+    return derived_chunk(f, key, f"{what}{n_seeds}", build), f
+
+
+def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = "reverse",
+             params=None, duration: float | None = None) -> GradientResult:
+    """Derivatives of response measures of one run with respect to engine inputs.
+
+    Parameters
+    ----------
+    engine : Engine
+    excitation : Excitation
+    controller : symbolic controller or None
+        None: every device at zero actuation (the zero law).
+    measures : str or list of str
+        Names of :data:`mfdopt.simulate.measures.MEASURE_NAMES`, each for
+        every channel or one (``"ks_drift_ratio[2]"``, 0-based).
+    wrt : list of str
+        Parameter names (:func:`mfdopt.simulate.inputs.parse_name`), e.g.
+        ``"theta[0].sigma0_0"``, ``"capacity[1]"``, ``"viscous_c[0]"``,
+        ``"gains[0]"``.
+    mode : {"reverse", "forward"}
+    params : EngineParameters, optional
+        Where to take the derivative (default: the nominal inputs).
+    duration : float [s], optional
+
+    Returns
+    -------
+    GradientResult
+        ``success`` False (with NaN derivatives) when the run did not finish.
+
+    Raises
+    ------
+    InputError
+        Unknown measures or parameters, a Python controller, measures off.
+    """
+    t0 = _time.perf_counter()
+    if mode not in ("reverse", "forward"):
+        raise InputError(f"gradient mode {mode!r}: use 'reverse' or 'forward'")
+    if not engine.options.measures:
+        raise InputError("gradients need the loop's measures: EngineOptions(measures=True)")
+    wrt = [wrt] if isinstance(wrt, str) else list(wrt)
+    r = engine.prepare(excitation, controller, params=params, duration=duration, symbolic=True)
+    st, cfg = r.st, r.cfg
+    n, m = st.n, st.m
+    sel = _selection(measures, n, m)
+    labels = [f"{name}[{i}]" for name, i in sel]
+    tans = _tangents(engine, r, excitation, wrt)
+    mf = _measure_function(cfg, sel, n, m, r.K * r.h)
+    sizes = chunk_sizes(r.n_ctrl, engine.options.chunk)
+    n_sub, ny = r.n_sub, cfg.ny
+    nw = len(wrt)
+
+    def chunk_inputs(j, J, X, y, c):
+        k0, k1 = j * n_sub, (j + J) * n_sub
+        return [X, y, c, flat(r.E[:, k0:k1]), flat(r.W[:, k0:k1]),
+                flat(r.noise[:, j + 1 : j + J + 1]), flat(r.drop[:, j + 1 : j + J + 1]),
+                r.Ps, r.Pm, r.g]
+
+    # initial state and first measurement, and their derivatives
+    jin = cfg.init.factory("mfdopt_init_jac", ["s0", "dir0", "Ps"], ["jac:X0:Ps"])
+    dX0_dPs = _dense(jin(r.s0, r.dir0, r.Ps))
+    meas0 = cfg.measure0
+    jm = meas0.factory("mfdopt_meas_jac", meas0.name_in(), ["jac:o0:i0", "jac:o0:i6"])
+    args0 = [r.X0, r.p[0], r.ag[0], np.zeros(ny), r.noise[:, 0], r.drop[:, 0], r.Pm]
+    dy0_dX, dy0_dPm = (_dense(a) for a in jm(*args0))
+    X, y, c = r.X0, r.y0, r.c0
+    checkpoints = []
+    failed = ""
+    if mode == "forward":
+        dX = dX0_dPs @ np.column_stack([t["Ps"] for t in tans])
+        dy = dy0_dX @ dX + dy0_dPm @ np.column_stack([t["Pm"] for t in tans]).reshape(-1, nw)
+        dc = np.zeros((c.size, nw))
+    j = 0
+    for J in sizes:
+        f = law_chunk(cfg, r.law, r.law_key, c.size, J, kind="ad")
+        ins = chunk_inputs(j, J, X, y, c)
+        X1, y1, c1 = np.empty(X.size), np.empty(ny), np.empty(c.size)
+        if mode == "reverse":
+            checkpoints.append((X, y, c))
+        call(f, ins, [X1, y1, c1])
+        if mode == "forward":
+            ff, _ = _ad_chunk(r, J, "forward", nw)
+            k0, k1 = j * n_sub, (j + J) * n_sub
+            dE = np.zeros((r.E.shape[0], (k1 - k0) * nw), order="F")
+            for q, t in enumerate(tans):
+                if t["E"] is not None:
+                    dE[:, q * (k1 - k0) : (q + 1) * (k1 - k0)] = t["E"][:, k0:k1]
+            zero = [np.zeros(a.size * nw) for a in ins[4:7]]
+            seeds = [flat(dX), flat(dy), flat(dc), flat(dE), *zero,
+                     flat(np.column_stack([t["Ps"] for t in tans])),
+                     flat(np.column_stack([t["Pm"] for t in tans]).reshape(-1, nw)),
+                     flat(np.column_stack([t["g"] for t in tans]).reshape(-1, nw))]
+            o = [np.empty(X.size * nw), np.empty(ny * nw), np.empty(c.size * nw)]
+            call(ff, [*ins, X1, y1, c1, *seeds], o)
+            dX = o[0].reshape(X.size, nw, order="F")
+            dy = o[1].reshape(ny, nw, order="F")
+            dc = o[2].reshape(c.size, nw, order="F")
+        X, y, c = X1, y1, c1
+        j += J
+        if not np.all(np.isfinite(X)):
+            failed = f"the state became non-finite before t = {j * r.dtc:.4g} s"
+            break
+    value, dJ_dX, dJ_dPs = (_dense(a) for a in mf(X, r.Ps))
+    value = value.ravel()
+    if failed:
+        return GradientResult(labels, wrt, value, np.full((len(sel), nw), np.nan), mode,
+                              len(checkpoints), len(sizes), _time.perf_counter() - t0,
+                              "nonfinite", failed, False)
+    Tps = np.column_stack([t["Ps"] for t in tans])
+    if mode == "forward":
+        jac = dJ_dX @ dX + dJ_dPs @ Tps
+    else:
+        ns = len(sel)
+        lamX, lamy, lamc = dJ_dX.T.copy(), np.zeros((ny, ns)), np.zeros((c.size, ns))
+        lamPs = dJ_dPs.T.copy()
+        lamPm = np.zeros((cfg.layout.n_meas_params, ns))
+        lamg = np.zeros((r.g.size, ns))
+        lamE = np.zeros((r.E.shape[0], r.K, ns)) if any(t["E"] is not None for t in tans) \
+            else None
+        nxt = (X, y, c)
+        starts = np.cumsum([0, *sizes[:-1]])
+        for J, j, cp in zip(reversed(sizes), reversed(starts), reversed(checkpoints),
+                            strict=True):
+            fr, _ = _ad_chunk(r, int(J), "reverse", ns)
+            ins = chunk_inputs(int(j), int(J), *cp)
+            outs = [np.empty(a.size * ns) for a in ins]
+            call(fr, [*ins, *nxt, flat(lamX), flat(lamy), flat(lamc)], outs)
+            sz = [a.size for a in ins]
+            adj = [o.reshape(s, ns, order="F") for o, s in zip(outs, sz, strict=True)]
+            lamX, lamy, lamc = adj[0], adj[1], adj[2]
+            if lamE is not None:
+                k0, k1 = int(j) * n_sub, int(j + J) * n_sub
+                lamE[:, k0:k1] = outs[3].reshape(r.E.shape[0], k1 - k0, ns, order="F")
+            lamPs += adj[7]
+            lamPm += adj[8]
+            lamg += adj[9]
+            nxt = cp
+        # through the first measurement and the initial state
+        lamX0 = lamX + dy0_dX.T @ lamy
+        lamPm += dy0_dPm.T @ lamy
+        lamPs += dX0_dPs.T @ lamX0
+        jac = np.zeros((ns, nw))
+        for q, t in enumerate(tans):
+            jac[:, q] = t["Ps"] @ lamPs + t["Pm"] @ lamPm + t["g"] @ lamg
+            if t["E"] is not None:
+                jac[:, q] += np.einsum("ik,iks->s", t["E"], lamE)
+    return GradientResult(labels, wrt, value, jac, mode, len(checkpoints), len(sizes),
+                          _time.perf_counter() - t0)
