@@ -18,7 +18,6 @@ def _quake(T=0.4, amp=2.0, f=4.0):
 
 
 def _history(res):
-    st = res.structure
     return {
         "drift_ratio": res.drift_ratio[1:],
         "acceleration": res.acceleration[1:],

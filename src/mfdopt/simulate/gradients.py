@@ -56,8 +56,15 @@ import numpy as np
 
 from mfdopt.errors import InputError
 from mfdopt.simulate.compile import compile_function
-from mfdopt.simulate.graph import ChunkKey, call, chunk_sizes, derived_chunk, discretize, flat, \
-    law_chunk
+from mfdopt.simulate.graph import (
+    ChunkKey,
+    call,
+    chunk_sizes,
+    derived_chunk,
+    discretize,
+    flat,
+    law_chunk,
+)
 from mfdopt.simulate.inputs import parse_name
 from mfdopt.simulate.loads import load_increments
 from mfdopt.simulate.measures import MEASURE_NAMES, measure_expressions
