@@ -94,7 +94,7 @@ def run_batch(engine, excitations, controller=None, *, params=None,
     runs = [engine.prepare(e, controller, params=p, duration=T, symbolic=True)
             for e, p in zip(exs, pars, strict=True)]
     r0 = runs[0]
-    cfg, n_sub, ny = r0.cfg, r0.n_sub, r0.cfg.ny
+    cfg, n_sub = r0.cfg, r0.n_sub
     if any(r.law_key != r0.law_key for r in runs):
         raise InputError("run_batch: the members' controller laws differ; batch one law")
     X = np.column_stack([r.X0 for r in runs])
