@@ -96,6 +96,7 @@ from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
+import scipy.sparse
 
 from mfdopt.errors import InputError, SolverError
 from mfdopt.models.building import modal_analysis
@@ -442,7 +443,8 @@ class Engine:
             params = replace(params, gains=g)
         return Prepared(st, cfg, h, n_sub, dtc, T, n_ctrl, K, t, p, ff, ag,
                         np.asfortranarray(E), np.asfortranarray(W), s0, dir0, X0, y0,
-                        noise, drop, Ps, Pm, rho, params, is_sym, law, law_key, c0, g)
+                        np.asfortranarray(noise), np.asfortranarray(drop), Ps, Pm, rho, params,
+                        is_sym, law, law_key, c0, g)
 
     def run(
         self,
@@ -507,12 +509,16 @@ class Engine:
         progress = _Progress(o.progress, n_ctrl)
         inv_h = 1.0 / st.building.heights
 
+        a0 = cfg.n_x - cfg.na  # running drift-ratio maxima of the loop (measures on)
+
         def check(k0: int, k1: int) -> _Failure | None:
             # cheap screen first (a sum is NaN/inf if any entry is); locate only on a hit
             seg = rec[:, k0:k1]
             x = seg[:n]
             with np.errstate(over="ignore", invalid="ignore"):
                 finite = bool(np.isfinite(np.sum(seg)))
+                if finite and cfg.na and float(X[a0 : a0 + n].max()) <= o.drift_ratio_limit:
+                    return None
                 dr = np.abs(np.diff(x, axis=0, prepend=0.0)) * inv_h[:, None]
                 if finite and float(dr.max(initial=0.0)) <= o.drift_ratio_limit:
                     return None
@@ -601,18 +607,24 @@ class Engine:
         n_calls = j_done if fail is None else min(j_done, k_end // n_sub + 1)
         cmds, meas = cmds[:n_calls], meas[:n_calls]
         u0 = np.clip(cmds[0], 0.0, umax) if mm and n_calls else np.zeros(mm)
-        first = np.concatenate([r.s0, np.zeros(mm), u0 if math.isinf(o.rate_limit) else
-                                np.zeros(mm)])
-        full = np.concatenate([first[:, None], rec[:, :k_end]], axis=1)
         t, p, ff, ag = r.t[: k_end + 1], r.p[: k_end + 1], r.ff[: k_end + 1], r.ag[: k_end + 1]
-        x = full[:n].T
-        xd = full[n : 2 * n].T
-        f_nl = full[2 * n : 2 * n + mm].T
-        u_nl = full[2 * n + mm :].T
-        stroke = x @ st.S.T
-        stroke_rate = xd @ st.S.T
+        acc0 = st.absolute_acceleration(r.s0[None, :n], r.s0[None, n:], p[:1],
+                                        np.zeros((1, mm)), ag[:1])[0]
+        first = np.concatenate([r.s0, np.zeros(mm), u0 if math.isinf(o.rate_limit) else
+                                np.zeros(mm), acc0])
+        # row = sample; the accelerations come from the loop (recorded in rec)
+        full = np.empty((k_end + 1, cfg.n_rec))
+        full[0] = first
+        full[1:] = rec[:, :k_end].T
+        x = full[:, :n]
+        xd = full[:, n : 2 * n]
+        f_nl = full[:, 2 * n : 2 * n + mm]
+        u_nl = full[:, 2 * n + mm : 2 * n + 2 * mm]
+        acc = full[:, 2 * n + 2 * mm :]
+        S = self._sparse_S()
+        stroke = (S @ x.T).T
+        stroke_rate = (S @ xd.T).T
         force = st.device_forces(f_nl, stroke_rate)
-        acc = st.absolute_acceleration(x, xd, p, f_nl, ag)
         act = np.zeros((k_end + 1, st.m))
         if mm:
             act[:, st.nonlinear] = u_nl
@@ -627,7 +639,7 @@ class Engine:
             time=t,
             displacement=x,
             velocity=xd,
-            drift=x @ st.drift_matrix.T,
+            drift=np.diff(x, axis=1, prepend=0.0),
             acceleration=acc,
             device_force=force,
             stroke=stroke,
@@ -674,6 +686,12 @@ class Engine:
 
         return run_batch(self, excitations, controller, params=params, duration=duration)
 
+    def _sparse_S(self):
+        S = getattr(self, "_S_sparse", None)
+        if S is None:
+            S = self._S_sparse = scipy.sparse.csr_matrix(self.structure.S)
+        return S
+
     def _device_label(self, j: int) -> str:
         """1-based device block number (and its story) of model device ``j``."""
         st = self.structure
@@ -694,8 +712,10 @@ class Engine:
                 what = f"{'displacement' if r < n else 'velocity'} of floor {r % n + 1}"
             elif r < 2 * n + mm:
                 what = f"force of device {self._device_label(r - 2 * n)}"
-            else:
+            elif r < 2 * n + 2 * mm:
                 what = f"actuation of device {self._device_label(r - 2 * n - mm)}"
+            else:
+                what = f"acceleration of floor {r - 2 * n - 2 * mm + 1}"
             status, event = "nonfinite", f"the state became non-finite ({what} first)"
         else:
             i = int(np.argmax(drift_ratio))

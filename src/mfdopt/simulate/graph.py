@@ -295,7 +295,7 @@ def substep_function(st: Structure, h: float, rate_limit: float, measures: bool 
         load's contribution (:func:`mfdopt.simulate.loads.load_increments`),
         ``w = [p; ag]`` (n+1) the floor load [N] and ground acceleration
         [m/s^2] at the end of the sub-step, ``cmd`` the held commands, ``Ps``
-        the parameters (:class:`ParamLayout`); ``rec = [s; F; u]`` at the end
+        the parameters (:class:`ParamLayout`); ``rec = [s; F; u; a]`` at the end
         of the sub-step.
     Phi, G0, G1 : ndarray
         :func:`discretize` at ``h`` of the structure as built.
@@ -386,23 +386,25 @@ def substep_function(st: Structure, h: float, rate_limit: float, measures: bool 
         Dn, fk = evaluate(xb + ca.mtimes(Kx, F), vb + ca.mtimes(Kv, F))
         s1 = base + ca.mtimes(_mat(G1L), fk)
     parts = [s1, Dn, fk, u1]
+    b = st.building
+    Sm = _mat(st.S)
+    Pnl = np.zeros((m, mm))
+    Pnl[st.nonlinear, np.arange(mm)] = 1.0
+    x1, v1 = s1[:n], s1[n:]
+    sr0, sr1 = ca.mtimes(Sm, s[n:]), ca.mtimes(Sm, v1)
+    f_all1 = ca.mtimes(_mat(Pnl), fk) + vc * sr1 if mm else vc * sr1
+    # absolute floor accelerations, recorded (sparse constants here beat a dense
+    # product in numpy after the run)
+    Minv = st.Minv
+    acc = (ca.mtimes(_mat(Minv), w[:n]) + ca.mtimes(_mat(Minv @ st.Lam), f_all1)
+           - ca.mtimes(_mat(Minv @ b.K), x1) - ca.mtimes(_mat(Minv @ b.C), v1) + w[n])
     if measures:
-        b = st.building
-        Sm = _mat(st.S)
-        Pnl = np.zeros((m, mm))
-        Pnl[st.nonlinear, np.arange(mm)] = 1.0
-        x1, v1 = s1[:n], s1[n:]
-        sr0, sr1 = ca.mtimes(Sm, s[n:]), ca.mtimes(Sm, v1)
         f_all0 = ca.mtimes(_mat(Pnl), F) + vc * sr0 if mm else vc * sr0
-        f_all1 = ca.mtimes(_mat(Pnl), fk) + vc * sr1 if mm else vc * sr1
         dr = ca.mtimes(_mat(st.drift_matrix / b.heights[:, None]), x1)
-        Minv = st.Minv
-        acc = (ca.mtimes(_mat(Minv), w[:n]) + ca.mtimes(_mat(Minv @ st.Lam), f_all1)
-               - ca.mtimes(_mat(Minv @ b.K), x1) - ca.mtimes(_mat(Minv @ b.C), v1) + w[n])
         parts.append(accumulate(Acc, dr, acc, f_all1, ca.mtimes(Sm, x1), f_all0 * sr0,
                                 f_all1 * sr1, rho, h))
     Xn = ca.vertcat(*parts)
-    rec = ca.vertcat(s1, fk, u1)
+    rec = ca.vertcat(s1, fk, u1, acc)
     outs = ca.cse(ca.vertcat(Xn, rec))
     nx = X.size1()
     sub = ca.Function("mfdopt_substep", [X, e, w, cmd, Ps], [outs[:nx], outs[nx:]],

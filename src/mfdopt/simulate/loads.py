@@ -217,7 +217,8 @@ def load_increments(structure: Structure, excitation: Excitation, h: float, K: i
     p = st.floor_load(ff, ag, K + 1)
     r = int(math.ceil(h / excitation.dt - 1e-9))
     if r <= 1:
-        return p, ff, ag, G0 @ p[:-1].T + G1 @ p[1:].T
+        # transposed product: the result is column-major, as the engine reads it
+        return p, ff, ag, (p[:-1] @ G0.T + p[1:] @ G1.T).T
     tf0 = t[:-1]
     E = np.zeros((2 * n, K))
     if r <= MAX_SAMPLES_PER_STEP:

@@ -145,8 +145,11 @@ class Sensors:
 
         The first sample (t = 0) is never dropped.
         """
-        rng = np.random.default_rng(self.seed)
         std = self.noise_levels(n_channels)
+        if not np.any(std) and self.dropout == 0:
+            # exact sensors: no draws (they cost more than a short run)
+            return np.zeros((n_channels, n_samples)), np.zeros((n_channels, n_samples))
+        rng = np.random.default_rng(self.seed)
         noise = rng.standard_normal((n_channels, n_samples)) * std[:, None]
         drop = (rng.random((n_channels, n_samples)) < self.dropout).astype(float)
         drop[:, 0] = 0.0

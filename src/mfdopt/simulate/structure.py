@@ -241,7 +241,8 @@ class Structure:
         f = np.zeros((nt, self.m))
         if self.n_nonlinear:
             f[:, self.nonlinear] = f_nl
-        f += stroke_rate * self.viscous_c[None, :]
+        if np.any(self.viscous_c != 0):
+            f += stroke_rate * self.viscous_c[None, :]
         return f
 
     def device_stiffness_rate(self) -> float:
