@@ -486,7 +486,7 @@ def test_configuration_is_built_once(dyke_structure):
         Engine(dyke_structure, EngineOptions(jit=False)).run(exc, PassiveController(0.0))
     assert (graph.CONFIGS.misses, graph.CHUNKS.misses, len(graph.CONFIGS)) == built
     # a different step is a different configuration
-    Engine(dyke_structure, EngineOptions(jit=False, dt=0.002)).run(exc, PassiveController(0.0))
+    Engine(dyke_structure, EngineOptions(jit=False, dt=0.00125)).run(exc, PassiveController(0.0))
     assert graph.CONFIGS.misses == built[0] + 1
 
 

@@ -63,6 +63,20 @@ Time step ``h`` [s] (the *sub-step*); ``N`` sub-steps make one control period
    on disk (:func:`mfdopt.simulate.compile.cache_dir`) when a C compiler is
    found (``EngineOptions.jit``); otherwise CasADi's virtual machine runs the
    same Functions.
+7. **Numbers as inputs.** Device parameters, capacity scales, command
+   limits, dashpot coefficients and controller gains
+   (:class:`~mfdopt.simulate.inputs.EngineParameters`, ``Engine.run(...,
+   params=)``) are inputs of the compiled Functions: a sweep over them
+   compiles once. What is compiled in is the shape: the building, the
+   layout, the device models and count, the step and the sensors
+   (:mod:`mfdopt.simulate.graph`).
+8. **Measures in the loop.** Smooth (KS) and true maxima, RMS values and
+   dissipated energies are accumulated in the loop state
+   (:mod:`mfdopt.simulate.measures`, ``SimulationResult.measures``); their
+   gradients with respect to the inputs come from :meth:`Engine.gradient`
+   (:mod:`mfdopt.simulate.gradients`, adjoint with checkpoints or forward
+   mode), and batches of parameter sets or hazards run through
+   :meth:`Engine.run_batch` (:mod:`mfdopt.simulate.batch`).
 
 Initial state
 -------------

@@ -55,7 +55,6 @@ import casadi as ca
 import numpy as np
 
 from mfdopt.errors import InputError
-from mfdopt.simulate.compile import compile_function
 from mfdopt.simulate.graph import (
     ChunkKey,
     call,
@@ -191,8 +190,9 @@ def _ad_chunk(r, J: int, what: str, n_seeds: int) -> ca.Function:
     key = ChunkKey(r.cfg.key, r.law_key, J, "ad")
 
     def build():
-        d = f.reverse(n_seeds) if what == "reverse" else f.forward(n_seeds)
-        return compile_function(d) if r.cfg.jit else d
+        # the chunk's own derivative (an MX graph calling the sub-step's compiled
+        # derivatives); compiling the whole reverse chunk to C gave tens of MB of code
+        return f.reverse(n_seeds) if what == "reverse" else f.forward(n_seeds)
 
     return derived_chunk(f, key, f"{what}{n_seeds}", build), f
 

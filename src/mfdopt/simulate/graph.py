@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import hashlib
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import casadi as ca
@@ -47,7 +47,7 @@ import scipy.linalg
 
 from mfdopt.errors import InputError, SolverError
 from mfdopt.models.friction import DeviceModel
-from mfdopt.simulate.compile import LRUCache, compile_function, find_compiler
+from mfdopt.simulate.compile import LRUCache, compile_function, compile_functions, find_compiler
 from mfdopt.simulate.device import build_initial_state, build_step
 from mfdopt.simulate.inputs import EngineParameters, capacity_mask
 from mfdopt.simulate.measures import accumulate, n_accumulators
@@ -256,7 +256,7 @@ class Config:
     G1: np.ndarray
     substep: ca.Function
     period: ca.Function
-    period_ad: ca.Function
+    substep_sx: ca.Function
     measure0: ca.Function
     init: ca.Function
     n_x: int
@@ -268,6 +268,22 @@ class Config:
     layout: ParamLayout
     jit: bool
     key: ConfigKey
+    lazy: dict = field(default_factory=dict, repr=False)
+
+    def period_ad(self) -> ca.Function:
+        """The period Function with derivatives: through a C sub-step compiled with its
+        forward and reverse derivatives (built on first use), or the SX one."""
+        if not self.jit:
+            return self.period
+        if "period_ad" not in self.lazy:
+            sx = self.substep_sx
+            (sub, *_), ok = compile_functions([sx, sx.forward(1), sx.reverse(1)],
+                                              flags=("-O1",))
+            self.lazy["period_ad"] = _period(sub if ok else sx, self.measure0, self.n_x - 2 *
+                                             self.n_nl - self.nd - self.na, self.n_nl,
+                                             self.layout, self.n_sub, self.n_x, self.ny,
+                                             "mfdopt_period_ad")
+        return self.lazy["period_ad"]
 
 
 def _mat(a):
@@ -471,14 +487,14 @@ def measure_function(st: Structure, sensors: Sensors, nd: int, na: int = 0
     return f, ny
 
 
-def _period(sub, meas, st, lay, n_sub, nx, ny, name):
+def _period(sub, meas, n2, mm, lay, n_sub, nx, ny, name):
     """One control period: ``n_sub`` sub-steps with the command held, then the sensors."""
-    n = st.n
+    n = n2 // 2
     acc = sub.mapaccum(f"{name}_acc", n_sub)
     X = ca.MX.sym("X", nx)
     E = ca.MX.sym("E", 2 * n, n_sub)
     W = ca.MX.sym("W", n + 1, n_sub)
-    cmd = ca.MX.sym("cmd", st.n_nonlinear)
+    cmd = ca.MX.sym("cmd", mm)
     y_last = ca.MX.sym("y_last", ny)
     noise = ca.MX.sym("noise", ny)
     drop = ca.MX.sym("drop", ny)
@@ -542,12 +558,9 @@ def configuration(st: Structure, h: float, n_sub: int, *, rate_limit: float,
     lay = ParamLayout(lay.n, lay.m, lay.mm, lay.np_max, ny, lay.viscous)
     nx = sub.size1_in(0)
     n_rec = sub.size1_out(1)
-    period = _period(sub, meas, st, lay, n_sub, nx, ny, "mfdopt_period")
-    # derivatives go through the SX sub-step (a compiled one carries none)
-    period_ad = period if not use_jit else _period(sub_sx, meas, st, lay, n_sub, nx, ny,
-                                                   "mfdopt_period_ad")
+    period = _period(sub, meas, 2 * st.n, st.n_nonlinear, lay, n_sub, nx, ny, "mfdopt_period")
     init = initial_function(st, nd, na, lay)
-    cfg = Config(h, n_sub, Phi, G0, G1, sub, period, period_ad, meas, init, nx, n_rec, ny,
+    cfg = Config(h, n_sub, Phi, G0, G1, sub, period, sub_sx, meas, init, nx, n_rec, ny,
                  st.n_nonlinear, nd, na, lay, use_jit, key)
     return CONFIGS.put(key, cfg)
 
@@ -583,7 +596,7 @@ def law_chunk(cfg: Config, law: ca.Function, law_key: str, nc: int, n_periods: i
     cmd, c1 = law(y, c, g)
     if cmd.size1() != mm:
         raise InputError(f"controller law returns {cmd.size1()} commands for {mm} devices")
-    period = cfg.period_ad if kind == "ad" else cfg.period
+    period = cfg.period_ad() if kind == "ad" else cfg.period
     X1, y1, rec = period(X, E, W, cmd, y, noise, drop, Ps, Pm)
     step = ca.Function(
         "mfdopt_ctrl_step",

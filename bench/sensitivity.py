@@ -1,0 +1,180 @@
+"""Benchmark of the parametric engine: sweeps, adjoint gradients and batches.
+
+Case: the shipped ``short`` building (10 stories) with one ``mfd-200kN``
+device (3-stage ``mfd3`` model) per story in a chevron brace, held at full
+pressure by a :class:`~mfdopt.control.passive.PassiveController` (whose
+pressures are the law's gains), under El Centro 1940 NS (unscaled), the
+whole record (``--quick``: 8 s). Engine at ``dt = dt_control = 20 ms`` (the
+step of ``bench/simulation.py``), compiled to C.
+
+Keys of the ``--json`` line:
+
+* ``sweep_compiles``: C compilations requested
+  (:data:`mfdopt.simulate.compile.COUNTS`) during a 20-value sweep of one
+  device parameter (``theta[0].sigma0_0``, 0.5x to 1.5x), starting from
+  empty in-memory caches; ``sweep_compiler_runs`` counts the compiler
+  invocations (0 when the library is already in the disk cache).
+* ``gradient_rel_error``: worst relative difference of the reverse-mode
+  gradient against central finite differences (relative step 1e-6), over the
+  smooth measures (KS maxima, RMS, energies) of every story and device,
+  with respect to four inputs (a bristle stiffness, a friction gain, a
+  capacity scale, a pressure gain), over the entries above 1e-6 of their
+  column's largest.
+* ``adjoint_cost_ratio``: wall time of one reverse-mode gradient of one
+  measure (the KS peak drift ratio of story 1, with respect to every
+  capacity and every pressure) over the wall time of one simulation (warm
+  :meth:`Engine.run`); medians. ``forward_cost_ratio``: the same in forward
+  mode with 20 inputs.
+* ``batch_speedup``: 16 parameter sets (capacity scales 0.5 to 2) in one
+  :meth:`Engine.run_batch` call against 16 sequential :meth:`Engine.run`
+  calls (which also return the histories); ``batch_speedup_measures_only``
+  against 16 sequential one-member ``run_batch`` calls (same outputs).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from mfdopt.control.passive import PassiveController
+from mfdopt.hazards import load_shipped
+from mfdopt.models.building_io import load_building
+from mfdopt.models.layout import uniform_layout
+from mfdopt.simulate import compile as compile_mod
+from mfdopt.simulate import graph
+from mfdopt.simulate.engine import Engine, EngineOptions, Excitation
+from mfdopt.simulate.structure import build_structure
+
+SMOOTH = ["ks_drift_ratio", "ks_acceleration", "ks_device_force", "ks_stroke",
+          "rms_drift_ratio", "rms_acceleration", "energy"]
+
+
+def make_case(quick: bool):
+    b, _ = load_building("short")
+    lay = uniform_layout(range(1, b.n_stories + 1), count=1, brace="chevron",
+                         params="mfd-200kN", name="short-chevron-mfd")
+    st = build_structure(b, lay)
+    rec = load_shipped("elcentro1940_ns")
+    exc = Excitation(rec.time - rec.time[0], ground_accel=rec.accel, name=rec.name)
+    T = 8.0 if quick else float(rec.time[-1] - rec.time[0])
+    return st, exc, T
+
+
+def timed(f, repeat):
+    walls, out = [], None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = f()
+        walls.append(time.perf_counter() - t0)
+    return statistics.median(walls), out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", action="store_true", help="print one JSON object last")
+    ap.add_argument("--quick", action="store_true", help="8 s of the record")
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args(argv)
+    log = print if not args.json else (lambda *a, **k: print(*a, file=sys.stderr, **k))
+    st, exc, T = make_case(args.quick)
+    eng = Engine(st, EngineOptions(dt=0.02, jit=True))
+    ctrl = PassiveController(st.actuation_max, "passive-on")
+    p0 = eng.parameters(ctrl)
+    out: dict = {"case": f"short building, 10 mfd-200kN devices, El Centro, {T:g} s",
+                 "quick": bool(args.quick)}
+
+    # 1. sweep: one compilation for 20 values
+    graph.CONFIGS.clear()
+    graph.CHUNKS.clear()
+    c0 = dict(compile_mod.COUNTS)
+    s0 = p0.value("theta[0].sigma0_0", st)
+    t0 = time.perf_counter()
+    peaks = []
+    for f in np.linspace(0.5, 1.5, 20):
+        r = eng.run(exc, ctrl, duration=T, params=p0.with_value("theta[0].sigma0_0", s0 * f, st))
+        peaks.append(float(r.measures.max_drift_ratio[0]))
+    out["sweep_compiles"] = compile_mod.COUNTS["requested"] - c0["requested"]
+    out["sweep_compiler_runs"] = compile_mod.COUNTS["compiled"] - c0["compiled"]
+    out["sweep_s"] = time.perf_counter() - t0
+    out["sweep_peak_drift_ratio_range"] = [min(peaks), max(peaks)]
+    log(f"sweep: {out['sweep_compiles']} compilation(s) requested, "
+        f"{out['sweep_compiler_runs']} compiler run(s), {out['sweep_s']:.2f} s for 20 runs")
+
+    # 2. gradient against central differences
+    wrt = ["theta[0].sigma0_0", "theta[4].Cc_fwd", "capacity[2]", "gains[7]"]
+    t0 = time.perf_counter()
+    g = eng.gradient(exc, ctrl, measures=SMOOTH, wrt=wrt, duration=T)
+    out["gradient_first_call_s"] = time.perf_counter() - t0
+    fd = np.zeros_like(g.jacobian)
+    for q, w in enumerate(wrt):
+        v = p0.value(w, st)
+        d = 1e-6 * abs(v)
+        vals = []
+        for sgn in (1.0, -1.0):
+            m = eng.run(exc, ctrl, duration=T, params=p0.with_value(w, v + sgn * d, st)).measures
+            vals.append(np.concatenate([np.atleast_1d(getattr(m, k)) for k in SMOOTH]))
+        fd[:, q] = (vals[0] - vals[1]) / (2 * d)
+    big = np.abs(fd) > 1e-6 * np.abs(fd).max(axis=0, keepdims=True)
+    rel = np.abs(g.jacobian - fd)[big] / np.abs(fd)[big]
+    out["gradient_rel_error"] = float(rel.max())
+    out["gradient_rel_error_median"] = float(np.median(rel))
+    out["gradient_entries"] = int(big.sum())
+    log(f"gradient vs central differences: worst {out['gradient_rel_error']:.2e}, median "
+        f"{out['gradient_rel_error_median']:.2e} over {out['gradient_entries']} entries")
+
+    # 3. cost of one adjoint gradient against one simulation
+    wrt_all = [f"capacity[{j}]" for j in range(st.m)] + [f"gains[{j}]" for j in range(st.m)]
+    eng.run(exc, ctrl, duration=T)
+    sim_s, _ = timed(lambda: eng.run(exc, ctrl, duration=T), args.repeat)
+    eng.gradient(exc, ctrl, measures=["ks_drift_ratio[0]"], wrt=wrt_all, duration=T)
+    rev_s, gr = timed(lambda: eng.gradient(exc, ctrl, measures=["ks_drift_ratio[0]"],
+                                           wrt=wrt_all, duration=T), args.repeat)
+    eng.gradient(exc, ctrl, measures=["ks_drift_ratio[0]"], wrt=wrt_all, duration=T,
+                 mode="forward")
+    fwd_s, _ = timed(lambda: eng.gradient(exc, ctrl, measures=["ks_drift_ratio[0]"],
+                                          wrt=wrt_all, duration=T, mode="forward"),
+                     args.repeat)
+    out["simulation_s"] = sim_s
+    out["reverse_gradient_s"] = rev_s
+    out["forward_gradient_s"] = fwd_s
+    out["adjoint_cost_ratio"] = rev_s / sim_s
+    out["forward_cost_ratio"] = fwd_s / sim_s
+    out["checkpoints"] = gr.checkpoints
+    log(f"simulation {sim_s:.3f} s; reverse gradient ({len(wrt_all)} inputs) {rev_s:.3f} s "
+        f"(ratio {out['adjoint_cost_ratio']:.2f}, {gr.checkpoints} checkpoints); forward "
+        f"{fwd_s:.3f} s (ratio {out['forward_cost_ratio']:.2f})")
+
+    # 4. batch of 16 parameter sets
+    sets = [replace(p0, capacity=np.full(st.m, s)) for s in np.linspace(0.5, 2.0, 16)]
+    eng.run_batch(exc, ctrl, params=sets, duration=T)
+    eng.run_batch(exc, ctrl, params=sets[:1], duration=T)
+    bat_s, bo = timed(lambda: eng.run_batch(exc, ctrl, params=sets, duration=T), args.repeat)
+    seq_s, _ = timed(lambda: [eng.run(exc, ctrl, duration=T, params=p) for p in sets],
+                     args.repeat)
+    one_s, _ = timed(lambda: [eng.run_batch(exc, ctrl, params=[p], duration=T) for p in sets],
+                     args.repeat)
+    seq = [eng.run(exc, ctrl, duration=T, params=p).measures for p in sets]
+    agree = max(float(np.max(np.abs(a.ks_drift_ratio / b.ks_drift_ratio - 1)))
+                for a, b in zip(bo.measures, seq, strict=True))
+    out["batch_s"] = bat_s
+    out["sequential_run_s"] = seq_s
+    out["sequential_batch1_s"] = one_s
+    out["batch_speedup"] = seq_s / bat_s
+    out["batch_speedup_measures_only"] = one_s / bat_s
+    out["batch_vs_sequential_rel_diff"] = agree
+    log(f"batch of 16: {bat_s:.3f} s; 16 x run {seq_s:.3f} s (speed-up "
+        f"{out['batch_speedup']:.2f}); 16 x one-member batch {one_s:.3f} s (speed-up "
+        f"{out['batch_speedup_measures_only']:.2f}); measures agree to {agree:.1e}")
+    if args.json:
+        print(json.dumps(out))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
