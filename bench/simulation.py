@@ -47,6 +47,10 @@ Coulomb level and ``sigma0`` of ``mfd-200kN`` at full pressure, constant).
 One difference remains: the engine's model uses its default smooth
 ``|v| ~ sqrt(v^2 + eps_v^2)``, ``eps_v = 1e-4 m/s``; OpenSees the sharp one.
 
+The engine runs with its defaults: the response measures are accumulated in
+the loop (``EngineOptions(measures=True)``) and the accelerations are
+recorded by it, so its wall time includes them.
+
 Cases
 -----
 * ``short_elcentro``: the shipped ``short`` building (10 stories), one
