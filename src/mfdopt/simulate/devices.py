@@ -21,7 +21,7 @@ from mfdopt.models.parameters import MODEL_PARAMS
 from mfdopt.simulate.device import build_initial_state, build_step
 from mfdopt.simulate.mr_step import build_mr_initial_state, build_mr_step
 
-__all__ = ["device_model", "engine_device_functions", "registered_models"]
+__all__ = ["device_force_scale", "device_model", "engine_device_functions", "registered_models"]
 
 
 def _friction(name: str) -> tuple[ca.Function, ca.Function, DeviceModel]:
@@ -63,3 +63,19 @@ def device_model(name: str):
     """The symbolic model object of a device model name (friction or MR damper)."""
     _builder(name)
     return MRDamperModel() if name == MR_MODEL else DeviceModel(name)
+
+
+def device_force_scale(ps) -> float:
+    """A force level of a device at its maximum actuation [N], for scaling measures.
+
+    Friction models: the mean Coulomb level from the model's actuation law
+    (:func:`mfdopt.simulate.structure.device_friction_levels`); the MR damper:
+    its yield force ``alpha(V_max) z_sat`` from the model
+    (:meth:`MRDamperModel.post_yield_force` at zero velocity).
+    """
+    if ps.model == MR_MODEL:
+        theta = ca.DM(ps.vector())
+        return float(MRDamperModel().post_yield_force(theta, 0.0, float(ps.actuation_max)))
+    from mfdopt.simulate.structure import device_friction_levels
+
+    return device_friction_levels(ps, ps.actuation_max)

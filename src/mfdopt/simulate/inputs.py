@@ -38,23 +38,25 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from mfdopt.errors import InputError
-from mfdopt.models.parameters import MODEL_PARAMS
+from mfdopt.models.parameters import DEVICE_MODEL_PARAMS
 from mfdopt.simulate.structure import Structure
 
 __all__ = ["CAPACITY_SCALED", "EngineParameters", "capacity_mask", "parse_name"]
 
-#: parameters multiplied by the capacity scale (forces and stiffnesses); the rest
-#: (travels ``d2``, ``d3``, Stribeck velocity ``vs``, Richards ``gamma1``, ``gamma2``)
-#: are unchanged
+#: parameters multiplied by the capacity scale (forces, stiffnesses, dampings); the
+#: rest (travels ``d2``, ``d3``, Stribeck velocity ``vs``, Richards ``gamma1``,
+#: ``gamma2``; for the MR damper the accumulator position ``x0``, the Bouc-Wen
+#: shape ``gamma``, ``beta``, ``A``, ``n`` and the filter rate ``eta``) are unchanged
 CAPACITY_SCALED = frozenset({
     "Cc_fwd", "Cc_bwd", "Cs_fwd", "Cs_bwd", "Fc0_fwd", "Fc0_bwd", "Fs0_fwd", "Fs0_bwd",
     "alpha_sigma0", "sigma0_0", "sigma1", "sigma2", "k2", "k3",
+    "c0a", "c0b", "k0", "c1a", "c1b", "k1", "alpha_a", "alpha_b",
 })
 
 
 def capacity_mask(model: str) -> np.ndarray:
     """1 for the parameters of ``model`` that scale with capacity, 0 otherwise."""
-    return np.array([1.0 if n in CAPACITY_SCALED else 0.0 for n in MODEL_PARAMS[model]])
+    return np.array([1.0 if n in CAPACITY_SCALED else 0.0 for n in DEVICE_MODEL_PARAMS[model]])
 
 
 @dataclass(frozen=True, eq=False)
@@ -156,7 +158,7 @@ def parse_name(name: str, structure: Structure, params: EngineParameters
         return field, j, 0
     blk = int(structure.nonlinear[j])
     model = structure.params[blk].model
-    names = MODEL_PARAMS[model]
+    names = DEVICE_MODEL_PARAMS[model]
     if sub not in names:
         raise InputError(f"parameter name {name!r}: {sub!r} is not a {model} parameter; "
                          f"use one of {', '.join(names)}")

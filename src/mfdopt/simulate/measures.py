@@ -86,12 +86,11 @@ class MeasureOptions:
 
     def rho(self, structure) -> np.ndarray:
         """``rho`` [1/unit] per quantity (:data:`QUANTITIES` order)."""
-        from mfdopt.simulate.structure import device_friction_levels
+        from mfdopt.simulate.devices import device_force_scale
 
         fs = self.force_scale
         if fs is None:
-            lv = [device_friction_levels(structure.params[j], structure.params[j].actuation_max)
-                  for j in structure.nonlinear]
+            lv = [device_force_scale(structure.params[j]) for j in structure.nonlinear]
             fs = max(lv, default=0.0) or 1e5
         ss = self.stroke_scale
         if ss is None:
