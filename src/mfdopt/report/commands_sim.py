@@ -85,8 +85,9 @@ def _run(structure, excitation, controller, duration, label, progress):
     if progress:
         stage("simulate", f"{label}: {steps} steps of {h * 1e3:.3g} ms")
     bar = Progress("simulate", label, steps, enabled=progress)
-    # the engine's own bar writes carriage returns (one giant line in a log): off
-    opts = EngineOptions(progress=False, raise_on_failure=True)  # exit 2 on divergence
+    # the engine reports control periods done; the labelled bar counts sub-steps
+    opts = EngineOptions(progress=lambda done, total: bar.update(done * n_sub),
+                         raise_on_failure=True)  # exit 2 on divergence
     with bar:
         r = Engine(structure, opts).run(excitation, controller, duration=duration)
     return replace(r, controller=label)

@@ -104,8 +104,8 @@ from __future__ import annotations
 
 import hashlib
 import math
-import sys
 import time as _time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import casadi as ca
@@ -185,8 +185,10 @@ class EngineOptions:
     chunk : int, optional
         Control periods per compiled call (progress and failure checks
         happen between calls). Default: blocks of 100, the rest by 10 and 1.
-    progress : bool
-        Print a percent line on stderr.
+    progress : bool or callable
+        True: progress on stderr through :class:`mfdopt.progress.Progress` (a
+        bar on a terminal, a line every 10% in a log). A callable is called as
+        ``progress(done, total)`` with control periods done.
     measures : bool
         Accumulate the response measures in the loop
         (:mod:`mfdopt.simulate.measures`; ``SimulationResult.measures``).
@@ -202,7 +204,7 @@ class EngineOptions:
     raise_on_failure: bool = False
     jit: bool | str = "auto"
     chunk: int | None = None
-    progress: bool = False
+    progress: bool | Callable[[int, int], None] = False
     measures: bool = True
     measure_options: MeasureOptions = field(default_factory=MeasureOptions)
 
@@ -757,20 +759,27 @@ def _name(controller) -> str:
 
 
 class _Progress:
-    def __init__(self, on: bool, total: int) -> None:
-        self.on, self.total, self.last = on, total, -1
+    """Engine progress: a ``(done, total)`` callable, or mfdopt.progress on stderr."""
+
+    def __init__(self, on, total: int) -> None:
+        from mfdopt.progress import Progress
+
+        self.total = total
+        self.own = None
+        if callable(on):
+            self.call = on
+        elif on:
+            self.own = self.call = Progress("simulate", "engine", total, unit="periods")
+        else:
+            self.call = None
 
     def update(self, k: int) -> None:
-        if not self.on:
-            return
-        pct = int(100 * k / self.total)
-        if pct != self.last:
-            self.last = pct
-            print(f"\rsimulating: {pct:3d}%", end="", file=sys.stderr, flush=True)
+        if self.call is not None:
+            self.call(k, self.total)
 
     def done(self) -> None:
-        if self.on:
-            print("", file=sys.stderr, flush=True)
+        if self.own is not None:
+            self.own.close()
 
 
 def simulate(
