@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
 import scipy.linalg
@@ -32,26 +30,11 @@ SENSORS = Sensors(("accel:all", "stroke:1", "force:1"))
 DT = 0.001
 
 
-def lab_device(force_scale: float = 1.5e-3, travel_scale: float = 0.05):
-    """The 200 kN MFD scaled to the Dyke three-story model (about 300 N)."""
-    ps = load_parameter_set("mfd-200kN")
-    v = dict(ps.values)
-    a, b = force_scale, travel_scale
-    for k in ("Cc_fwd", "Cc_bwd", "Cs_fwd", "Cs_bwd", "Fc0_fwd", "Fc0_bwd", "Fs0_fwd", "Fs0_bwd"):
-        v[k] *= a
-    for k in ("alpha_sigma0", "sigma0_0", "sigma1", "sigma2", "k2", "k3"):
-        v[k] *= a / b
-    for k in ("vs", "d2", "d3"):
-        v[k] *= b
-    v["gamma1"] /= b
-    return replace(ps, name="mfd-lab", values=v)
-
-
 @pytest.fixture(scope="module")
-def dyke():
-    b, _ = load_building("dyke3")
-    st = build_structure(b, uniform_layout([1], brace="chevron"), params={0: lab_device()})
-    return st, controller_context(st, SENSORS, DT)
+def dyke(lab_structure):
+    """dyke3 with one scaled MFD at story 1 (tests/conftest.py) and its context."""
+    return lab_structure, controller_context(lab_structure, SENSORS, DT)
+
 
 
 def test_lqr_gain_matches_the_continuous_riccati_equation(dyke):
@@ -136,7 +119,7 @@ def test_closed_loop_reduces_peak_drift_below_passive_off(dyke):
     """Dyke et al.'s setting: the three-story model under El Centro, time-compressed to 20%.
 
     The MR damper cannot run in the engine yet, so the device is the 200 kN MFD
-    scaled to the model (lab_device). Measured: peak story drift 2.14 mm
+    scaled to the model (tests/conftest.py). Measured: peak story drift 2.14 mm
     clipped-optimal, 3.17 mm passive-off (6 s, 1 ms control period).
     """
     st, ctx = dyke

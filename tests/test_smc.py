@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import casadi as ca
 import numpy as np
 import pytest
@@ -25,35 +23,17 @@ from mfdopt.control.smc import (
 )
 from mfdopt.errors import InputError
 from mfdopt.hazards import load_shipped
-from mfdopt.models.building_io import load_building
-from mfdopt.models.layout import uniform_layout
-from mfdopt.models.parameters import load_parameter_set
 from mfdopt.simulate.engine import Engine, EngineOptions, Excitation
 from mfdopt.simulate.sensors import Sensors
-from mfdopt.simulate.structure import build_structure
 
 DT = 0.001
 
 
-def lab_device(force_scale: float = 1.5e-3, travel_scale: float = 0.05):
-    """The 200 kN MFD scaled to the Dyke three-story model (about 300 N)."""
-    ps = load_parameter_set("mfd-200kN")
-    v = dict(ps.values)
-    a, b = force_scale, travel_scale
-    for k in ("Cc_fwd", "Cc_bwd", "Cs_fwd", "Cs_bwd", "Fc0_fwd", "Fc0_bwd", "Fs0_fwd", "Fs0_bwd"):
-        v[k] *= a
-    for k in ("alpha_sigma0", "sigma0_0", "sigma1", "sigma2", "k2", "k3"):
-        v[k] *= a / b
-    for k in ("vs", "d2", "d3"):
-        v[k] *= b
-    v["gamma1"] /= b
-    return replace(ps, name="mfd-lab", values=v)
-
-
 @pytest.fixture(scope="module")
-def dyke():
-    b, _ = load_building("dyke3")
-    return build_structure(b, uniform_layout([1], brace="chevron"), params={0: lab_device()})
+def dyke(lab_structure):
+    """dyke3 with one scaled MFD at story 1 (tests/conftest.py)."""
+    return lab_structure
+
 
 
 def _two_dof():
