@@ -80,6 +80,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     commands_sim.add_parsers(sub)
 
+    from mfdopt.report import commands_design
+
+    commands_design.add_parsers(sub)
+
     from mfdopt.report import commands_campaign
 
     commands_campaign.add_parsers(sub)

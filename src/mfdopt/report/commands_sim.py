@@ -212,6 +212,29 @@ def add_hazard_options(p: argparse.ArgumentParser) -> None:
                    help="--scale design: ASCE 7 site class (A, B, C, D, E, ...)")
 
 
+def layout_file(path: str, building, control: str):
+    """The layout and viscous coefficients of ``--layout FILE`` (a layout or design file).
+
+    The file replaces the building's own layout. A viscous design file
+    (``[viscous]`` table, blocks with ``params = "viscous"``) runs only as
+    ``--control viscous`` (its dashpots, no equivalent design strokes) or
+    ``--control uncontrolled`` (the bare building).
+
+    Returns
+    -------
+    layout : Layout
+    viscous_c : ndarray (m,) [N s/m] or None
+        One device's coefficient per block (viscous designs).
+    """
+    from mfdopt.design.layout_io import read_design
+
+    layout, viscous_c, _ = read_design(path, building.n_stories)
+    if viscous_c is not None and control not in ("viscous", "uncontrolled"):
+        raise InputError(f"--layout {path} is a viscous design (dashpots only): use --control "
+                         "viscous (its dashpots) or uncontrolled")
+    return layout, viscous_c
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
     """``mfdopt simulate``: one hazard, one control case; indices, parquet, plots."""
     from mfdopt.control.passive import passive_case
@@ -223,6 +246,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.control not in CONTROL_CASES:
         raise InputError(f"unknown control {args.control!r}; use {', '.join(CONTROL_CASES)}")
     building, layout = load_building(args.building)
+    viscous_c = None
+    if getattr(args, "layout", None):
+        layout, viscous_c = layout_file(args.layout, building, args.control)
     if args.control != "uncontrolled" and layout is None:
         raise InputError(
             f"building {building.name!r} has no damper layout; add [[damper]] tables or use "
@@ -238,11 +264,15 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if out.suffix != ".parquet":
         raise InputError(f"--out {out}: give a .parquet file name")
     progress = not args.quiet
-    structure = build_structure(building, layout)
+    # a viscous design's dashpots are built below; its reference is the bare building
+    structure = build_structure(building, layout if viscous_c is None else None)
     unc_st, _ = passive_case("uncontrolled", structure)
     unc = _run(unc_st, exc, None, duration, "uncontrolled", progress)
     if args.control == "uncontrolled":
         res = unc
+    elif viscous_c is not None:  # --layout of a viscous design: its own dashpots
+        v_st = build_structure(building, layout, viscous_c=viscous_c)
+        res = _run(v_st, exc, None, duration, "viscous", progress)
     elif args.control == "viscous":
         on_st, on_ctrl = passive_case("passive-on", structure)
         on = _run(on_st, exc, on_ctrl, duration, "passive-on (design strokes)", progress)
@@ -359,6 +389,9 @@ def add_parsers(subparsers) -> None:
     sim.add_argument("--hazard", required=True, help="wind, blast or eq:NAME_OR_PATH")
     sim.add_argument("--control", required=True, choices=CONTROL_CASES)
     sim.add_argument("--out", required=True, help="time histories (.parquet)")
+    sim.add_argument("--layout", default=None, metavar="FILE",
+                     help="damper layout or design TOML replacing the building's layout (a "
+                     "viscous design runs as --control viscous)")
     sim.add_argument("--scale", choices=("design",), default=None,
                      help="scale an earthquake to the site's ASCE 7 design spectrum")
     sim.add_argument("--duration", type=float, default=None, help="length of the run [s]")

@@ -1,0 +1,104 @@
+"""``mfdopt design`` and ``mfdopt simulate --layout``: a verified viscous design, re-run."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+
+import pytest
+
+from mfdopt.cli import main
+
+#: the short building under 8 s of El Centro: seconds per design
+BASE = ["design", "--building", "short", "--hazard", "eq:elcentro1940_ns", "--duration", "8",
+        "--device", "viscous", "--c-device", "2e7"]
+
+
+def _run(argv: list[str]) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(argv)
+    return code, out.getvalue(), err.getvalue()
+
+
+@pytest.fixture(scope="module")
+def design(tmp_path_factory):
+    path = tmp_path_factory.mktemp("design") / "design.toml"
+    code, out, err = _run([*BASE, "--limit", "drift_ratio=0.006", "--limit", "accel_m_s2=9",
+                           "--out", str(path), "--json"])
+    return code, json.loads(out.strip().splitlines()[-1]), err, path
+
+
+def test_design_is_verified_feasible(design):
+    code, doc, err, path = design
+    assert code == 0, err
+    assert doc["status"] == "feasible" and doc["success"]
+    assert doc["stages"] == ["convex", "milp", "verify"]
+    assert "optimal" not in json.dumps(doc)
+    assert {"devices", "total", "total_unit", "peak_drift_ratio", "peak_accel_m_s2",
+            "per_hazard", "wall_s"} <= set(doc)
+    assert doc["devices"] and all(set(d) == {"story", "count", "brace", "c_N_s_m"}
+                                  for d in doc["devices"])
+    assert doc["total"] == sum(d["count"] for d in doc["devices"])
+    assert doc["peak_drift_ratio"] <= 0.006 and doc["peak_accel_m_s2"] <= 9.0
+    (row,) = doc["per_hazard"]
+    assert row["hazard"] == "eq:elcentro1940_ns"
+    assert {"J1", "J2", "J3", "J4"} <= set(row)
+    assert row["peak_drift_ratio"] == doc["peak_drift_ratio"]
+    assert path.is_file()
+
+
+def test_simulate_layout_reproduces_the_verified_peaks(design, tmp_path):
+    _, doc, _, path = design
+    code, out, err = _run(["simulate", "--building", "short", "--hazard", "eq:elcentro1940_ns",
+                           "--duration", "8", "--control", "viscous", "--layout", str(path),
+                           "--out", str(tmp_path / "run.parquet"), "--json", "--quiet"])
+    assert code == 0, err
+    sim = json.loads(out.strip().splitlines()[-1])
+    assert sim["peak_drift_ratio"] == pytest.approx(doc["peak_drift_ratio"], rel=1e-6)
+    assert sim["peak_accel_m_s2"] == pytest.approx(doc["peak_accel_m_s2"], rel=1e-6)
+    for k in ("J1", "J2", "J3", "J4"):
+        assert sim["indices"][k] == pytest.approx(doc["per_hazard"][0][k], rel=1e-6)
+
+
+def test_simulate_viscous_layout_needs_the_viscous_case(design, tmp_path):
+    code, _, err = _run(["simulate", "--building", "short", "--hazard", "eq:elcentro1940_ns",
+                         "--duration", "8", "--control", "passive-on", "--layout",
+                         str(design[3]), "--out", str(tmp_path / "run.parquet"), "--quiet"])
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1 and "--control viscous" in err
+
+
+def test_absurd_drift_limit_exits_1_naming_it(tmp_path):
+    code, out, err = _run([*BASE, "--limit", "drift_ratio=1e-6", "--out",
+                           str(tmp_path / "d.toml"), "--json"])
+    assert code == 1
+    assert "drift_ratio = 1e-06" in err
+    assert json.loads(out.strip().splitlines()[-1])["success"] is False
+
+
+def test_verification_failure_exits_1_naming_limit_and_hazard(tmp_path):
+    # the convex model passes 0.005 but the re-simulated peak does not (no stage 3 yet)
+    code, out, err = _run([*BASE, "--limit", "drift_ratio=0.005", "--out",
+                           str(tmp_path / "d.toml"), "--json"])
+    doc = json.loads(out.strip().splitlines()[-1])
+    assert code == 1 and doc["status"] == "infeasible"
+    assert doc["binding"]["key"] == "drift_ratio" and doc["binding"]["ratio"] > 1
+    assert "binding limit drift_ratio = 0.005 under eq:elcentro1940_ns" in err
+
+
+@pytest.mark.parametrize("extra, needle", [
+    (["--limit", "drift_ratio=2"], "drift_ratio"),
+    (["--limit", "drift=0.01"], "unknown key"),
+    (["--limit", "drift_ratio=0.01", "--device", "no-such-device"], "no-such-device"),
+    (["--limit", "drift_ratio=0.01", "--c-device", "-1"], "--c-device"),
+    (["--limit", "drift_ratio=0.01", "--stories", "11"], "story 11"),
+    (["--limit", "drift_ratio=0.01", "--max-per-story", "0"], "--max-per-story"),
+])
+def test_bad_input_exits_2_with_one_line(tmp_path, extra, needle):
+    code, out, err = _run([*BASE, *extra, "--out", str(tmp_path / "d.toml"), "--json"])
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("mfdopt: error:") and needle in lines[0]
+    assert not (tmp_path / "d.toml").exists()
