@@ -102,3 +102,32 @@ def test_bad_input_exits_2_with_one_line(tmp_path, extra, needle):
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("mfdopt: error:") and needle in lines[0]
     assert not (tmp_path / "d.toml").exists()
+
+
+def test_friction_design_reruns_as_passive_on(tmp_path):
+    # verification holds the friction devices at full actuation: the passive-on case
+    path = tmp_path / "fr.toml"
+    code, out, err = _run(["design", "--building", "short", "--hazard", "eq:elcentro1940_ns",
+                           "--duration", "8", "--device", "mfd-200kN", "--stroke-m", "0.02",
+                           "--brace", "toggle", "--theta1-deg", "31.9", "--theta2-deg", "43.2",
+                           "--limit", "drift_ratio=0.006", "--out", str(path), "--json"])
+    doc = json.loads(out.strip().splitlines()[-1])
+    assert code in (0, 1) and path.is_file(), err
+    assert all(set(d) == {"story", "count", "brace", "params", "capacity_N"}
+               for d in doc["devices"]) and doc["devices"]
+    code, out, err = _run(["simulate", "--building", "short", "--hazard", "eq:elcentro1940_ns",
+                           "--duration", "8", "--control", "passive-on", "--layout", str(path),
+                           "--out", str(tmp_path / "run.parquet"), "--json", "--quiet"])
+    assert code == 0, err
+    sim = json.loads(out.strip().splitlines()[-1])
+    assert sim["peak_drift_ratio"] == pytest.approx(doc["peak_drift_ratio"], rel=1e-6)
+    assert sim["peak_accel_m_s2"] == pytest.approx(doc["peak_accel_m_s2"], rel=1e-6)
+
+
+def test_no_devices_needed_writes_nothing(tmp_path):
+    path = tmp_path / "d.toml"
+    code, out, err = _run([*BASE, "--limit", "drift_ratio=0.01", "--out", str(path), "--json"])
+    doc = json.loads(out.strip().splitlines()[-1])
+    assert code == 0 and doc["total"] == 0 and doc["devices"] == []
+    assert doc["peak_drift_ratio"] <= 0.01
+    assert not path.exists() and "no devices needed" in err

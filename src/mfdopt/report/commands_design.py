@@ -225,7 +225,11 @@ def cmd_design(args: argparse.Namespace) -> int:
         _say(f"stage 4 (verification): {res.verification.message}")
     ver = res.verification
     written = None
-    if res.layout is not None:
+    if res.layout is not None and res.layout.n_devices == 0:
+        # a layout file holds at least one block: nothing to write for the bare building
+        _say(f"no devices needed: the bare building meets the limits ({res.status}); "
+             f"{out} not written")
+    elif res.layout is not None:
         written = write_result(res, out)
         _say(f"wrote {written}")
     # a stage ran when the one before it succeeded (placement runs after a solved sizing)
