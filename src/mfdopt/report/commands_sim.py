@@ -75,11 +75,21 @@ def _write_parquet(path: Path, columns: dict[str, np.ndarray], meta: dict) -> No
     atomic_write(path, lambda f: pq.write_table(table, f))
 
 
-def _run(structure, excitation, controller, duration, label, progress):
+def _control_period(rate_hz: float | None) -> float | None:
+    """Control period [s] of ``--control-rate HZ`` (None: the engine's default)."""
+    if rate_hz is None:
+        return None
+    if not (math.isfinite(rate_hz) and rate_hz > 0):
+        raise InputError(f"--control-rate {rate_hz!r}: give a rate > 0 [Hz], e.g. 100")
+    return 1.0 / rate_hz
+
+
+def _run(structure, excitation, controller, duration, label, progress, sensors=None,
+         dt_control=None):
     from mfdopt.progress import Progress, stage
     from mfdopt.simulate.engine import Engine, EngineOptions
 
-    eng = Engine(structure, EngineOptions())
+    eng = Engine(structure, EngineOptions(dt_control=dt_control), sensors)
     h, n_sub = eng.step_sizes()  # sub-step [s], sub-steps per control period
     steps = int(math.ceil(duration / h))
     if progress:
@@ -87,9 +97,9 @@ def _run(structure, excitation, controller, duration, label, progress):
     bar = Progress("simulate", label, steps, enabled=progress)
     # the engine reports control periods done; the labelled bar counts sub-steps
     opts = EngineOptions(progress=lambda done, total: bar.update(done * n_sub),
-                         raise_on_failure=True)  # exit 2 on divergence
+                         raise_on_failure=True, dt_control=dt_control)  # exit 2 on divergence
     with bar:
-        r = Engine(structure, opts).run(excitation, controller, duration=duration)
+        r = Engine(structure, opts, sensors).run(excitation, controller, duration=duration)
     return replace(r, controller=label)
 
 
@@ -219,9 +229,17 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from mfdopt.models.building_io import load_building
     from mfdopt.simulate.structure import build_structure
 
+    from mfdopt.report.semiactive_cases import SEMIACTIVE_KINDS, is_semiactive
+
     t0 = time.perf_counter()
-    if args.control not in CONTROL_CASES:
-        raise InputError(f"unknown control {args.control!r}; use {', '.join(CONTROL_CASES)}")
+    semiactive = is_semiactive(args.control)
+    if args.control not in CONTROL_CASES and not semiactive:
+        raise InputError(f"unknown control {args.control!r}; use "
+                         f"{', '.join(CONTROL_CASES + SEMIACTIVE_KINDS)}")
+    if not semiactive and (args.sensors is not None or args.control_rate is not None):
+        raise InputError("--sensors and --control-rate apply to the semi-active controllers "
+                         f"only, not to --control {args.control}")
+    dt_control = _control_period(args.control_rate)
     building, layout = load_building(args.building)
     if args.control != "uncontrolled" and layout is None:
         raise InputError(
@@ -248,6 +266,15 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         on = _run(on_st, exc, on_ctrl, duration, "passive-on (design strokes)", progress)
         v_st, _ = passive_case("viscous", structure, viscous_design_strokes(on))
         res = _run(v_st, exc, None, duration, "viscous", progress)
+    elif semiactive:
+        from mfdopt.report.semiactive_cases import parse_sensors, semiactive_controller
+        from mfdopt.simulate.engine import Engine, EngineOptions
+
+        sensors = parse_sensors(args.sensors, args.control)
+        h, n_sub = Engine(structure, EngineOptions(dt_control=dt_control),
+                          sensors).step_sizes()
+        ctrl = semiactive_controller(args.control, structure, sensors, h * n_sub)
+        res = _run(structure, exc, ctrl, duration, args.control, progress, sensors, h * n_sub)
     else:
         c_st, ctrl = passive_case(args.control, structure)
         res = _run(c_st, exc, ctrl, duration, args.control, progress)
@@ -263,7 +290,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         "indices": ind.as_dict(),
         **{k: v for k, v in info.items() if k != "hazard"},
     }
-    _write_parquet(out, res.columns(), meta)
+    if semiactive:
+        from mfdopt.report.semiactive_cases import history_columns
+
+        meta["sensors"] = list(sensors.channels)
+        _write_parquet(out, {**res.columns(), **history_columns(res)}, meta)
+    else:
+        _write_parquet(out, res.columns(), meta)
     if args.plot:
         from mfdopt.report.simulation_plots import write_all
 
@@ -357,7 +390,14 @@ def add_parsers(subparsers) -> None:
     sim = subparsers.add_parser("simulate", help="closed-loop run of a building under a hazard")
     sim.add_argument("--building", required=True, help="shipped building name or TOML file")
     sim.add_argument("--hazard", required=True, help="wind, blast or eq:NAME_OR_PATH")
-    sim.add_argument("--control", required=True, choices=CONTROL_CASES)
+    sim.add_argument("--control", required=True, metavar="CASE",
+                     help="uncontrolled, passive-off, passive-on, viscous, clipped-optimal, "
+                          "smc:1..5, smc:FILE.toml, mdc:FILE, vmdc:FILE or isdc:FILE")
+    sim.add_argument("--sensors", default=None, metavar="LIST",
+                     help="semi-active control: measured channels, e.g. accel:all,stroke:all,"
+                          "force:all (default: what the controller needs)")
+    sim.add_argument("--control-rate", type=float, default=None, metavar="HZ",
+                     help="semi-active control: controller rate [Hz] (default: the engine's)")
     sim.add_argument("--out", required=True, help="time histories (.parquet)")
     sim.add_argument("--scale", choices=("design",), default=None,
                      help="scale an earthquake to the site's ASCE 7 design spectrum")

@@ -678,6 +678,9 @@ class Engine:
             success=fail is None,
             measures=measures,
             parameters=r.params,
+            # duck-typed (simulate never imports control): MDC, VMDC, ISDC keep a history
+            controller_history=(dict(controller.history_arrays())
+                                if hasattr(controller, "history_arrays") else None),
         )
 
     def gradient(self, excitation: Excitation, controller=None, *, measures, wrt,

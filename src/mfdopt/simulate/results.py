@@ -83,6 +83,10 @@ class SimulationResult:
         samples up to the end of the last compiled call.
     parameters : EngineParameters or None
         The engine inputs of the run (:mod:`mfdopt.simulate.inputs`).
+    controller_history : dict of str to ndarray, or None
+        What the controller recorded per control period, when it has
+        ``history_arrays()`` (MDC, VMDC, ISDC: ``t`` [s], ``force`` [N],
+        ``command``, ``tau`` [s], ``d``, ``gains``); None otherwise.
     """
 
     time: np.ndarray
@@ -111,6 +115,7 @@ class SimulationResult:
     success: bool = True
     measures: ResponseMeasures | None = None
     parameters: EngineParameters | None = field(default=None, repr=False)
+    controller_history: dict[str, np.ndarray] | None = field(default=None, repr=False)
 
     @property
     def drift_ratio(self) -> np.ndarray:

@@ -1,0 +1,164 @@
+"""Semi-active controllers of ``mfdopt simulate --control``.
+
+``--control`` takes, beside the passive cases of
+:data:`mfdopt.simulate.scenarios.PASSIVE_CASES`:
+
+* ``clipped-optimal``: :func:`mfdopt.control.clipped_optimal.design_clipped_optimal`
+  with its default weights;
+* ``smc:1`` .. ``smc:5`` (the shipped weight sets ``smc1`` .. ``smc5``) or
+  ``smc:FILE.toml``: the observer-based sliding mode law of
+  :func:`mfdopt.control.smc.design_smc`;
+* ``mdc:FILE``, ``vmdc:FILE``, ``isdc:FILE``: the delay-feedback laws of
+  :func:`mfdopt.control.isdc.controller_from_spec`, settings from the TOML
+  file; a missing ``force_capacity`` is the largest device capacity
+  (:func:`mfdopt.report.commands_sim.device_capacity`).
+
+Each is designed from the :class:`~mfdopt.control.context.ControllerContext`
+of the run (structure, sensors, control period), built here in the report
+layer: the engine (``simulate``) never imports ``control``; a controller with
+``set_context`` gets the same context before the run.
+
+Default sensors (:func:`default_sensors`): the model-based laws measure
+``accel:all``, ``stroke:all``, ``force:all`` (Kalman filter and measured
+forces); the delay-feedback laws ``stroke:all``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from mfdopt.errors import InputError
+
+__all__ = ["SEMIACTIVE_KINDS", "default_sensors", "history_columns", "is_semiactive",
+           "semiactive_controller"]
+
+#: the ``--control`` forms of the semi-active controllers
+SEMIACTIVE_KINDS = ("clipped-optimal", "smc:1..5", "smc:FILE.toml", "mdc:FILE", "vmdc:FILE",
+                    "isdc:FILE")
+
+_MODEL_SENSORS = ("accel:all", "stroke:all", "force:all")
+_DELAY_SENSORS = ("stroke:all",)
+_DELAY = ("mdc", "vmdc", "isdc")
+
+
+def _kind(spec: str) -> str:
+    return str(spec).partition(":")[0].strip().lower()
+
+
+def is_semiactive(spec: str) -> bool:
+    """True when ``spec`` names a semi-active controller (not checked further)."""
+    return spec == "clipped-optimal" or _kind(spec) in ("smc", *_DELAY)
+
+
+def default_sensors(spec: str) -> tuple[str, ...]:
+    """Sensor channels a controller needs by default (module docstring)."""
+    return _DELAY_SENSORS if _kind(spec) in _DELAY else _MODEL_SENSORS
+
+
+def parse_sensors(text: str | None, spec: str):
+    """:class:`~mfdopt.simulate.sensors.Sensors` of ``--sensors a,b,...`` (or the default)."""
+    from mfdopt.simulate.sensors import Sensors
+
+    if text is None:
+        return Sensors(default_sensors(spec))
+    chans = tuple(c.strip() for c in text.split(",") if c.strip())
+    if not chans:
+        raise InputError(f"--sensors {text!r}: give channels such as accel:all,stroke:all")
+    return Sensors(chans)
+
+
+def semiactive_controller(spec: str, structure, sensors, dt_control: float):
+    """Controller of ``--control spec``, designed for this structure, sensors and period.
+
+    Parameters
+    ----------
+    spec : str
+        One of :data:`SEMIACTIVE_KINDS`.
+    structure : Structure
+        Building with its model devices.
+    sensors : Sensors
+    dt_control : float [s]
+        Control period of the run.
+
+    Returns
+    -------
+    controller
+        A symbolic (clipped-optimal, SMC) or Python (MDC, VMDC, ISDC) controller,
+        its context set.
+
+    Raises
+    ------
+    InputError
+        Unknown controller, bad settings file, or sensors the controller cannot use.
+    """
+    from mfdopt.control.context import controller_context
+
+    sensors.expand(structure.n, structure.m)  # bad channel specs fail here, one line
+    ctx = controller_context(structure, sensors, dt_control)
+    if ctx.n_devices == 0:
+        raise InputError(f"--control {spec}: the building has no model devices to command")
+    kind, _, arg = str(spec).partition(":")
+    kind, arg = kind.strip().lower(), arg.strip()
+    if spec == "clipped-optimal":
+        from mfdopt.control.clipped_optimal import (
+            ClippedOptimalController,
+            design_clipped_optimal,
+        )
+
+        return ClippedOptimalController(design_clipped_optimal(ctx))
+    if kind == "smc":
+        from mfdopt.control.smc import SMCController, design_smc
+
+        if not arg:
+            raise InputError(f"--control {spec}: write smc:1 .. smc:5 or smc:FILE.toml")
+        weights = f"smc{arg}" if arg.isdigit() else arg
+        return SMCController(design_smc(ctx, weights), name=f"smc:{arg}")
+    if kind in _DELAY:
+        from mfdopt.control.isdc import controller_from_spec
+        from mfdopt.report.commands_sim import device_capacity
+
+        if not arg:
+            raise InputError(f"--control {spec}: write {kind}:FILE (TOML settings: tau, gains, "
+                             "channels, ...)")
+        ctrl = controller_from_spec(f"{kind}:{arg}", ctx)
+        if ctrl.settings.force_capacity is None and ctrl._realise_arg is None:
+            cap = max(device_capacity(ps) for ps in ctx.params)
+            ctrl.settings = replace(ctrl.settings, force_capacity=cap)
+        ctrl.set_context(ctx)
+        return ctrl
+    raise InputError(f"unknown control {spec!r}; use a passive case or one of "
+                     f"{', '.join(SEMIACTIVE_KINDS)}")
+
+
+def history_columns(result) -> dict[str, np.ndarray]:
+    """Controller history as extra columns of the time table, NaN between control times.
+
+    Names: ``ctrl_tau_s``, ``ctrl_d``, ``ctrl_force{j}_N``, ``ctrl_command{j}``,
+    ``ctrl_gain{i}`` (1-based), the value of period ``k`` on the sample at its
+    start time. Empty when the result has no ``controller_history``.
+    """
+    h = result.controller_history
+    if not h or "t" not in h or np.asarray(h["t"]).size == 0:
+        return {}
+    t = np.asarray(result.time, float)
+    rows = np.clip(np.searchsorted(t, np.asarray(h["t"], float) - 1e-9 * max(result.dt, 1e-12)),
+                   0, t.size - 1)
+    out: dict[str, np.ndarray] = {}
+
+    def put(name, values):
+        col = np.full(t.size, np.nan)
+        col[rows] = values
+        out[name] = col
+
+    for key, name in (("tau", "ctrl_tau_s"), ("d", "ctrl_d")):
+        if key in h:
+            put(name, np.asarray(h[key], float))
+    for key, name in (("force", "ctrl_force{}_N"), ("command", "ctrl_command{}"),
+                      ("gains", "ctrl_gain{}")):
+        if key in h:
+            a = np.asarray(h[key], float).reshape(rows.size, -1)
+            for j in range(a.shape[1]):
+                put(name.format(j + 1), a[:, j])
+    return out
