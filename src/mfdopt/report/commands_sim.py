@@ -227,9 +227,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from mfdopt.control.passive import passive_case
     from mfdopt.design.indices import performance_indices
     from mfdopt.models.building_io import load_building
-    from mfdopt.simulate.structure import build_structure
-
     from mfdopt.report.semiactive_cases import SEMIACTIVE_KINDS, is_semiactive
+    from mfdopt.simulate.structure import build_structure
 
     t0 = time.perf_counter()
     semiactive = is_semiactive(args.control)
