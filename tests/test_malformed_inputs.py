@@ -418,3 +418,22 @@ def test_textio_encodings_devices_and_size(tmp_path, monkeypatch):
     monkeypatch.setattr(textio, "MAX_BYTES", 10)
     with pytest.raises(InputError, match="larger than"):
         textio.read_text(tmp_path / "t.csv")
+
+
+@pytest.mark.parametrize("reader", ["limits", "design", "smc", "isdc", "campaign"])
+def test_every_toml_reader_decodes_through_textio(reader, tmp_path):
+    # random bytes: one line naming the file; a BOM-less UTF-16 file likewise
+    from mfdopt.campaign.spec import read_spec
+    from mfdopt.control.isdc import load_settings
+    from mfdopt.control.smc import load_smc_weights
+    from mfdopt.design.limits import read_limits
+    from mfdopt.design.spec import read_design_spec
+
+    read = {"limits": read_limits, "design": read_design_spec, "smc": load_smc_weights,
+            "isdc": lambda p: load_settings("isdc", p), "campaign": read_spec}[reader]
+    bad = tmp_path / "bad.toml"
+    bad.write_bytes(b"\xff\xfe\x00\xd8garbage\x80\x81")
+    with pytest.raises(InputError) as exc:
+        read(bad)
+    msg = str(exc.value)
+    assert "\n" not in msg and str(bad) in msg

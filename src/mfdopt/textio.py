@@ -32,6 +32,7 @@ import csv
 import os
 import re
 import stat as statmod
+import tomllib
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,6 +40,7 @@ from pathlib import Path
 from mfdopt.errors import InputError
 
 __all__ = [
+    "read_toml",
     "COMMA",
     "ENCODINGS_HELP",
     "MAX_BYTES",
@@ -208,6 +210,39 @@ COMMA = CsvDialect()
 # a number written with a decimal comma (and no point): 1,5  -0,25  3,5E-03  ,5
 _DECIMAL_COMMA = re.compile(r"[+-]?(?:\d+,\d*|,\d+)(?:[eE][+-]?\d+)?", re.ASCII)
 
+
+
+def read_toml(path: str | os.PathLike, what: str = "TOML file") -> dict:
+    """Read a TOML file through :func:`read_text`, with one-line errors.
+
+    Parameters
+    ----------
+    path : path-like
+    what : str
+        What the file is, for the messages (e.g. ``"design file"``).
+
+    Returns
+    -------
+    dict
+        The TOML document.
+
+    Raises
+    ------
+    InputError
+        Unreadable or undecodable file, a syntax error, an integer beyond
+        Python's digit limit or nesting too deep: one line naming the file.
+    """
+    text = read_text(path, what)
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        msg = str(exc).splitlines()[0]
+        raise InputError(f"{path}: TOML syntax error: {msg}; fix the file") from None
+    except ValueError as exc:  # an integer of more than 4300 digits
+        msg = " ".join(str(exc).split())[:120]
+        raise InputError(f"{path}: TOML value not readable ({msg}); fix the file") from None
+    except RecursionError:
+        raise InputError(f"{path}: TOML arrays or tables nested too deeply; fix the file") from None
 
 def sniff_dialect(lines: Iterable[str], comments: str = "#", probe: int = 50) -> CsvDialect:
     """Dialect of a CSV file from its first lines.

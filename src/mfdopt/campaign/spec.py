@@ -50,7 +50,6 @@ import hashlib
 import itertools
 import json
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -61,7 +60,7 @@ from mfdopt.campaign.controls import control_case
 from mfdopt.campaign.draws import MAX_DRAWS, draw_parameter_sets
 from mfdopt.errors import InputError
 from mfdopt.models.parameters import ParameterSet
-from mfdopt.textio import read_text
+from mfdopt.textio import read_toml
 
 __all__ = ["CampaignSpec", "RunSpec", "expand", "load_spec", "read_spec"]
 
@@ -353,11 +352,7 @@ def _draws(ctx: _Ctx, v: Any, table: str) -> tuple[list, dict | None]:
 
 def read_spec(path: str | Path) -> dict:
     """The TOML document of a spec file (decoded by :func:`mfdopt.textio.read_text`)."""
-    text = read_text(path, "campaign spec")
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{path}: TOML syntax error: {exc}; fix the file") from None
+    return read_toml(path, "campaign spec")
 
 
 def load_spec(path: str | Path, version: str | None = None) -> CampaignSpec:

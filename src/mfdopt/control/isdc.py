@@ -40,7 +40,6 @@ spectral abscissa).
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -64,6 +63,7 @@ from mfdopt.control.mdc import (
     settings_from_mapping,
 )
 from mfdopt.errors import InputError
+from mfdopt.textio import read_toml
 
 __all__ = [
     "ISDC",
@@ -425,12 +425,7 @@ def load_settings(kind: str, path: str | Path):
     if kind not in _KINDS:
         raise InputError(f"controller kind {kind!r}: use one of {', '.join(_KINDS)}")
     p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text())
-    except FileNotFoundError:
-        raise InputError(f"{p}: settings file not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{p}: not valid TOML ({exc})") from None
+    data = read_toml(p, f"{kind} settings file")
     if kind in data and isinstance(data[kind], dict):
         data = data[kind]
     cls = _KINDS[kind][1]

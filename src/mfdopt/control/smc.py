@@ -67,7 +67,6 @@ over ``(h omega_1)^2``, which keeps ``Q`` positive definite.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
@@ -87,6 +86,7 @@ from mfdopt.control.clipped_optimal import (
 from mfdopt.control.context import ControllerContext
 from mfdopt.control.semiactive import SemiActiveOptions, device_rule, switch_width
 from mfdopt.errors import InputError, SolverError
+from mfdopt.textio import read_toml
 from mfdopt.units import G0
 
 __all__ = [
@@ -210,15 +210,7 @@ def load_smc_weights(name_or_path: str | Path) -> SMCWeights:
             raise InputError(f"unknown SMC weight set {str(name_or_path)!r}; use a TOML file "
                              f"or one of {', '.join(available_smc_sets())}")
         p = cand
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise InputError(f"{p}: cannot read ({exc.strerror}); check the path") from None
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{p}: TOML syntax error: {str(exc).splitlines()[0]}; fix the file"
-                         ) from None
+    doc = read_toml(p, "SMC weight file")
     t = doc.get("smc")
     if not isinstance(t, dict):
         raise InputError(f"{p}: missing [smc] table; add one with name, drift, velocity, accel")

@@ -23,7 +23,6 @@ friction design) and the ``[design]`` table.
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -33,6 +32,7 @@ from mfdopt.errors import InputError
 from mfdopt.fileio import write_text_atomic
 from mfdopt.models.building_io import VISCOUS_PARAMS, load_layout
 from mfdopt.models.layout import Layout
+from mfdopt.textio import read_toml
 
 __all__ = ["VISCOUS_PARAMS", "read_design", "write_design"]
 
@@ -152,7 +152,7 @@ def read_design(
     """
     layout = load_layout(path, n_stories=n_stories)
     p = Path(path).expanduser()
-    doc = tomllib.loads(p.read_text(encoding="utf-8"))
+    doc = read_toml(p, "design file")
     info = doc.get("design", {})
     if not isinstance(info, dict):
         raise InputError(f"{p}: design must be a table [design]")

@@ -52,12 +52,12 @@ Other top-level tables of a design file are left to their own readers.
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 from mfdopt.errors import InputError
+from mfdopt.textio import read_toml
 
 __all__ = [
     "LEVELS",
@@ -271,13 +271,7 @@ def read_limits(path: str | Path) -> list[Limits]:
         key, bad value, two tables for the same hazard.
     """
     p = Path(path).expanduser()
-    try:
-        doc = tomllib.loads(p.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise InputError(f"{p}: cannot read ({exc.strerror}); check the path") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{p}: TOML syntax error: {str(exc).splitlines()[0]}; fix the file") \
-            from None
+    doc = read_toml(p, "limits file")
     rows = doc.get("limit")
     if rows is None:
         raise InputError(f"{p}: no [[limit]] tables; add one per hazard (see mfdopt.design.limits)")

@@ -39,7 +39,6 @@ and the key.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -47,6 +46,7 @@ from mfdopt.design.limits import Limits, read_limits
 from mfdopt.design.placement import OBJECTIVES
 from mfdopt.errors import InputError
 from mfdopt.models.layout import BRACES
+from mfdopt.textio import read_toml
 
 __all__ = ["DesignSpec", "read_design_spec"]
 
@@ -151,13 +151,7 @@ def read_design_spec(path: str | Path) -> DesignSpec:
         Unreadable file, syntax error, missing or unknown keys, bad values.
     """
     p = Path(path).expanduser()
-    try:
-        doc = tomllib.loads(p.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise InputError(f"{p}: cannot read ({exc.strerror}); check the path") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{p}: TOML syntax error: {str(exc).splitlines()[0]}; fix the file") \
-            from None
+    doc = read_toml(p, "design file")
     for k in doc:
         if k not in (*_KEYS, "limit"):
             raise InputError(f"{p}: unknown table {k!r}; expected design, device, placement, "

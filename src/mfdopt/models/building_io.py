@@ -65,7 +65,6 @@ from __future__ import annotations
 import math
 import os
 import re
-import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -92,7 +91,7 @@ from mfdopt.models.building import (
 )
 from mfdopt.models.layout import BRACES, DamperPlacement, Layout
 from mfdopt.paths import data_dir as _data_dir
-from mfdopt.textio import read_text
+from mfdopt.textio import read_text, read_toml
 
 __all__ = [
     "building_summary",
@@ -201,17 +200,7 @@ def resolve_building(name_or_path: str | Path) -> Path:
 
 
 def _read_toml(path: Path) -> dict[str, Any]:
-    text = read_text(path, "TOML file")
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        msg = str(exc).splitlines()[0]
-        raise InputError(f"{path}: TOML syntax error: {msg}; fix the file") from None
-    except ValueError as exc:  # an integer of more than 4300 digits
-        msg = " ".join(str(exc).split())[:120]
-        raise InputError(f"{path}: TOML value not readable ({msg}); fix the file") from None
-    except RecursionError:
-        raise InputError(f"{path}: TOML arrays or tables nested too deeply; fix the file") from None
+    return read_toml(path, "TOML file")
 
 
 def _table(doc: dict, key: str, where: str, required: bool) -> dict | None:

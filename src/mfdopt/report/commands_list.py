@@ -9,13 +9,14 @@ from pathlib import Path
 
 from mfdopt import jsonout
 from mfdopt.errors import InputError
+from mfdopt.textio import read_toml
 
 KINDS = ("buildings", "records", "params", "layouts")
 
 
 def _toml_table(path: Path, key: str) -> dict:
     try:
-        return dict(tomllib.loads(path.read_text(encoding="utf-8")).get(key) or {})
+        return dict(read_toml(path).get(key) or {})
     except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError):
         return {}
 
