@@ -44,6 +44,7 @@ import casadi as ca
 import numpy as np
 
 from mfdopt.errors import InputError
+from mfdopt.simulate.engine import law_with_gains  # the engine's own adapter, re-exported
 
 __all__ = ["Controller", "MeasurementHistory", "SymbolicController", "law_with_gains",
            "shift_window"]
@@ -127,31 +128,6 @@ class SymbolicController(ABC):
             u, c = self._law(y, self._state)
         self._state = np.asarray(c).ravel()
         return np.asarray(u).ravel()
-
-
-def law_with_gains(law: ca.Function) -> ca.Function:
-    """``law`` as a three-input Function ``law(y, c, g)`` (an empty ``g`` for a two-input law).
-
-    Parameters
-    ----------
-    law : casadi.Function
-        ``law(y, c) -> (commands, c_next)`` or ``law(y, c, g) -> ...``.
-
-    Raises
-    ------
-    InputError
-        A law with another number of inputs or outputs.
-    """
-    if law.n_out() != 2 or law.n_in() not in (2, 3):
-        raise InputError(f"controller law {law.name()!r} has {law.n_in()} inputs and "
-                         f"{law.n_out()} outputs; give law(y, c[, g]) -> (commands, c_next)")
-    if law.n_in() == 3:
-        return law
-    y = ca.MX.sym("y", law.sparsity_in(0))
-    c = ca.MX.sym("c", law.sparsity_in(1))
-    g = ca.MX.sym("g", 0)
-    u, c1 = law(y, c)
-    return ca.Function(f"{law.name()}_g", [y, c, g], [u, c1], ["y", "c", "g"], ["u", "c_next"])
 
 
 def shift_window(c, y, depth: int):

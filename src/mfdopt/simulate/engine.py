@@ -240,9 +240,19 @@ def _zero_law(mm: int, ny: int) -> ca.Function:
                        ["u", "c_next"])
 
 
-def _with_gains(law: ca.Function) -> ca.Function:
-    """A two-input law ``law(y, c)`` as ``law(y, c, g)`` with no gains (simulate never
-    imports control, so this mirrors :func:`mfdopt.control.base.law_with_gains`)."""
+def law_with_gains(law: ca.Function) -> ca.Function:
+    """``law`` as a three-input Function ``law(y, c, g)`` (an empty ``g`` for a two-input law).
+
+    Parameters
+    ----------
+    law : casadi.Function
+        ``law(y, c) -> (commands, c_next)`` or ``law(y, c, g) -> ...``.
+
+    Raises
+    ------
+    InputError
+        A law with another number of inputs or outputs.
+    """
     if law.n_out() != 2 or law.n_in() not in (2, 3):
         raise InputError(f"controller law {law.name()!r} has {law.n_in()} inputs and "
                          f"{law.n_out()} outputs; give law(y, c[, g]) -> (commands, c_next)")
@@ -446,7 +456,7 @@ class Engine:
                 law, c0 = _zero_law(mm, ny), np.zeros(0)
             else:
                 law, c0 = controller.build_law(mm, ny, dtc)
-            law = _with_gains(law)
+            law = law_with_gains(law)
             law_key = hashlib.sha1(law.serialize().encode()).hexdigest()
             c0 = np.asarray(c0, dtype=float).ravel()
             ng = law.size1_in(2)
