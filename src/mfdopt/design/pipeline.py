@@ -1,20 +1,50 @@
-"""The staged design of a design file: size (convex), place (MILP), verify, write.
+"""The staged design of a design file: size (convex), place (MILP), refine (NLP), verify.
 
-Stage 3 (time-history refinement with exact gradients) is not here yet: it
-waits for the differentiable engine. :func:`run_design` chains
+:func:`run_design` chains
 
-1. :func:`mfdopt.design.convex.size_viscous` on the candidate stories,
-2. :func:`mfdopt.design.placement.place_devices` with the file's device,
-3. :func:`mfdopt.design.verify.verify_design` on the engine (viscous designs
-   as dashpots; friction designs as their model devices at full actuation),
+1. :func:`mfdopt.design.convex.size_viscous` on the candidate stories (linear
+   viscous sizing on the linear model);
+2. :func:`mfdopt.design.placement.place_devices`: whole device counts per
+   story under the budget;
+3. :func:`mfdopt.design.refine.refine_sizes` (skipped with ``refine=False``):
+   the counts of stage 2 stay fixed and one continuous size per placed block
+   is refined on the time histories of every hazard with the real devices
+   (IPOPT, engine gradients);
+4. :func:`mfdopt.design.verify.verify_design` on the engine (viscous designs
+   as dashpots; friction designs as their model devices at full actuation):
+   true peaks, the verdict;
 
 and :func:`write_result` writes the layout file of
 :mod:`mfdopt.design.layout_io`.
+
+How counts and sizes combine
+----------------------------
+*Viscous designs*: the refined coefficient of one device per block is the
+design (written as ``[viscous] c_N_s_m``); the counts are stage 2's.
+*Friction designs*: a layout holds catalogue devices only (a parameter set
+such as ``mfd-200kN``), so the refined capacity scale ``x_j`` of the
+``count_j`` devices of a block is turned back into whole devices,
+``ceil(count_j x_j - 0.05)`` (:func:`mfdopt.design.refine.round_counts`);
+a block rounded to zero is dropped. Stage 4 verifies the rounded design.
+The refined design replaces stage 2's only when it meets every smooth limit
+(:attr:`RefineResult.feasible`); otherwise stage 2's design is verified and
+the refinement's status says why.
+
+Status
+------
+``optimal``: verified feasible, and the refinement converged (IPOPT
+``Solve_Succeeded``) to the design that was verified (viscous; a rounded
+friction design is at best ``feasible``). It is a local optimum of the
+continuous sizes at stage 2's counts for the smooth peaks, not a global one
+over counts. ``feasible``: verified, not shown optimal. ``infeasible``:
+verification misses a limit (the binding one is named).
+``sizing_failed``, ``placement_failed``, ``verification_failed``: a stage
+failed.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -22,11 +52,13 @@ import numpy as np
 from mfdopt.design.convex import ConvexOptions, SizingResult, size_viscous
 from mfdopt.design.layout_io import write_design
 from mfdopt.design.placement import PlacementResult, friction_device_coefficients, place_devices
+from mfdopt.design.refine import RefineOptions, RefineResult, refine_sizes, round_counts
 from mfdopt.design.spec import DesignSpec
 from mfdopt.design.verify import Verification, verify_design
 from mfdopt.errors import InputError
 from mfdopt.models.layout import Layout, uniform_layout
 from mfdopt.simulate.engine import EngineOptions
+from mfdopt.simulate.structure import build_structure
 
 __all__ = ["DesignResult", "candidate_layout", "run_design", "write_result"]
 
@@ -44,16 +76,21 @@ class DesignResult:
     sizing : SizingResult
     placement : PlacementResult or None
     layout : Layout or None
-        The placed design.
+        The design that was verified (stage 2's, or stage 3's when it was used).
     viscous_c : ndarray or None [N s/m]
-        One device's coefficient per placed block (viscous designs).
+        One device's coefficient per block of ``layout`` (viscous designs).
     verification : Verification or None
     status : str
-        ``"feasible"``, ``"infeasible"`` (verification fails a limit),
-        ``"sizing_failed"``, ``"placement_failed"`` or ``"verification_failed"``.
+        ``"optimal"``, ``"feasible"``, ``"infeasible"`` (verification fails a
+        limit), ``"sizing_failed"``, ``"placement_failed"`` or
+        ``"verification_failed"`` (module docstring).
     message : str
     success : bool
         True when the verified design meets every limit.
+    refinement : RefineResult or None
+        Stage 3 (None when skipped or not reached).
+    refined : bool
+        ``layout`` and ``viscous_c`` are stage 3's.
     """
 
     spec: DesignSpec
@@ -67,6 +104,30 @@ class DesignResult:
     status: str
     message: str
     success: bool
+    refinement: RefineResult | None = None
+    refined: bool = False
+
+    @property
+    def stage_status(self) -> dict[str, str]:
+        """Status per stage: ``convex``, ``milp``, ``refine``, ``verify`` ("skipped", "not run")."""
+        out = {"convex": self.sizing.status.status}
+        out["milp"] = self.placement.status.status if self.placement is not None else "not run"
+        rf = self.refinement
+        out["refine"] = rf.status if rf is not None else (
+            "skipped" if self.placement is not None and self.placement.success else "not run")
+        out["verify"] = self.verification.status if self.verification is not None \
+            else "not run"
+        return out
+
+    @property
+    def total_capacity(self) -> tuple[float, str]:
+        """``sum count_j c_j`` [N s/m] (viscous) or the device count (friction), with the unit."""
+        if self.layout is None:
+            return 0.0, "N s/m" if self.spec.kind == "viscous" else "devices"
+        k = np.asarray(self.layout.multiplicity, dtype=float)
+        if self.viscous_c is not None:
+            return float(k @ self.viscous_c), "N s/m"
+        return float(k.sum()), "devices"
 
 
 def candidate_layout(spec: DesignSpec, n_stories: int) -> Layout:
@@ -81,14 +142,20 @@ def candidate_layout(spec: DesignSpec, n_stories: int) -> Layout:
 
 
 def run_design(spec: DesignSpec, *, convex: ConvexOptions | None = None,
-               engine: EngineOptions | None = None) -> DesignResult:
-    """Stages 1, 2 and 4 of a design file (see the module docstring).
+               engine: EngineOptions | None = None, refine: bool = True,
+               refine_options: RefineOptions | None = None, progress=None) -> DesignResult:
+    """Stages 1 to 4 of a design file (see the module docstring).
 
     Parameters
     ----------
     spec : DesignSpec
     convex : ConvexOptions, optional
     engine : EngineOptions, optional
+    refine : bool
+        Run stage 3.
+    refine_options : RefineOptions, optional
+    progress : callable, optional
+        ``progress(text)`` during stage 3.
 
     Returns
     -------
@@ -123,11 +190,37 @@ def run_design(spec: DesignSpec, *, convex: ConvexOptions | None = None,
                     description=f"mfdopt design {spec.name}: {pl.total_devices} devices")
     placed = pl.counts > 0
     vc = cdev[placed] if spec.kind == "viscous" else None
+    rr, refined = None, False
+    if refine and lay.n_devices:
+        st0 = build_structure(b, lay, viscous_c=vc)
+        rr = refine_sizes(st0, exc, spec.limits, durations=dur, options=refine_options,
+                          engine=engine, budget=spec.budget if vc is None else None,
+                          progress=progress)
+        if rr.feasible:
+            refined = True
+            if vc is not None:
+                vc = rr.sizes
+                lay = replace(lay, description=f"mfdopt design {spec.name}: "
+                              f"{lay.total_devices} devices, sizes refined on time histories")
+            else:
+                k = round_counts(lay.multiplicity, rr.x)
+                keep = [replace(p, count=int(c)) for p, c in zip(lay.placements, k, strict=True)
+                        if c > 0]
+                lay = replace(lay, placements=tuple(keep),
+                              description=f"mfdopt design {spec.name}: {int(k.sum())} devices "
+                              "(refined on time histories, rounded up to whole devices)")
     ver = verify_design(b, lay, exc, spec.limits, viscous_c=vc, durations=dur, options=engine)
-    status = ver.status if ver.status != "failed" else "verification_failed"
+    if ver.status == "failed":
+        status = "verification_failed"
+    elif ver.status == "feasible" and refined and vc is not None and rr.status == "optimal":
+        status = "optimal"
+    else:
+        status = ver.status
+    s3 = ("" if rr is None else
+          f"; refinement: {rr.status}" + ("" if refined else " (not used: stage 2 verified)"))
     return DesignResult(spec, cand, cdev, sz, pl, lay, vc, ver, status,
-                        f"{pl.total_devices} devices; verification: {ver.message}",
-                        ver.feasible)
+                        f"{lay.total_devices} devices{s3}; verification: {ver.message}",
+                        ver.feasible, rr, refined)
 
 
 def write_result(result: DesignResult, path: str | Path) -> Path:
@@ -146,10 +239,14 @@ def write_result(result: DesignResult, path: str | Path) -> Path:
     if result.layout is None or result.placement is None:
         raise InputError(f"design {result.spec.name!r} has no placed layout to write "
                          f"({result.status}: {result.message})")
+    total, unit = result.total_capacity
     info = {
         "stage": "verified" if result.verification is not None else "placed",
         "status": result.status,
-        "total_devices": result.placement.total_devices,
+        "refined": result.refined,
+        "total_devices": result.layout.total_devices,
+        "total_capacity": total,
+        "total_unit": unit,
         "convex_total_c_N_s_m": float(np.sum(result.sizing.c)),
         "zeta_placed": [float(z) for z in result.placement.zeta],
         "message": result.message,

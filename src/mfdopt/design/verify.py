@@ -27,6 +27,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
+import casadi as ca
 import numpy as np
 
 from mfdopt.design.indices import (
@@ -42,7 +43,7 @@ from mfdopt.models.layout import Layout
 from mfdopt.simulate.engine import Engine, EngineOptions, Excitation, SimulationResult
 from mfdopt.simulate.structure import build_structure
 
-__all__ = ["HazardCheck", "LimitCheck", "Verification", "verify_design"]
+__all__ = ["HazardCheck", "HoldActuation", "LimitCheck", "Verification", "verify_design"]
 
 
 @dataclass(frozen=True)
@@ -133,18 +134,40 @@ class Verification:
     success: bool
 
 
-class _Hold:
-    """Constant command on every model device (a passive case)."""
+class HoldActuation:
+    """Constant command on every model device (a passive case), compiled into the loop.
+
+    The commands are the law's gains (``law(y, c, g) -> (g, c)``), so other
+    values, and gradients with respect to the rest of the engine inputs, reuse
+    one compiled loop.
+
+    Parameters
+    ----------
+    actuation : array (n_model_devices,) [Pa or N]
+    """
 
     name = "hold"
 
     def __init__(self, actuation: np.ndarray) -> None:
-        self.actuation = np.asarray(actuation, dtype=float)
+        self.actuation = np.asarray(actuation, dtype=float).ravel()
+        if not np.all(np.isfinite(self.actuation)) or np.any(self.actuation < 0):
+            raise InputError("held actuation must be finite and >= 0 [Pa or N]")
 
     def reset(self, n_devices: int, dt_control: float) -> None:
         if n_devices != self.actuation.size:
             raise InputError(f"actuation has {self.actuation.size} values for {n_devices} "
                              "model devices")
+
+    def gains(self) -> np.ndarray:
+        """The held commands."""
+        return self.actuation.copy()
+
+    def build_law(self, n_devices: int, n_measurements: int, dt_control: float):
+        """``law(y, c, g) -> (g, c)`` with an empty state."""
+        y, c = ca.SX.sym("y", n_measurements), ca.SX.sym("c", 0)
+        g = ca.SX.sym("g", n_devices)
+        return ca.Function("law_hold", [y, c, g], [g, c], ["y", "c", "g"],
+                           ["u", "c_next"]), np.zeros(0)
 
     def command(self, t: float, measurements: np.ndarray) -> np.ndarray:
         return self.actuation
@@ -220,7 +243,7 @@ def verify_design(
             a = st.actuation_max if actuation == "max" else np.zeros(st.n_nonlinear)
         else:
             a = np.asarray(actuation, dtype=float).ravel()
-        controller = _Hold(a)
+        controller = HoldActuation(a)
     durations = dict(durations or {})
     eng, eng0 = Engine(st, options), Engine(bare, options)
     hazards: dict[str, HazardCheck] = {}

@@ -4,20 +4,25 @@ Register it with :func:`add_parsers` (called from :mod:`mfdopt.cli`).
 
 The arguments make a :class:`mfdopt.design.spec.DesignSpec` (or ``--spec
 FILE`` reads one and the arguments given override its values), and
-:func:`mfdopt.design.pipeline.run_design` runs the stages that exist:
-convex sizing (1), MILP placement (2) and re-simulation against the limits
-(4). Stage 3, the time-history refinement, does not exist yet, so the design
-is *verified*, never called optimal for the time-history problem. The layout
-file goes to ``--out`` through :func:`mfdopt.design.pipeline.write_result`
-(atomic); ``mfdopt simulate --layout FILE --control viscous`` (viscous
-designs) re-runs it.
+:func:`mfdopt.design.pipeline.run_design` runs the stages: convex sizing
+(1), MILP placement (2), refinement of the sizes on time histories (3,
+IPOPT on the engine's gradients; ``--no-refine`` skips it) and
+re-simulation against the limits (4, the verdict). The layout file goes to
+``--out`` through :func:`mfdopt.design.pipeline.write_result` (atomic);
+``mfdopt simulate --layout FILE --control viscous`` (viscous designs) or
+``--control passive-on`` (friction designs) re-runs it.
 
-``--json`` prints one last line: ``status``, ``stages``, ``devices``
+``--json`` prints one last line: ``status`` (``optimal``, ``feasible``,
+``infeasible``, ``*_failed``), ``stages`` (the stages that ran, in order),
+``stage_status`` (per stage), ``refine`` (stage 3: status, IPOPT status,
+iterations, simulations, gradients, start and final totals), ``devices``
 (``{story, count, brace, c_N_s_m}`` per block of a viscous design,
 ``{story, count, brace, params, capacity_N}`` of a friction design),
-``total`` and ``total_unit`` (devices), ``peak_drift_ratio`` and
-``peak_accel_m_s2`` (verified, worst over the hazards), ``per_hazard``
-(hazard, verified peaks, J1-J4), ``binding`` and ``wall_s``.
+``total`` and ``total_unit`` (``sum count c`` in N s/m for a viscous design,
+``sum count capacity`` in N for a friction design), ``total_devices``,
+``peak_drift_ratio`` and ``peak_accel_m_s2`` (verified, worst over the
+hazards), ``per_hazard`` (hazard, verified peaks, J1-J4), ``binding`` and
+``wall_s``.
 
 Exit codes: 0 verified feasible; 1 infeasible or a stage failed (the binding
 limit and hazard on stderr); 2 bad input (one line).
@@ -37,8 +42,8 @@ from mfdopt.errors import InputError
 
 __all__ = ["add_parsers", "cmd_design", "spec_from_args"]
 
-#: stages of the design pipeline that exist and run (stage 3 does not exist yet)
-STAGES = ("convex", "milp", "verify")
+#: stages of the design pipeline, in order
+STAGES = ("convex", "milp", "refine", "verify")
 
 
 def _say(text: str) -> None:
@@ -214,13 +219,23 @@ def cmd_design(args: argparse.Namespace) -> int:
     if bad:  # before any progress line: bad input is one line
         raise InputError(f"--stories: story {bad[0]} is out of range; building "
                          f"{spec.building!r} has stories 1..{n}")
+    stages = [s for s in STAGES if s != "refine" or not args.no_refine]
     _say(f"{spec.building}, {len(spec.hazards)} hazard(s), {spec.kind} devices "
-         f"({spec.params}) in {spec.brace} braces; stages {', '.join(STAGES)} "
-         "(no time-history refinement yet)")
-    res = run_design(spec)
+         f"({spec.params}) in {spec.brace} braces; stages {', '.join(stages)}")
+    ropts = None
+    if args.refine_max_iter is not None:
+        from mfdopt.design.refine import RefineOptions
+
+        if args.refine_max_iter < 1:
+            raise InputError(f"--refine-max-iter {args.refine_max_iter}: give an integer >= 1")
+        ropts = RefineOptions(max_iter=args.refine_max_iter)
+    res = run_design(spec, refine=not args.no_refine, refine_options=ropts, progress=_say)
     _say(f"stage 1 (convex sizing): {res.sizing.message}")
     if res.placement is not None:
         _say(f"stage 2 (MILP placement): {res.placement.message}")
+    if res.refinement is not None:
+        _say(f"stage 3 (refinement): {res.refinement.message}"
+             + ("" if res.refined else "; stage 2's design is verified instead"))
     if res.verification is not None:
         _say(f"stage 4 (verification): {res.verification.message}")
     ver = res.verification
@@ -233,8 +248,7 @@ def cmd_design(args: argparse.Namespace) -> int:
         written = write_result(res, out)
         _say(f"wrote {written}")
     # a stage ran when the one before it succeeded (placement runs after a solved sizing)
-    ran = [s for s, done in zip(STAGES, (True, res.sizing.success, res.placement is not None
-                                         and res.placement.success), strict=True) if done]
+    ran = [s for s, v in res.stage_status.items() if v not in ("skipped", "not run")]
     per_hazard, peak_d, peak_a = [], None, None
     if ver is not None:
         for hz, hc in ver.hazards.items():
@@ -256,6 +270,10 @@ def cmd_design(args: argparse.Namespace) -> int:
         if bd is not None and not bd.ok:
             _say(f"{res.status}: binding limit {bd.key} = {bd.limit:.4g} under {bd.hazard}: "
                  f"verified {bd.value:.4g} ({bd.where})")
+        elif res.refinement is not None and res.refinement.status == "infeasible":
+            rb = res.refinement.binding
+            _say(f"{res.status}: binding limit {rb.key} under {rb.hazard} ({rb.channel}): "
+                 f"{res.refinement.message}")
         elif res.status == "sizing_failed":
             # the convex model meets no limit set: name the limits it had to meet together
             lims = "; ".join(
@@ -267,17 +285,35 @@ def cmd_design(args: argparse.Namespace) -> int:
             _say(f"{res.status}: {res.message}")
     if args.json:
         devs = _devices(res) if res.layout is not None else []
+        if spec.kind == "viscous":
+            total, unit = res.total_capacity
+        else:
+            total, unit = float(sum(d["count"] * d["capacity_N"] for d in devs)), "N"
+        rf = res.refinement
+        refine = None if rf is None else {
+            "status": rf.status, "solver_status": rf.solver_status, "used": res.refined,
+            "iterations": rf.iterations, "simulations": rf.simulations,
+            "gradients": rf.gradients, "total_start": rf.total_start, "total": rf.total,
+            "total_unit": "N s/m" if spec.kind == "viscous" else "devices",
+            "binding": None if rf.binding is None else {
+                "key": rf.binding.key, "hazard": rf.binding.hazard,
+                "where": rf.binding.channel, "smooth_ratio": rf.binding.ratio},
+            "sharpness": [st["sharpness"] for st in rf.stages], "wall_s": rf.wall_s,
+            "message": rf.message}
         print(jsonout.dumps({
             "status": res.status,
             "success": res.success,
             "stages": ran,
+            "stage_status": res.stage_status,
             "message": res.message,
             "building": spec.building,
             "hazards": list(spec.hazards),
             "duration_s": spec.duration,
             "devices": devs,
-            "total": int(sum(d["count"] for d in devs)),
-            "total_unit": "devices",
+            "total": total,
+            "total_unit": unit,
+            "total_devices": int(sum(d["count"] for d in devs)),
+            "refine": refine,
             "peak_drift_ratio": peak_d,
             "peak_accel_m_s2": peak_a,
             "binding": binding,
@@ -297,7 +333,7 @@ def add_parsers(subparsers) -> None:
         The ``add_subparsers()`` object of the ``mfdopt`` parser.
     """
     p = subparsers.add_parser(
-        "design", help="size and place dampers for drift/acceleration limits (verified)")
+        "design", help="size, place and refine dampers for drift/acceleration limits (verified)")
     p.add_argument("--spec", default=None, metavar="FILE",
                    help="design TOML file; the other arguments override its values")
     p.add_argument("--building", default=None, help="shipped building name or TOML file")
@@ -324,6 +360,10 @@ def add_parsers(subparsers) -> None:
     p.add_argument("--scale", choices=("design",), default=None,
                    help="scale earthquakes to the site's ASCE 7 design spectrum")
     p.add_argument("--seed", type=int, default=None, help="seed of the wind phases")
+    p.add_argument("--no-refine", action="store_true",
+                   help="skip stage 3 (the sizes refined on time histories by IPOPT)")
+    p.add_argument("--refine-max-iter", type=int, default=None, metavar="N",
+                   help="IPOPT iterations per smoothing step of stage 3 (default 40)")
     p.add_argument("--name", default=None, help="design name (default the --out stem)")
     p.add_argument("--out", required=True, help="layout file to write (.toml)")
     p.add_argument("--json", action="store_true", help="print the result as one JSON line")
