@@ -33,14 +33,20 @@ def design(tmp_path_factory):
 def test_design_is_verified_feasible(design):
     code, doc, err, path = design
     assert code == 0, err
-    assert doc["status"] == "feasible" and doc["success"]
-    assert doc["stages"] == ["convex", "milp", "verify"]
-    assert "optimal" not in json.dumps(doc)
+    # stage 3 converged and the verified design is the refined one: optimal (locally)
+    assert doc["status"] == "optimal" and doc["success"]
+    assert doc["stages"] == ["convex", "milp", "refine", "verify"]
+    assert doc["stage_status"]["refine"] == "optimal"
+    assert doc["stage_status"]["verify"] == "feasible"
+    assert doc["refine"]["used"] and doc["refine"]["total"] < doc["refine"]["total_start"]
     assert {"devices", "total", "total_unit", "peak_drift_ratio", "peak_accel_m_s2",
             "per_hazard", "wall_s"} <= set(doc)
     assert doc["devices"] and all(set(d) == {"story", "count", "brace", "c_N_s_m"}
                                   for d in doc["devices"])
-    assert doc["total"] == sum(d["count"] for d in doc["devices"])
+    assert doc["total_unit"] == "N s/m"
+    assert doc["total"] == pytest.approx(sum(d["count"] * d["c_N_s_m"] for d in doc["devices"]))
+    assert doc["total"] == pytest.approx(doc["refine"]["total"])
+    assert doc["total_devices"] == sum(d["count"] for d in doc["devices"])
     assert doc["peak_drift_ratio"] <= 0.006 and doc["peak_accel_m_s2"] <= 9.0
     (row,) = doc["per_hazard"]
     assert row["hazard"] == "eq:elcentro1940_ns"
@@ -78,10 +84,22 @@ def test_absurd_drift_limit_exits_1_naming_it(tmp_path):
     assert json.loads(out.strip().splitlines()[-1])["success"] is False
 
 
+def test_stage2_design_without_refinement(design, tmp_path):
+    code, out, err = _run([*BASE, "--limit", "drift_ratio=0.006", "--limit", "accel_m_s2=9",
+                           "--out", str(tmp_path / "d.toml"), "--json", "--no-refine"])
+    doc = json.loads(out.strip().splitlines()[-1])
+    assert code == 0, err
+    assert doc["status"] == "feasible" and doc["stages"] == ["convex", "milp", "verify"]
+    assert doc["stage_status"]["refine"] == "skipped" and doc["refine"] is None
+    assert all(d["c_N_s_m"] == 2e7 for d in doc["devices"])
+    # the refined design needs less total coefficient than stage 2's for the same limits
+    assert design[1]["total"] < doc["total"]
+
+
 def test_verification_failure_exits_1_naming_limit_and_hazard(tmp_path):
-    # the convex model passes 0.005 but the re-simulated peak does not (no stage 3 yet)
+    # the convex model passes 0.005 but the re-simulated peak does not (stage 3 skipped)
     code, out, err = _run([*BASE, "--limit", "drift_ratio=0.005", "--out",
-                           str(tmp_path / "d.toml"), "--json"])
+                           str(tmp_path / "d.toml"), "--json", "--no-refine"])
     doc = json.loads(out.strip().splitlines()[-1])
     assert code == 1 and doc["status"] == "infeasible"
     assert doc["binding"]["key"] == "drift_ratio" and doc["binding"]["ratio"] > 1

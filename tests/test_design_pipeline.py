@@ -40,8 +40,9 @@ def test_pipeline_sizes_places_verifies_and_writes(tmp_path):
     p.write_text(SPEC.replace("BUDGET", "30"))
     spec = read_design_spec(p)
     assert spec.kind == "viscous" and spec.stories == (1, 2, 3, 4, 5, 6)
-    res = run_design(spec)
+    res = run_design(spec, refine=False)  # stage 3: tests/test_design_refine.py
     assert res.sizing.success and res.placement.success
+    assert res.refinement is None and res.stage_status["refine"] == "skipped"
     pl = res.placement
     assert pl.total_devices <= 30 and np.all(pl.counts <= 6)
     # the integer design has at least the continuous design's damping on every mode
@@ -66,6 +67,7 @@ def test_pipeline_reports_a_binding_budget(tmp_path):
     p = tmp_path / "tight.design.toml"
     p.write_text(SPEC.replace("BUDGET", "3"))
     res = run_design(read_design_spec(p))
+    assert res.status == "placement_failed" and res.stage_status["refine"] == "not run"
     assert res.status == "placement_failed" and not res.success
     assert res.placement is None and "budget binds" in res.message
     with pytest.raises(InputError, match="no placed layout"):

@@ -1,0 +1,221 @@
+"""Benchmark of stage 3 of the design: gradient-based refinement against COBYLA, time to equal objective.
+
+Case (``--case viscous``, default): the shipped ``short`` building (10
+stories), viscous devices of 2e6 N s/m in toggle braces on candidate stories
+(at most 6 per story, 40 in total), El Centro 1940 NS unscaled, the first
+``--duration`` seconds (default 8 s), a peak drift-ratio limit of 0.004 on
+every story. ``--case friction``: ``mfd-200kN`` devices held at full
+pressure (passive-on) instead, design stroke 0.02 m, drift limit 0.006.
+Stages 1 and 2 of :func:`mfdopt.design.pipeline.run_design` give the counts
+and the start; both methods then solve the same problem from the same start:
+the sizes of :mod:`mfdopt.design.refine` (one per placed block, scaled to 1 at
+the start), the same objective (total capacity over the start's), the same
+constraints (KS smooth peaks over the limits at the last sharpness of the
+gradient method, 2000) and the same bounds, on the same compiled engine (one
+warm-up run before either clock starts).
+
+* Gradient method: :func:`~mfdopt.design.refine.refine_sizes` (IPOPT,
+  limited-memory Hessian, reverse-mode engine gradients, continuation 500 ->
+  2000) with its default options. Its time is its whole wall time.
+* Derivative-free baseline: scipy ``minimize(method="COBYLA")`` on the
+  :class:`~mfdopt.design.refine.RefineProblem` at sharpness 2000 (its
+  objective and constraints; every point costs one simulation per hazard),
+  ``rhobeg`` 0.25, ``--cobyla-maxiter`` evaluations (default 600).
+
+Keys of the ``--json`` line (one object per case under ``cases``; the first
+case's keys are repeated at the top level):
+
+* ``speedup``: COBYLA's time to its first feasible point (every
+  ``KS / limit <= 1 + 1e-4``) whose objective is within 0.5% of the gradient
+  method's final one, over the gradient method's wall time. If COBYLA never
+  gets there ``baseline_reached`` is false and ``speedup`` is a **lower
+  bound**: COBYLA's whole wall time over the gradient method's.
+* ``objective_ratio``: the gradient method's final total over COBYLA's best
+  feasible total (goal <= 1).
+* ``gradient_cost_ratio``: wall time of one adjoint gradient of every
+  constrained measure with respect to every size (one ``Engine.gradient``
+  call per hazard, reverse mode) over that of forward finite differences of
+  the same (``n + 1`` runs per hazard); medians of ``--repeat``.
+  ``gradient_fd_rel_diff``: the largest difference of the two Jacobians over
+  the largest entry (forward differences, relative step 1e-6).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+import subprocess
+import sys
+import time
+
+import numpy as np
+import scipy.optimize
+
+from mfdopt.design.limits import Limits
+from mfdopt.design.pipeline import run_design
+from mfdopt.design.refine import RefineOptions, RefineProblem, refine_sizes
+from mfdopt.design.spec import DesignSpec
+from mfdopt.models.building_io import load_building
+from mfdopt.simulate.engine import EngineOptions
+from mfdopt.simulate.scenarios import hazard_excitation
+from mfdopt.simulate.structure import build_structure
+
+HAZARD = "eq:elcentro1940_ns"
+TARGET = 0.005  # within 0.5% of the gradient method's objective
+FEAS = 1e-4  # constr_viol_tol of RefineOptions
+
+
+def make_spec(case: str, duration: float) -> DesignSpec:
+    common = dict(name=f"bench-{case}", building="short", hazards=(HAZARD,), scale=None,
+                  duration=duration, seed=0, brace="toggle",
+                  angles=(math.radians(31.9), math.radians(43.2)), theta=None,
+                  stories=None, max_per_story=6, budget=40, objective="count",
+                  modes=None, source="bench/design.py")
+    if case == "viscous":
+        return DesignSpec(kind="viscous", c_device=2.0e6, params="viscous", stroke=None,
+                          limits=(Limits("*", drift_ratio=0.004),), **common)
+    return DesignSpec(kind="friction", c_device=None, params="mfd-200kN", stroke=0.02,
+                      limits=(Limits("*", drift_ratio=0.006),), **common)
+
+
+def timed(f, repeat):
+    walls, out = [], None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = f()
+        walls.append(time.perf_counter() - t0)
+    return statistics.median(walls), out
+
+
+def run_case(case: str, duration: float, maxiter: int, repeat: int, log) -> dict:
+    spec = make_spec(case, duration)
+    b, _ = load_building(spec.building)
+    start = run_design(spec, refine=False)
+    if start.layout is None:
+        raise SystemExit(f"{case}: stages 1-2 failed: {start.message}")
+    st = build_structure(b, start.layout, viscous_c=start.viscous_c)
+    exc, T, _, _ = hazard_excitation(HAZARD, b, duration=duration)
+    excs, durs = {HAZARD: exc}, {HAZARD: T}
+    eopts = EngineOptions()
+    ropts = RefineOptions()
+    out: dict = {"case": f"short building, {case} devices in toggle braces, every story a candidate, "
+                         f"{HAZARD} {duration:g} s, limit {spec.limits[0].items()}",
+                 "counts": [int(c) for c in start.layout.multiplicity],
+                 "stories": [int(p.story) for p in start.layout.placements],
+                 "n_sizes": int(st.m)}
+    # warm-up: compile the loop and its AD chunks once, before either clock
+    warm = RefineProblem(st, excs, spec.limits, durations=durs, options=eopts)
+    warm.set_sharpness(ropts.sharpness[-1])
+    warm.jacobian(np.ones(st.m))
+
+    # 1. gradient method
+    t0 = time.perf_counter()
+    rr = refine_sizes(st, excs, spec.limits, durations=durs, options=ropts, engine=eopts)
+    t_grad = time.perf_counter() - t0
+    out.update(gradient_status=rr.status, gradient_solver_status=rr.solver_status,
+               gradient_iterations=rr.iterations, gradient_simulations=rr.simulations,
+               gradient_gradients=rr.gradients, gradient_s=t_grad,
+               gradient_objective=rr.total / rr.total_start, total_start=rr.total_start,
+               gradient_total=rr.total, gradient_feasible=rr.feasible,
+               gradient_max_ratio=float(np.max(rr.ratios)))
+    log(f"[{case}] gradient: {rr.status} ({rr.solver_status}), {rr.iterations} iterations, "
+        f"{rr.simulations} runs + {rr.gradients} gradients, {t_grad:.1f} s, objective "
+        f"{rr.total / rr.total_start:.4f}")
+
+    # 2. COBYLA on the same problem at the last sharpness
+    prob = RefineProblem(st, excs, spec.limits, durations=durs, options=eopts)
+    prob.set_sharpness(ropts.sharpness[-1])
+    w = prob.weights / prob.total(np.ones(st.m))
+    best = {"f": math.inf, "t": None}
+    target = rr.total / rr.total_start * (1 + TARGET)
+    t0 = time.perf_counter()
+    prob.t0 = t0
+
+    def cons(x):
+        g = prob.constraints(np.clip(x, ropts.min_scale, ropts.max_scale))
+        f = float(w @ x)
+        if np.all(np.isfinite(g)) and np.max(g) <= 1 + FEAS and f < best["f"]:
+            best["f"] = f
+            if f <= target and best["t"] is None:
+                best["t"] = time.perf_counter() - t0
+        return 1.0 - np.where(np.isfinite(g), g, 1e3)
+
+    res = scipy.optimize.minimize(
+        lambda x: float(w @ x), np.ones(st.m), method="COBYLA",
+        constraints=[{"type": "ineq", "fun": cons}],
+        bounds=[(ropts.min_scale, ropts.max_scale)] * st.m,
+        options={"maxiter": maxiter, "rhobeg": 0.25, "tol": 1e-6})
+    t_dfo = time.perf_counter() - t0
+    reached = best["t"] is not None
+    out.update(cobyla_message=str(res.message), cobyla_evaluations=int(prob.simulations),
+               cobyla_s=t_dfo, cobyla_best_feasible_objective=best["f"],
+               cobyla_final_objective=float(w @ res.x), baseline_reached=reached,
+               cobyla_time_to_target_s=best["t"])
+    out["speedup"] = (best["t"] if reached else t_dfo) / t_grad
+    out["speedup_is_lower_bound"] = not reached
+    out["objective_ratio"] = (rr.total / rr.total_start) / best["f"] if math.isfinite(
+        best["f"]) else None
+    log(f"[{case}] COBYLA: {res.message} {prob.simulations} runs, {t_dfo:.1f} s, best feasible "
+        f"objective {best['f']:.4f}; target {target:.4f} "
+        + (f"reached at {best['t']:.1f} s" if reached else "not reached")
+        + f"; speedup {'>= ' if not reached else ''}{out['speedup']:.1f}")
+
+    # 3. one adjoint gradient against forward differences
+    x = rr.x
+    gp = RefineProblem(st, excs, spec.limits, durations=durs, options=eopts)
+    gp.set_sharpness(ropts.sharpness[-1])
+
+    def adjoint():
+        gp._cache.clear()
+        return gp._raw_jacobian(x)
+
+    def fd():
+        gp._cache.clear()
+        v0 = gp._raw(x)
+        cols = []
+        for j in range(st.m):
+            d = np.zeros(st.m)
+            d[j] = 1e-6 * max(abs(x[j]), 1.0)
+            cols.append((gp._raw(x + d) - v0) / d[j])
+        return np.column_stack(cols)
+
+    adjoint()
+    t_adj, Ja = timed(adjoint, repeat)
+    t_fd, Jf = timed(fd, repeat)
+    out.update(adjoint_s=t_adj, fd_s=t_fd, gradient_cost_ratio=t_adj / t_fd,
+               gradient_fd_rel_diff=float(np.max(np.abs(Ja - Jf)) / np.max(np.abs(Jf))),
+               constrained_measures=len(gp.rows))
+    log(f"[{case}] one adjoint gradient ({len(gp.rows)} measures x {st.m} sizes) {t_adj:.3f} s;"
+        f" forward differences {t_fd:.3f} s: ratio {t_adj / t_fd:.3f}; Jacobians differ by "
+        f"{out['gradient_fd_rel_diff']:.1e} of the largest entry")
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", action="store_true", help="print one JSON object last")
+    ap.add_argument("--case", choices=("viscous", "friction", "both"), default="viscous")
+    ap.add_argument("--duration", type=float, default=8.0, help="record length [s]")
+    ap.add_argument("--cobyla-maxiter", type=int, default=600)
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args(argv)
+    log = print if not args.json else (lambda *a, **k: print(*a, file=sys.stderr, **k))
+    up = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+    log(f"uptime: {up}")
+    cases = ["viscous", "friction"] if args.case == "both" else [args.case]
+    results = {c: run_case(c, args.duration, args.cobyla_maxiter, args.repeat, log)
+               for c in cases}
+    first = results[cases[0]]
+    out = {k: first[k] for k in ("speedup", "speedup_is_lower_bound", "baseline_reached",
+                                 "objective_ratio", "gradient_cost_ratio")}
+    out.update(cases=results, uptime=up, duration_s=args.duration,
+               cobyla_maxiter=args.cobyla_maxiter)
+    if args.json:
+        print(json.dumps(out))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,214 @@
+"""Stage 3 of the design: sizes refined on time histories by IPOPT with the engine's gradients."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.signal
+
+from mfdopt.design.limits import Limits
+from mfdopt.design.pipeline import run_design
+from mfdopt.design.refine import (
+    RefineOptions,
+    RefineProblem,
+    _classify,
+    refine_sizes,
+    round_counts,
+)
+from mfdopt.design.spec import read_design_spec
+from mfdopt.hazards.ground_motion import load_shipped
+from mfdopt.models.building import shear_building
+from mfdopt.models.layout import uniform_layout
+from mfdopt.simulate.engine import Excitation
+from mfdopt.simulate.structure import build_structure
+
+HZ = "elc4"
+LIMIT = 0.004
+
+
+@pytest.fixture(scope="module")
+def frame():
+    # 2-story frame, T1 about 0.5 s, Rayleigh 2 %; 4 s of El Centro
+    b = shear_building("two", [2.0e5, 1.5e5], [1.2e8, 0.8e8], [3.5, 3.5])
+    rec = load_shipped("elcentro1940_ns")
+    keep = rec.time <= rec.time[0] + 4.0
+    exc = Excitation(rec.time[keep] - rec.time[0], ground_accel=rec.accel[keep], name=HZ)
+    return b, exc
+
+
+def _viscous(b, c):
+    return build_structure(b, uniform_layout([1, 2], brace="chevron"), viscous_c=np.asarray(c))
+
+
+def _central_differences(prob, x, rel=1e-6):
+    cols = []
+    for j in range(x.size):
+        d = np.zeros(x.size)
+        d[j] = rel * x[j]
+        cols.append((prob.constraints(x + d) - prob.constraints(x - d)) / (2 * d[j]))
+    return np.column_stack(cols)
+
+
+def _compare(J, F):
+    big = np.abs(F) > 1e-3 * np.abs(F).max()
+    assert big.sum() >= J.shape[0]  # every row has a sizeable entry somewhere
+    rel = np.abs(J - F)[big] / np.abs(F)[big]
+    return float(rel.max())
+
+
+def test_gradients_of_every_viscous_measure_match_central_differences(frame):
+    b, exc = frame
+    lim = [Limits("*", drift_ratio=LIMIT, accel_m_s2=5.0, stroke_m=0.01, force_ratio=0.05)]
+    prob = RefineProblem(_viscous(b, [1.2e6, 0.9e6]), {HZ: exc}, lim)
+    keys = {r[1] for r in prob.rows}
+    assert keys == {"drift_ratio", "accel_m_s2", "stroke_m", "force_ratio"}
+    assert len(prob.rows) == 2 + 2 + 2 + 2
+    x = np.array([1.1, 0.7])
+    J, F = prob.jacobian(x), _central_differences(prob, x)
+    assert _compare(J, F) < 1e-4
+    # forward mode gives the same Jacobian
+    fwd = RefineProblem(_viscous(b, [1.2e6, 0.9e6]), {HZ: exc}, lim, gradient_mode="forward")
+    assert np.allclose(fwd.jacobian(x), J, rtol=1e-8, atol=1e-12 * np.abs(J).max())
+
+
+def test_gradients_of_friction_measures_match_central_differences(frame):
+    b, exc = frame
+    lay = uniform_layout([1, 2], count=2, brace="chevron", params="mfd-200kN")
+    lim = [Limits("*", drift_ratio=LIMIT, accel_m_s2=5.0, stroke_m=0.01, force_ratio=0.1)]
+    prob = RefineProblem(build_structure(b, lay), {HZ: exc}, lim)
+    assert not prob.viscous and prob.wrt == ["capacity[0]", "capacity[1]"]
+    x = np.array([1.0, 0.8])
+    J, F = prob.jacobian(x), _central_differences(prob, x)
+    # the force rows are one device's force over its scale: their x-derivative is in J
+    assert _compare(J, F) < 1e-4
+
+
+def _lsim_peak_drifts(b, c):
+    """Peak drift ratio per story of the 2-story frame with dashpots c, by scipy lsim."""
+    n = b.n_stories
+    S = np.array([[1.0, 0.0], [-1.0, 1.0]])  # story drifts from floor displacements
+    C = b.C + S.T @ np.diag(c) @ S
+    Minv = np.linalg.inv(b.M)
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ b.K, -Minv @ C]])
+    B = np.vstack([np.zeros((n, 1)), -np.ones((n, 1))])
+    Cout = np.hstack([S, np.zeros((n, n))])
+    return A, B, Cout
+
+
+def _true_peaks(b, c, exc, T=4.0):
+    A, B, Cout = _lsim_peak_drifts(b, np.asarray(c, float))
+    t = np.arange(0.0, T + 1e-9, 1e-3)
+    ag = np.interp(t, exc.time, exc.ground_accel)
+    _, y, _ = scipy.signal.lsim((A, B, Cout, np.zeros((2, 1))), ag, t)
+    return np.max(np.abs(y), axis=0) / b.heights
+
+
+def test_refinement_beats_the_best_uniform_design(frame):
+    b, exc = frame
+    c0 = np.array([2.0e6, 2.0e6])  # feasible, not optimal
+    res = refine_sizes(_viscous(b, c0), {HZ: exc}, [Limits("*", drift_ratio=LIMIT)])
+    assert res.status == "optimal" and res.success and res.feasible
+    assert res.solver_status == "Solve_Succeeded"
+    assert res.iterations > 0 and res.gradients > 0 and res.simulations > res.gradients
+    assert res.total < 0.95 * res.total_start
+    # independent check: a separate integrator (scipy lsim at 1 ms on the assembled M, C, K)
+    pk = _true_peaks(b, res.sizes, exc)
+    assert pk.max() <= LIMIT * 1.002
+    assert pk.max() >= LIMIT * 0.97  # the limit binds at the optimum
+    # the best uniform scale of c0, by bisection on the lsim peaks
+    lo, hi = 0.05, 4.0
+    assert _true_peaks(b, hi * c0, exc).max() <= LIMIT < _true_peaks(b, lo * c0, exc).max()
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if _true_peaks(b, mid * c0, exc).max() <= LIMIT else (mid, hi)
+    uniform_total = hi * c0.sum()
+    assert res.total < 0.95 * uniform_total
+
+
+def test_an_infeasible_request_names_the_binding_limit_and_hazard(frame):
+    b, exc = frame
+    lim = [Limits("*", drift_ratio=2e-4), Limits(HZ, accel_m_s2=50.0)]
+    res = refine_sizes(_viscous(b, [1e6, 1e6]), {HZ: exc}, lim)
+    assert res.status == "infeasible" and not res.success and not res.feasible
+    assert res.binding.key == "drift_ratio" and res.binding.hazard == HZ
+    assert res.binding.ratio > 1
+    assert "drift_ratio under elc4" in res.message and "story" in res.message
+    assert np.all(res.x == RefineOptions().max_scale)
+
+
+def test_ipopt_statuses_are_mapped_honestly(frame):
+    assert _classify("Solve_Succeeded", True) == "optimal"
+    assert _classify("Solve_Succeeded", False) == "failed"
+    assert _classify("Solved_To_Acceptable_Level", True) == "feasible_not_optimal"
+    assert _classify("Maximum_Iterations_Exceeded", True) == "max_iterations"
+    assert _classify("Infeasible_Problem_Detected", False) == "infeasible"
+    assert _classify("Restoration_Failed", True) == "feasible_not_optimal"
+    assert _classify("Invalid_Number_Detected", False) == "failed"
+    b, exc = frame
+    res = refine_sizes(_viscous(b, [2e6, 2e6]), {HZ: exc}, [Limits("*", drift_ratio=LIMIT)],
+                       options=RefineOptions(sharpness=(2000.0,), max_iter=1))
+    assert res.status == "max_iterations" and not res.success
+    assert res.solver_status == "Maximum_Iterations_Exceeded" and res.iterations == 1
+
+
+def test_round_counts():
+    assert list(round_counts([2, 1, 3], [0.74, 1.04, 0.01])) == [2, 1, 0]
+    assert list(round_counts([2, 1], [1.2, 2.5])) == [3, 3]
+
+
+BUILDING = """
+[building]
+name = "three"
+target_T1_s = 0.45
+
+[damping]
+type = "rayleigh"
+ratio = 0.02
+modes = [1, 2]
+
+[stories]
+masses_kg = [2.0e5, 2.0e5, 1.5e5]
+story_heights_m = [3.5, 3.5, 3.5]
+stiffness_profile = [3.0, 2.5, 1.5]
+"""
+
+SPEC = """
+[design]
+building = "BUILDING"
+hazards = ["eq:elcentro1940_ns"]
+duration_s = 4.0
+
+[device]
+kind = "viscous"
+c_N_s_m = 1.0e6
+brace = "chevron"
+
+[placement]
+max_per_story = 4
+
+[[limit]]
+hazard = "*"
+drift_ratio = 0.004
+"""
+
+
+def test_a_refined_design_meets_its_limits_in_the_verification(tmp_path):
+    bp = tmp_path / "three.toml"
+    bp.write_text(BUILDING)
+    sp = tmp_path / "three.design.toml"
+    sp.write_text(SPEC.replace("BUILDING", str(bp)))
+    spec = read_design_spec(sp)
+    res = run_design(spec)
+    rf = res.refinement
+    assert res.stage_status["refine"] == rf.status and rf.feasible and res.refined
+    assert np.array_equal(res.viscous_c, rf.sizes)
+    ver = res.verification
+    assert ver.feasible and ver.status == "feasible"
+    assert res.status == ("optimal" if rf.status == "optimal" else "feasible")
+    # the true peaks of the verification run are at most the smooth ones of stage 3
+    pk = ver.hazards["eq:elcentro1940_ns"].peaks
+    assert pk.peak_drift_ratio <= 0.004
+    assert pk.peak_drift_ratio <= float(np.max(rf.ratios)) * 0.004 + 1e-12
+    # and stage 3 did not add capacity over stage 2's design
+    start = res.placement.counts[res.placement.counts > 0] * spec.c_device
+    assert res.total_capacity[0] <= start.sum() * (1 + 1e-9)
