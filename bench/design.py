@@ -1,13 +1,18 @@
-"""Benchmark of stage 3 of the design: gradient-based refinement against COBYLA, time to equal objective.
+"""Benchmark of design stage 3: gradient-based refinement against COBYLA, time to equal objective.
 
 Case (``--case viscous``, default): the shipped ``short`` building (10
 stories), viscous devices of 2e6 N s/m in toggle braces on candidate stories
 (at most 6 per story, 40 in total), El Centro 1940 NS unscaled, the first
 ``--duration`` seconds (default 8 s), a peak drift-ratio limit of 0.004 on
-every story. ``--case friction``: ``mfd-200kN`` devices held at full
-pressure (passive-on) instead, design stroke 0.02 m, drift limit 0.006.
+every story. ``--case uniform``: the same, but the start is one dashpot per
+story (ten sizes) holding the stage-1 convex total evenly. ``--case
+friction``: ``mfd-200kN`` devices held at full pressure (passive-on), two
+per story in stories 1-7 in toggle braces (the building's shipped layout;
+stages 1-2 put a single device there, too few for any limit below its
+drift), drift limit 0.0055. ``--case all`` (default) runs the three.
 Stages 1 and 2 of :func:`mfdopt.design.pipeline.run_design` give the counts
-and the start; both methods then solve the same problem from the same start:
+and the start (``viscous``); both methods then solve the same problem from
+the same start:
 the sizes of :mod:`mfdopt.design.refine` (one per placed block, scaled to 1 at
 the start), the same objective (total capacity over the start's), the same
 constraints (KS smooth peaks over the limits at the last sharpness of the
@@ -15,8 +20,8 @@ gradient method, 2000) and the same bounds, on the same compiled engine (one
 warm-up run before either clock starts).
 
 * Gradient method: :func:`~mfdopt.design.refine.refine_sizes` (IPOPT,
-  limited-memory Hessian, reverse-mode engine gradients, continuation 500 ->
-  2000) with its default options. Its time is its whole wall time.
+  limited-memory Hessian, engine gradients in the mode ``"auto"`` picks,
+  continuation 500 -> 2000) with its default options. Its time is its whole wall time.
 * Derivative-free baseline: scipy ``minimize(method="COBYLA")`` on the
   :class:`~mfdopt.design.refine.RefineProblem` at sharpness 2000 (its
   objective and constraints; every point costs one simulation per hazard),
@@ -36,6 +41,8 @@ case's keys are repeated at the top level):
   constrained measure with respect to every size (one ``Engine.gradient``
   call per hazard, reverse mode) over that of forward finite differences of
   the same (``n + 1`` runs per hazard); medians of ``--repeat``.
+  ``forward_cost_ratio``: the same for the engine's forward mode (what
+  ``gradient_mode="auto"`` picks when there are fewer sizes than channels).
   ``gradient_fd_rel_diff``: the largest difference of the two Jacobians over
   the largest entry (forward differences, relative step 1e-6).
 """
@@ -58,6 +65,7 @@ from mfdopt.design.pipeline import run_design
 from mfdopt.design.refine import RefineOptions, RefineProblem, refine_sizes
 from mfdopt.design.spec import DesignSpec
 from mfdopt.models.building_io import load_building
+from mfdopt.models.layout import uniform_layout
 from mfdopt.simulate.engine import EngineOptions
 from mfdopt.simulate.scenarios import hazard_excitation
 from mfdopt.simulate.structure import build_structure
@@ -68,16 +76,17 @@ FEAS = 1e-4  # constr_viol_tol of RefineOptions
 
 
 def make_spec(case: str, duration: float) -> DesignSpec:
+    """The design of a case (``uniform`` starts from the viscous one's convex sizing)."""
     common = dict(name=f"bench-{case}", building="short", hazards=(HAZARD,), scale=None,
                   duration=duration, seed=0, brace="toggle",
                   angles=(math.radians(31.9), math.radians(43.2)), theta=None,
                   stories=None, max_per_story=6, budget=40, objective="count",
                   modes=None, source="bench/design.py")
-    if case == "viscous":
+    if case in ("viscous", "uniform"):
         return DesignSpec(kind="viscous", c_device=2.0e6, params="viscous", stroke=None,
                           limits=(Limits("*", drift_ratio=0.004),), **common)
     return DesignSpec(kind="friction", c_device=None, params="mfd-200kN", stroke=0.02,
-                      limits=(Limits("*", drift_ratio=0.006),), **common)
+                      limits=(Limits("*", drift_ratio=0.0055),), **common)
 
 
 def timed(f, repeat):
@@ -92,18 +101,29 @@ def timed(f, repeat):
 def run_case(case: str, duration: float, maxiter: int, repeat: int, log) -> dict:
     spec = make_spec(case, duration)
     b, _ = load_building(spec.building)
-    start = run_design(spec, refine=False)
-    if start.layout is None:
+    start = run_design(spec, refine=False) if case != "friction" else None
+    if start is not None and start.layout is None:
         raise SystemExit(f"{case}: stages 1-2 failed: {start.message}")
-    st = build_structure(b, start.layout, viscous_c=start.viscous_c)
+    if case == "viscous":
+        st = build_structure(b, start.layout, viscous_c=start.viscous_c)
     exc, T, _, _ = hazard_excitation(HAZARD, b, duration=duration)
     excs, durs = {HAZARD: exc}, {HAZARD: T}
     eopts = EngineOptions()
     ropts = RefineOptions()
-    out: dict = {"case": f"short building, {case} devices in toggle braces, every story a candidate, "
-                         f"{HAZARD} {duration:g} s, limit {spec.limits[0].items()}",
-                 "counts": [int(c) for c in start.layout.multiplicity],
-                 "stories": [int(p.story) for p in start.layout.placements],
+    if case == "friction":
+        lay = uniform_layout(range(1, 8), 2, "toggle", angles=spec.angles, params="mfd-200kN",
+                             name="bench-friction")
+        st = build_structure(b, lay)
+    if case == "uniform":
+        # one dashpot per story, the convex total spread evenly: ten sizes
+        c = float(np.sum(start.sizing.c)) / b.n_stories
+        lay = uniform_layout(range(1, b.n_stories + 1), 1, "toggle", angles=spec.angles,
+                             params="viscous", name="bench-uniform")
+        st = build_structure(b, lay, viscous_c=np.full(b.n_stories, c))
+    out: dict = {"case": f"short building, {case} devices in toggle braces, {HAZARD} "
+                         f"{duration:g} s, limit {spec.limits[0].items()}",
+                 "counts": [int(c) for c in st.layout.multiplicity],
+                 "stories": [int(p.story) for p in st.layout.placements],
                  "n_sizes": int(st.m)}
     # warm-up: compile the loop and its AD chunks once, before either clock
     warm = RefineProblem(st, excs, spec.limits, durations=durs, options=eopts)
@@ -153,19 +173,28 @@ def run_case(case: str, duration: float, maxiter: int, repeat: int, log) -> dict
                cobyla_s=t_dfo, cobyla_best_feasible_objective=best["f"],
                cobyla_final_objective=float(w @ res.x), baseline_reached=reached,
                cobyla_time_to_target_s=best["t"])
-    out["speedup"] = (best["t"] if reached else t_dfo) / t_grad
+    # without a feasible gradient result there is no objective to reach
+    out["speedup"] = (best["t"] if reached else t_dfo) / t_grad if rr.success else None
     out["speedup_is_lower_bound"] = not reached
     out["objective_ratio"] = (rr.total / rr.total_start) / best["f"] if math.isfinite(
-        best["f"]) else None
+        best["f"]) and rr.success else None
     log(f"[{case}] COBYLA: {res.message} {prob.simulations} runs, {t_dfo:.1f} s, best feasible "
         f"objective {best['f']:.4f}; target {target:.4f} "
         + (f"reached at {best['t']:.1f} s" if reached else "not reached")
-        + f"; speedup {'>= ' if not reached else ''}{out['speedup']:.1f}")
+        + f"; speedup {'>= ' if not reached else ''}{out['speedup'] or float('nan'):.2f}")
 
     # 3. one adjoint gradient against forward differences
     x = rr.x
-    gp = RefineProblem(st, excs, spec.limits, durations=durs, options=eopts)
+    gp = RefineProblem(st, excs, spec.limits, durations=durs, options=eopts,
+                       gradient_mode="reverse")
     gp.set_sharpness(ropts.sharpness[-1])
+    fp = RefineProblem(st, excs, spec.limits, durations=durs, options=eopts,
+                       gradient_mode="forward")
+    fp.set_sharpness(ropts.sharpness[-1])
+
+    def forward():
+        fp._cache.clear()
+        return fp._raw_jacobian(x)
 
     def adjoint():
         gp._cache.clear()
@@ -184,19 +213,26 @@ def run_case(case: str, duration: float, maxiter: int, repeat: int, log) -> dict
     adjoint()
     t_adj, Ja = timed(adjoint, repeat)
     t_fd, Jf = timed(fd, repeat)
+    forward()
+    t_fwd, _ = timed(forward, repeat)
     out.update(adjoint_s=t_adj, fd_s=t_fd, gradient_cost_ratio=t_adj / t_fd,
+               forward_mode_s=t_fwd, forward_cost_ratio=t_fwd / t_fd,
+               simulation_s=t_fd / (st.m + 1),
+               gradient_modes_used=sorted(set(RefineProblem(
+                   st, excs, spec.limits, durations=durs, options=eopts).modes.values())),
                gradient_fd_rel_diff=float(np.max(np.abs(Ja - Jf)) / np.max(np.abs(Jf))),
                constrained_measures=len(gp.rows))
     log(f"[{case}] one adjoint gradient ({len(gp.rows)} measures x {st.m} sizes) {t_adj:.3f} s;"
         f" forward differences {t_fd:.3f} s: ratio {t_adj / t_fd:.3f}; Jacobians differ by "
-        f"{out['gradient_fd_rel_diff']:.1e} of the largest entry")
+        f"{out['gradient_fd_rel_diff']:.1e} of the largest entry; forward mode {t_fwd:.3f} s")
     return out
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true", help="print one JSON object last")
-    ap.add_argument("--case", choices=("viscous", "friction", "both"), default="viscous")
+    ap.add_argument("--case", choices=("viscous", "uniform", "friction", "all"),
+                    default="all")
     ap.add_argument("--duration", type=float, default=8.0, help="record length [s]")
     ap.add_argument("--cobyla-maxiter", type=int, default=600)
     ap.add_argument("--repeat", type=int, default=3)
@@ -204,7 +240,7 @@ def main(argv=None) -> int:
     log = print if not args.json else (lambda *a, **k: print(*a, file=sys.stderr, **k))
     up = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
     log(f"uptime: {up}")
-    cases = ["viscous", "friction"] if args.case == "both" else [args.case]
+    cases = ["viscous", "uniform", "friction"] if args.case == "all" else [args.case]
     results = {c: run_case(c, args.duration, args.cobyla_maxiter, args.repeat, log)
                for c in cases}
     first = results[cases[0]]

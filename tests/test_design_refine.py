@@ -59,7 +59,7 @@ def _compare(J, F):
 def test_gradients_of_every_viscous_measure_match_central_differences(frame):
     b, exc = frame
     lim = [Limits("*", drift_ratio=LIMIT, accel_m_s2=5.0, stroke_m=0.01, force_ratio=0.05)]
-    prob = RefineProblem(_viscous(b, [1.2e6, 0.9e6]), {HZ: exc}, lim)
+    prob = RefineProblem(_viscous(b, [1.2e6, 0.9e6]), {HZ: exc}, lim, gradient_mode="reverse")
     keys = {r[1] for r in prob.rows}
     assert keys == {"drift_ratio", "accel_m_s2", "stroke_m", "force_ratio"}
     assert len(prob.rows) == 2 + 2 + 2 + 2
@@ -75,7 +75,8 @@ def test_gradients_of_friction_measures_match_central_differences(frame):
     b, exc = frame
     lay = uniform_layout([1, 2], count=2, brace="chevron", params="mfd-200kN")
     lim = [Limits("*", drift_ratio=LIMIT, accel_m_s2=5.0, stroke_m=0.01, force_ratio=0.1)]
-    prob = RefineProblem(build_structure(b, lay), {HZ: exc}, lim)
+    prob = RefineProblem(build_structure(b, lay), {HZ: exc}, lim, gradient_mode="reverse")
+    assert prob.modes == {HZ: "reverse"}
     assert not prob.viscous and prob.wrt == ["capacity[0]", "capacity[1]"]
     x = np.array([1.0, 0.8])
     J, F = prob.jacobian(x), _central_differences(prob, x)

@@ -38,8 +38,9 @@ Simulations
 -----------
 The constraints are one :class:`casadi.Callback` (:class:`_Responses`) whose
 Jacobian is another Callback calling :meth:`mfdopt.simulate.engine.Engine.gradient`
-(reverse mode, one checkpoint per chunk, by default). Values and Jacobians
-are cached per ``x`` (:class:`RefineProblem`), so IPOPT's ``g`` and
+(reverse mode, one checkpoint per chunk, or forward mode when there are
+fewer sizes than constrained channels: :attr:`RefineOptions.gradient_mode`).
+Values and Jacobians are cached per ``x`` (:class:`RefineProblem`), so IPOPT's ``g`` and
 ``jac_g`` at the same point cost one run and one gradient per hazard, and a
 repeated point costs nothing. Friction devices are held at full actuation
 (passive-on) by a compiled constant law whose commands are the law's gains.
@@ -109,9 +110,12 @@ class RefineOptions:
         IPOPT ``acceptable_tol``.
     max_wall_s : float [s]
         IPOPT ``max_wall_time`` per sharpness value.
-    gradient_mode : {"reverse", "forward"}
-        :meth:`Engine.gradient` mode (reverse: cost grows with the number of
-        constrained channels; forward: with the number of sizes).
+    gradient_mode : {"auto", "reverse", "forward"}
+        :meth:`Engine.gradient` mode. Reverse (adjoint, one checkpoint per
+        chunk): cost grows with the number of constrained channels of a
+        hazard; forward: with the number of sizes. ``"auto"`` takes reverse
+        unless there are fewer sizes than constrained channels. Both are
+        exact (tests/test_design_refine.py compares them).
     print_level : int
         IPOPT ``print_level`` (0 silent; its output goes to stdout).
     ipopt : dict
@@ -126,7 +130,7 @@ class RefineOptions:
     constr_viol_tol: float = 1e-4
     acceptable_tol: float = 1e-3
     max_wall_s: float = 1800.0
-    gradient_mode: str = "reverse"
+    gradient_mode: str = "auto"
     print_level: int = 0
     ipopt: dict = field(default_factory=dict)
 
@@ -138,9 +142,9 @@ class RefineOptions:
                              f"{self.max_scale!r}: need 0 < min_scale < 1 <= max_scale")
         if self.max_iter < 1:
             raise InputError(f"refine max_iter = {self.max_iter!r} must be >= 1")
-        if self.gradient_mode not in ("reverse", "forward"):
-            raise InputError(f"refine gradient_mode {self.gradient_mode!r}: use 'reverse' or "
-                             "'forward'")
+        if self.gradient_mode not in ("auto", "reverse", "forward"):
+            raise InputError(f"refine gradient_mode {self.gradient_mode!r}: use 'auto', "
+                             "'reverse' or 'forward'")
 
     def solver_options(self) -> dict:
         """The options given to ``casadi.nlpsol(..., "ipopt", options)``."""
@@ -241,14 +245,15 @@ class RefineProblem:
     durations : mapping of str to float [s], optional
     options : EngineOptions, optional
         Base engine options (its measure sharpness is replaced by :meth:`set_sharpness`).
-    gradient_mode : {"reverse", "forward"}
+    gradient_mode : {"auto", "reverse", "forward"}
+        See :class:`RefineOptions`.
     cache_size : int
         Points whose values and Jacobians are kept.
     """
 
     def __init__(self, structure: Structure, excitations: Mapping[str, Excitation],
                  limits: Sequence[Limits], *, durations: Mapping[str, float] | None = None,
-                 options: EngineOptions | None = None, gradient_mode: str = "reverse",
+                 options: EngineOptions | None = None, gradient_mode: str = "auto",
                  cache_size: int = 16) -> None:
         st = structure
         if st.m == 0:
@@ -261,6 +266,9 @@ class RefineProblem:
         self.durations = dict(durations or {})
         self.base_options = options or EngineOptions()
         self.gradient_mode = gradient_mode
+        if gradient_mode not in ("auto", "reverse", "forward"):
+            raise InputError(f"gradient_mode {gradient_mode!r}: use 'auto', 'reverse' or "
+                             "'forward'")
         self.counts = np.asarray(st.layout.multiplicity, dtype=float)
         self.start = np.array(st.viscous_c, dtype=float) if self.viscous else np.ones(st.m)
         self.weights = self.counts * self.start
@@ -288,6 +296,12 @@ class RefineProblem:
         self.div = np.array([r[4] for r in rows])
         self.wrt = [f"viscous_c[{j}]" if self.viscous else f"capacity[{j}]"
                     for j in range(st.m)]
+        # per hazard: the mode of its gradient (reverse sweeps one seed per channel)
+        self.modes = {}
+        for hz in per_hazard:
+            k = sum(1 for r in rows if r[0] == hz)
+            self.modes[hz] = gradient_mode if gradient_mode != "auto" else (
+                "forward" if st.m < k else "reverse")
         self.cache_size = int(cache_size)
         self._cache: OrderedDict[bytes, dict] = OrderedDict()
         self.simulations = 0
@@ -383,7 +397,7 @@ class RefineProblem:
             blocks = {}
             for hz, sel in self.per_hazard.items():
                 gr = self.engine.gradient(self.excitations[hz], self.controller, measures=sel,
-                                          wrt=self.wrt, mode=self.gradient_mode, params=p,
+                                          wrt=self.wrt, mode=self.modes[hz], params=p,
                                           duration=self.durations.get(hz))
                 self.gradients += 1
                 jac = gr.jacobian if gr.success else np.full(gr.jacobian.shape, np.nan)
