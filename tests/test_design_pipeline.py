@@ -67,9 +67,9 @@ def test_pipeline_reports_a_binding_budget(tmp_path):
     p = tmp_path / "tight.design.toml"
     p.write_text(SPEC.replace("BUDGET", "3"))
     res = run_design(read_design_spec(p))
-    assert res.status == "placement_failed" and res.stage_status["refine"] == "not run"
     assert res.status == "placement_failed" and not res.success
-    assert res.placement is None and "budget binds" in res.message
+    assert res.stage_status["milp"] == "infeasible" and res.stage_status["refine"] == "not run"
+    assert not res.placement.success and res.layout is None and "budget binds" in res.message
     with pytest.raises(InputError, match="no placed layout"):
         write_result(res, tmp_path / "x.toml")
 

@@ -114,3 +114,12 @@ def test_friction_coefficient_from_structure():
     F = device_friction_levels(ps, ps.actuation_max)
     w1 = 2 * np.pi / 0.992
     assert c == pytest.approx(4 * F / (np.pi * w1 * 0.02), rel=1e-6)
+
+
+def test_highs_prints_nothing_on_stdout(capfd):
+    # stdout carries the CLI's --json line: neither cvxpy nor HiGHS may write there (fd level)
+    G = np.array([[1e-7, 2e-7], [3e-7, 1e-7]])
+    res = solve_counts(G, [0.02, 0.02], [0.1, 0.1], 1e5, max_count=10, budget=3)
+    ok = solve_counts(G, [0.02, 0.02], [0.1, 0.1], 1e5, max_count=10)
+    assert res.binding == "budget" and ok.status.status == "optimal"
+    assert capfd.readouterr().out == ""

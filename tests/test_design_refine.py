@@ -146,10 +146,16 @@ def test_ipopt_statuses_are_mapped_honestly(frame):
     assert _classify("Restoration_Failed", True) == "feasible_not_optimal"
     assert _classify("Invalid_Number_Detected", False) == "failed"
     b, exc = frame
-    res = refine_sizes(_viscous(b, [2e6, 2e6]), {HZ: exc}, [Limits("*", drift_ratio=LIMIT)],
-                       options=RefineOptions(sharpness=(2000.0,), max_iter=1))
+    lim = [Limits("*", drift_ratio=LIMIT)]
+    res = refine_sizes(_viscous(b, [2e6, 2e6]), {HZ: exc}, lim,
+                       options=RefineOptions(max_iter=1, continuation=()))
     assert res.status == "max_iterations" and not res.success
     assert res.solver_status == "Maximum_Iterations_Exceeded" and res.iterations == 1
+    # a solve that does not end optimal goes through the continuation on the sharpness
+    res = refine_sizes(_viscous(b, [2e6, 2e6]), {HZ: exc}, lim,
+                       options=RefineOptions(max_iter=1))
+    assert [s["sharpness"] for s in res.stages] == [2000.0, 250.0, 1000.0, 2000.0]
+    assert res.status == "max_iterations" and res.iterations == 4
 
 
 def test_round_counts():

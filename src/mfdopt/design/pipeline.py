@@ -75,6 +75,7 @@ class DesignResult:
         One device's (equivalent) coefficient per candidate block.
     sizing : SizingResult
     placement : PlacementResult or None
+        None when stage 1 failed; kept (not successful) when stage 2 failed.
     layout : Layout or None
         The design that was verified (stage 2's, or stage 3's when it was used).
     viscous_c : ndarray or None [N s/m]
@@ -111,10 +112,11 @@ class DesignResult:
     def stage_status(self) -> dict[str, str]:
         """Status per stage: ``convex``, ``milp``, ``refine``, ``verify`` ("skipped", "not run")."""
         out = {"convex": self.sizing.status.status}
-        out["milp"] = self.placement.status.status if self.placement is not None else "not run"
+        pl = self.placement
+        out["milp"] = pl.status.status if pl is not None else "not run"
         rf = self.refinement
         out["refine"] = rf.status if rf is not None else (
-            "skipped" if self.placement is not None and self.placement.success else "not run")
+            "skipped" if pl is not None and pl.success else "not run")
         out["verify"] = self.verification.status if self.verification is not None \
             else "not run"
         return out
@@ -184,8 +186,8 @@ def run_design(spec: DesignSpec, *, convex: ConvexOptions | None = None,
     pl = place_devices(sz, cdev, max_count=spec.max_per_story, budget=spec.budget,
                        objective=spec.objective, modes=spec.modes)
     if not pl.success:
-        return DesignResult(spec, cand, cdev, sz, status="placement_failed", success=False,
-                            message=f"stage 2: {pl.message}", **none)
+        return DesignResult(spec, cand, cdev, sz, pl, None, None, None, "placement_failed",
+                            f"stage 2: {pl.message}", False)
     lay = pl.layout(cand, params=spec.params, name=spec.name,
                     description=f"mfdopt design {spec.name}: {pl.total_devices} devices")
     placed = pl.counts > 0

@@ -208,6 +208,9 @@ def solve_counts(
             raise InputError("objective 'deviation' needs the continuous design c_target")
         c_target = _vec(c_target, m, "c_target [N s/m]")
     opts = dict(solver_options or {})
+    if str(solver).upper() == "HIGHS":
+        # HiGHS's banner and log go to stdout, which the CLI keeps for its --json line
+        opts.setdefault("output_flag", False)
     prob, n, st = _milp(G, zeta0, zreq, cdev, ub, budget, objective, c_target, solver, opts)
     binding = None
     min_dev = None

@@ -30,9 +30,11 @@ absolute floor accelerations for ``accel_m_s2``, device strokes for
 ``force_ratio`` (divided by ``x_j`` for a friction block, as a catalogue
 device carries ``1 / x_j`` of the block's scaled force). As ``KS >= max``,
 a point that meets the smooth limits meets the true ones; the excess is at
-most ``log(2K) scale / sharpness`` per quantity and shrinks along the
-continuation on the sharpness (:attr:`RefineOptions.sharpness`): each value
-is solved from the previous solution.
+most ``log(2K) scale / sharpness`` per quantity. Continuation on the
+sharpness, as needed: when the solve at :attr:`RefineOptions.sharpness`
+does not end optimal, smoother problems
+(:attr:`RefineOptions.continuation`) are solved first, each from the
+previous solution, and then the sharp one again.
 
 Simulations
 -----------
@@ -95,9 +97,14 @@ class RefineOptions:
     Parameters
     ----------
     sharpness : tuple of float [-]
-        Continuation on the KS sharpness (``rho * scale``,
-        :class:`mfdopt.simulate.measures.MeasureOptions`): one IPOPT solve per
-        value, each from the previous solution.
+        KS sharpness (``rho * scale``,
+        :class:`mfdopt.simulate.measures.MeasureOptions`) of the solves: one
+        IPOPT solve per value, each from the previous solution; the last one
+        defines the problem solved.
+    continuation : tuple of float [-]
+        Smoother sharpness values tried, in order and then the last of
+        ``sharpness`` again, only when the solves of ``sharpness`` do not end
+        optimal (empty: never).
     min_scale, max_scale : float [-]
         Bounds of each size relative to its start (stage 2).
     max_iter : int
@@ -122,7 +129,8 @@ class RefineOptions:
         Further IPOPT options, over the ones above.
     """
 
-    sharpness: tuple[float, ...] = (500.0, 2000.0)
+    sharpness: tuple[float, ...] = (2000.0,)
+    continuation: tuple[float, ...] = (250.0, 1000.0)
     min_scale: float = 0.05
     max_scale: float = 4.0
     max_iter: int = 40
@@ -135,8 +143,11 @@ class RefineOptions:
     ipopt: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        if not self.sharpness or any(not (math.isfinite(s) and s > 0) for s in self.sharpness):
-            raise InputError(f"refine sharpness {self.sharpness!r}: give positive numbers")
+        for name in ("sharpness", "continuation"):
+            v = getattr(self, name)
+            if (name == "sharpness" and not v) or any(not (math.isfinite(s) and s > 0)
+                                                      for s in v):
+                raise InputError(f"refine {name} {v!r}: give positive numbers")
         if not (0 < self.min_scale < 1 <= self.max_scale < math.inf):
             raise InputError(f"refine bounds min_scale = {self.min_scale!r}, max_scale = "
                              f"{self.max_scale!r}: need 0 < min_scale < 1 <= max_scale")
@@ -574,7 +585,9 @@ def refine_sizes(
     w = prob.weights / total0
     f = ca.dot(ca.DM(w), X)
     status, solver_status = "failed", ""
-    for s in o.sharpness:
+
+    def solve(s: float, x: np.ndarray):
+        nonlocal iters
         prob.set_sharpness(s)
         cb = _Responses(f"mfdopt_refine_g_{len(stages)}", prob)
         gx = cb(X)
@@ -601,8 +614,15 @@ def refine_sizes(
             progress(f"stage 3, sharpness {s:g}: {solver_status}, {it} iterations, total "
                      f"{prob.total(xs):.4g} ({100 * prob.total(xs) / total0:.1f}% of the start),"
                      f" largest KS/limit {np.max(g):.4f}")
-        if np.all(np.isfinite(xs)) and (feas or status != "failed"):
-            x = xs
+        keep = np.all(np.isfinite(xs)) and (feas or status != "failed")
+        return (xs if keep else x), status, solver_status
+
+    for s in o.sharpness:
+        x, status, solver_status = solve(s, x)
+    if status != "optimal" and o.continuation:
+        # as needed: the smoother problems first, each from the previous solution
+        for s in (*o.continuation, o.sharpness[-1]):
+            x, status, solver_status = solve(s, x)
     g = prob.constraints(x)  # cached: the last sharpness's value at the point kept
     bd = prob.binding(x, g)
     head = {"optimal": "optimal", "feasible_not_optimal": "feasible, not optimal",
