@@ -133,6 +133,9 @@ def test_friction_design_reruns_as_passive_on(tmp_path):
     assert code in (0, 1) and path.is_file(), err
     assert all(set(d) == {"story", "count", "brace", "params", "capacity_N"}
                for d in doc["devices"]) and doc["devices"]
+    assert doc["total_unit"] == "N"
+    assert doc["total"] == pytest.approx(sum(d["count"] * d["capacity_N"] for d in doc["devices"]))
+    assert set(doc["stage_status"]) == {"convex", "milp", "refine", "verify"}
     code, out, err = _run(["simulate", "--building", "short", "--hazard", "eq:elcentro1940_ns",
                            "--duration", "8", "--control", "passive-on", "--layout", str(path),
                            "--out", str(tmp_path / "run.parquet"), "--json", "--quiet"])

@@ -219,3 +219,23 @@ def test_a_refined_design_meets_its_limits_in_the_verification(tmp_path):
     # and stage 3 did not add capacity over stage 2's design
     start = res.placement.counts[res.placement.counts > 0] * spec.c_device
     assert res.total_capacity[0] <= start.sum() * (1 + 1e-9)
+
+
+def test_a_friction_design_refined_and_rounded_is_verified(frame):
+    from dataclasses import replace
+
+    from mfdopt.design.verify import verify_design
+
+    b, exc = frame
+    lay = uniform_layout([1, 2], count=3, brace="chevron", params="mfd-200kN")
+    lim = [Limits("*", drift_ratio=0.006)]
+    res = refine_sizes(build_structure(b, lay), {HZ: exc}, lim)
+    assert res.success and res.feasible
+    # six passive-on devices are far more than 0.006 needs: the total drops
+    assert res.total < 0.5 * res.total_start == 3.0
+    k = round_counts(lay.multiplicity, res.x)
+    assert np.all(k >= np.floor(lay.multiplicity * res.x)) and 0 < k.sum() < 6
+    placed = tuple(replace(p, count=int(c)) for p, c in zip(lay.placements, k, strict=True)
+                   if c > 0)
+    ver = verify_design(b, replace(lay, placements=placed), {HZ: exc}, lim)
+    assert ver.feasible and ver.binding.ratio <= 1.0
