@@ -135,6 +135,11 @@ def test_an_infeasible_request_names_the_binding_limit_and_hazard(frame):
     assert res.binding.ratio > 1
     assert "drift_ratio under elc4" in res.message and "story" in res.message
     assert np.all(res.x == RefineOptions().max_scale)
+    # an acceleration limit (accelerations may rise with the sizes): IPOPT decides
+    res = refine_sizes(_viscous(b, [1e6, 1e6]), {HZ: exc}, [Limits(HZ, accel_m_s2=0.5)])
+    assert res.status == "infeasible" and res.solver_status == "Infeasible_Problem_Detected"
+    assert res.binding.key == "accel_m_s2" and res.binding.hazard == HZ
+    assert res.binding.ratio > 1 and len(res.stages) == 1 and not res.success
 
 
 def test_ipopt_statuses_are_mapped_honestly(frame):

@@ -55,8 +55,9 @@ Status (:class:`RefineResult`)
 ``feasible_not_optimal`` (stopped elsewhere, e.g. at its acceptable
 tolerance or on a failed step, at a point that meets every smooth limit),
 ``max_iterations`` (iteration or time budget), ``infeasible`` (the largest
-allowed sizes miss a limit, or IPOPT reports infeasibility; the binding
-limit and hazard are named), ``failed`` (anything else, e.g. a simulation
+allowed sizes miss a drift or stroke limit, responses that fall as the
+devices grow, or IPOPT reports infeasibility; the binding limit and hazard
+are named), ``failed`` (anything else, e.g. a simulation
 that diverged). IPOPT's own return status is kept in ``solver_status``.
 """
 
@@ -560,27 +561,30 @@ def refine_sizes(
     stages: list[dict] = []
     iters = 0
 
-    def result(x, g, status, solver_status, message):
+    def result(x, g, status, solver_status, message, binding=None):
         feas = bool(np.all(np.isfinite(g)) and np.max(g) <= 1.0 + o.constr_viol_tol)
         return RefineResult(np.asarray(x, float), prob.sizes(x), prob.total(x), total0, g,
-                            prob.binding(x, g), feas, status, solver_status, message,
+                            binding or prob.binding(x, g), feas, status, solver_status, message,
                             status in ("optimal", "feasible_not_optimal"), iters,
                             prob.simulations, prob.gradients, time.perf_counter() - t0,
                             stages, prob.trace)
 
-    # the largest sizes allowed: if they miss a limit, no size within the bounds meets it
-    # (for responses that decrease with the sizes; the verdict names what binds there)
+    # the largest sizes allowed: a drift or stroke limit they miss (responses that fall as the
+    # devices grow) is taken as out of reach; accelerations and forces may rise with the
+    # sizes, so their limits are left to IPOPT
     prob.set_sharpness(o.sharpness[-1])
     g_hi = prob.constraints(ubx)
     if not np.all(np.isfinite(g_hi)):
         return result(ubx, g_hi, "failed", "",
                       "stage 3: the simulation at the largest allowed sizes failed")
-    if np.max(g_hi) > 1.0 + o.constr_viol_tol:
-        bd = prob.binding(ubx, g_hi)
+    falls = np.array([r[1] in ("drift_ratio", "stroke_m") for r in prob.rows])
+    if np.any(falls & (g_hi > 1.0 + o.constr_viol_tol)):
+        bd = prob.binding(ubx, np.where(falls, g_hi, -1.0))
         return result(ubx, g_hi, "infeasible", "",
                       f"infeasible: {bd.key} under {bd.hazard} ({bd.channel}) stays at "
                       f"{bd.ratio:.3f} x its limit (smooth peak) with every size at "
-                      f"{o.max_scale:g} x its start; relax the limit or allow more devices")
+                      f"{o.max_scale:g} x its start; relax the limit or allow more devices",
+                      bd)
     X = ca.MX.sym("x", n)
     w = prob.weights / total0
     f = ca.dot(ca.DM(w), X)
@@ -619,7 +623,7 @@ def refine_sizes(
 
     for s in o.sharpness:
         x, status, solver_status = solve(s, x)
-    if status != "optimal" and o.continuation:
+    if status not in ("optimal", "infeasible") and o.continuation:
         # as needed: the smoother problems first, each from the previous solution
         for s in (*o.continuation, o.sharpness[-1]):
             x, status, solver_status = solve(s, x)
