@@ -105,7 +105,7 @@ class RefineOptions:
     continuation : tuple of float [-]
         Smoother sharpness values tried, in order and then the last of
         ``sharpness`` again, only when the solves of ``sharpness`` do not end
-        optimal (empty: never).
+        optimal or infeasible (empty: never).
     min_scale, max_scale : float [-]
         Bounds of each size relative to its start (stage 2).
     max_iter : int
