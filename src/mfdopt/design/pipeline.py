@@ -25,7 +25,8 @@ design (written as ``[viscous] c_N_s_m``); the counts are stage 2's.
 such as ``mfd-200kN``), so the refined capacity scale ``x_j`` of the
 ``count_j`` devices of a block is turned back into whole devices,
 ``ceil(count_j x_j - 0.05)`` (:func:`mfdopt.design.refine.round_counts`);
-a block rounded to zero is dropped. Stage 4 verifies the rounded design.
+a block rounded to zero is dropped, and a rounded design over the budget
+is not used. Stage 4 verifies the rounded design.
 The refined design replaces stage 2's only when it meets every smooth limit
 (:attr:`RefineResult.feasible`); otherwise stage 2's design is verified and
 the refinement's status says why.
@@ -198,14 +199,15 @@ def run_design(spec: DesignSpec, *, convex: ConvexOptions | None = None,
         rr = refine_sizes(st0, exc, spec.limits, durations=dur, options=refine_options,
                           engine=engine, budget=spec.budget if vc is None else None,
                           progress=progress)
-        if rr.feasible:
+        k = round_counts(lay.multiplicity, rr.x) if vc is None else None
+        over = k is not None and spec.budget is not None and int(k.sum()) > spec.budget
+        if rr.feasible and not over:
             refined = True
             if vc is not None:
                 vc = rr.sizes
                 lay = replace(lay, description=f"mfdopt design {spec.name}: "
                               f"{lay.total_devices} devices, sizes refined on time histories")
             else:
-                k = round_counts(lay.multiplicity, rr.x)
                 keep = [replace(p, count=int(c)) for p, c in zip(lay.placements, k, strict=True)
                         if c > 0]
                 lay = replace(lay, placements=tuple(keep),
@@ -218,8 +220,10 @@ def run_design(spec: DesignSpec, *, convex: ConvexOptions | None = None,
         status = "optimal"
     else:
         status = ver.status
-    s3 = ("" if rr is None else
-          f"; refinement: {rr.status}" + ("" if refined else " (not used: stage 2 verified)"))
+    s3 = "" if rr is None else f"; refinement: {rr.status}"
+    if rr is not None and not refined:
+        s3 += (f" (rounded up to {int(k.sum())} devices, over the budget of {spec.budget}:"
+               " stage 2 verified)" if over and rr.feasible else " (not used: stage 2 verified)")
     return DesignResult(spec, cand, cdev, sz, pl, lay, vc, ver, status,
                         f"{lay.total_devices} devices{s3}; verification: {ver.message}",
                         ver.feasible, rr, refined)
