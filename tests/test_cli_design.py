@@ -113,6 +113,7 @@ def test_verification_failure_exits_1_naming_limit_and_hazard(tmp_path):
     (["--limit", "drift_ratio=0.01", "--c-device", "-1"], "--c-device"),
     (["--limit", "drift_ratio=0.01", "--stories", "11"], "story 11"),
     (["--limit", "drift_ratio=0.01", "--max-per-story", "0"], "--max-per-story"),
+    (["--limit", "drift_ratio=0.01", "--refine-max-iter", "0"], "--refine-max-iter"),
 ])
 def test_bad_input_exits_2_with_one_line(tmp_path, extra, needle):
     code, out, err = _run([*BASE, *extra, "--out", str(tmp_path / "d.toml"), "--json"])

@@ -249,6 +249,7 @@ def write_result(result: DesignResult, path: str | Path) -> Path:
     info = {
         "stage": "verified" if result.verification is not None else "placed",
         "status": result.status,
+        "refine_status": result.stage_status["refine"],
         "refined": result.refined,
         "total_devices": result.layout.total_devices,
         "total_capacity": total,

@@ -219,9 +219,6 @@ def cmd_design(args: argparse.Namespace) -> int:
     if bad:  # before any progress line: bad input is one line
         raise InputError(f"--stories: story {bad[0]} is out of range; building "
                          f"{spec.building!r} has stories 1..{n}")
-    stages = [s for s in STAGES if s != "refine" or not args.no_refine]
-    _say(f"{spec.building}, {len(spec.hazards)} hazard(s), {spec.kind} devices "
-         f"({spec.params}) in {spec.brace} braces; stages {', '.join(stages)}")
     ropts = None
     if args.refine_max_iter is not None:
         from mfdopt.design.refine import RefineOptions
@@ -229,6 +226,9 @@ def cmd_design(args: argparse.Namespace) -> int:
         if args.refine_max_iter < 1:
             raise InputError(f"--refine-max-iter {args.refine_max_iter}: give an integer >= 1")
         ropts = RefineOptions(max_iter=args.refine_max_iter)
+    stages = [s for s in STAGES if s != "refine" or not args.no_refine]
+    _say(f"{spec.building}, {len(spec.hazards)} hazard(s), {spec.kind} devices "
+         f"({spec.params}) in {spec.brace} braces; stages {', '.join(stages)}")
     res = run_design(spec, refine=not args.no_refine, refine_options=ropts, progress=_say)
     _say(f"stage 1 (convex sizing): {res.sizing.message}")
     if res.placement is not None:
@@ -247,7 +247,7 @@ def cmd_design(args: argparse.Namespace) -> int:
     elif res.layout is not None:
         written = write_result(res, out)
         _say(f"wrote {written}")
-    # a stage ran when the one before it succeeded (placement runs after a solved sizing)
+    # the stages that ran, in order (a stage runs when the one before it succeeded)
     ran = [s for s, v in res.stage_status.items() if v not in ("skipped", "not run")]
     per_hazard, peak_d, peak_a = [], None, None
     if ver is not None:
