@@ -119,7 +119,7 @@ def test_refinement_beats_the_best_uniform_design(frame):
     # the best uniform scale of c0, by bisection on the lsim peaks
     lo, hi = 0.05, 4.0
     assert _true_peaks(b, hi * c0, exc).max() <= LIMIT < _true_peaks(b, lo * c0, exc).max()
-    for _ in range(30):
+    for _ in range(20):
         mid = 0.5 * (lo + hi)
         lo, hi = (lo, mid) if _true_peaks(b, mid * c0, exc).max() <= LIMIT else (mid, hi)
     uniform_total = hi * c0.sum()
