@@ -1,6 +1,6 @@
 """Benchmark of design stage 3: gradient-based refinement against COBYLA, time to equal objective.
 
-Case (``--case viscous``, default): the shipped ``short`` building (10
+Case ``--case viscous``: the shipped ``short`` building (10
 stories), viscous devices of 2e6 N s/m in toggle braces on candidate stories
 (at most 6 per story, 40 in total), El Centro 1940 NS unscaled, the first
 ``--duration`` seconds (default 8 s), a peak drift-ratio limit of 0.004 on
