@@ -33,14 +33,20 @@ def design(tmp_path_factory):
 def test_design_is_verified_feasible(design):
     code, doc, err, path = design
     assert code == 0, err
-    assert doc["status"] == "feasible" and doc["success"]
-    assert doc["stages"] == ["convex", "milp", "verify"]
-    assert "optimal" not in json.dumps(doc)
+    # stage 3 converged and the verified design is the refined one: optimal (locally)
+    assert doc["status"] == "optimal" and doc["success"]
+    assert doc["stages"] == ["convex", "milp", "refine", "verify"]
+    assert doc["stage_status"]["refine"] == "optimal"
+    assert doc["stage_status"]["verify"] == "feasible"
+    assert doc["refine"]["used"] and doc["refine"]["total"] < doc["refine"]["total_start"]
     assert {"devices", "total", "total_unit", "peak_drift_ratio", "peak_accel_m_s2",
             "per_hazard", "wall_s"} <= set(doc)
     assert doc["devices"] and all(set(d) == {"story", "count", "brace", "c_N_s_m"}
                                   for d in doc["devices"])
-    assert doc["total"] == sum(d["count"] for d in doc["devices"])
+    assert doc["total_unit"] == "N s/m"
+    assert doc["total"] == pytest.approx(sum(d["count"] * d["c_N_s_m"] for d in doc["devices"]))
+    assert doc["total"] == pytest.approx(doc["refine"]["total"])
+    assert doc["total_devices"] == sum(d["count"] for d in doc["devices"])
     assert doc["peak_drift_ratio"] <= 0.006 and doc["peak_accel_m_s2"] <= 9.0
     (row,) = doc["per_hazard"]
     assert row["hazard"] == "eq:elcentro1940_ns"
@@ -78,10 +84,22 @@ def test_absurd_drift_limit_exits_1_naming_it(tmp_path):
     assert json.loads(out.strip().splitlines()[-1])["success"] is False
 
 
+def test_stage2_design_without_refinement(design, tmp_path):
+    code, out, err = _run([*BASE, "--limit", "drift_ratio=0.006", "--limit", "accel_m_s2=9",
+                           "--out", str(tmp_path / "d.toml"), "--json", "--no-refine"])
+    doc = json.loads(out.strip().splitlines()[-1])
+    assert code == 0, err
+    assert doc["status"] == "feasible" and doc["stages"] == ["convex", "milp", "verify"]
+    assert doc["stage_status"]["refine"] == "skipped" and doc["refine"] is None
+    assert all(d["c_N_s_m"] == 2e7 for d in doc["devices"])
+    # the refined design needs less total coefficient than stage 2's for the same limits
+    assert design[1]["total"] < doc["total"]
+
+
 def test_verification_failure_exits_1_naming_limit_and_hazard(tmp_path):
-    # the convex model passes 0.005 but the re-simulated peak does not (no stage 3 yet)
+    # the convex model passes 0.005 but the re-simulated peak does not (stage 3 skipped)
     code, out, err = _run([*BASE, "--limit", "drift_ratio=0.005", "--out",
-                           str(tmp_path / "d.toml"), "--json"])
+                           str(tmp_path / "d.toml"), "--json", "--no-refine"])
     doc = json.loads(out.strip().splitlines()[-1])
     assert code == 1 and doc["status"] == "infeasible"
     assert doc["binding"]["key"] == "drift_ratio" and doc["binding"]["ratio"] > 1
@@ -95,6 +113,7 @@ def test_verification_failure_exits_1_naming_limit_and_hazard(tmp_path):
     (["--limit", "drift_ratio=0.01", "--c-device", "-1"], "--c-device"),
     (["--limit", "drift_ratio=0.01", "--stories", "11"], "story 11"),
     (["--limit", "drift_ratio=0.01", "--max-per-story", "0"], "--max-per-story"),
+    (["--limit", "drift_ratio=0.01", "--refine-max-iter", "0"], "--refine-max-iter"),
 ])
 def test_bad_input_exits_2_with_one_line(tmp_path, extra, needle):
     code, out, err = _run([*BASE, *extra, "--out", str(tmp_path / "d.toml"), "--json"])
@@ -115,6 +134,9 @@ def test_friction_design_reruns_as_passive_on(tmp_path):
     assert code in (0, 1) and path.is_file(), err
     assert all(set(d) == {"story", "count", "brace", "params", "capacity_N"}
                for d in doc["devices"]) and doc["devices"]
+    assert doc["total_unit"] == "N"
+    assert doc["total"] == pytest.approx(sum(d["count"] * d["capacity_N"] for d in doc["devices"]))
+    assert set(doc["stage_status"]) == {"convex", "milp", "refine", "verify"}
     code, out, err = _run(["simulate", "--building", "short", "--hazard", "eq:elcentro1940_ns",
                            "--duration", "8", "--control", "passive-on", "--layout", str(path),
                            "--out", str(tmp_path / "run.parquet"), "--json", "--quiet"])
