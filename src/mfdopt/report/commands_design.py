@@ -214,6 +214,12 @@ def cmd_design(args: argparse.Namespace) -> int:
     if bad:  # before any progress line: bad input is one line
         raise InputError(f"--stories: story {bad[0]} is out of range; building "
                          f"{spec.building!r} has stories 1..{n}")
+    robust = None  # --robust: checked before the design runs (mfdopt.design.robust)
+    if args.robust is not None:
+        from mfdopt.design.robust import prepare_robust
+        robust = prepare_robust(spec, args.robust, args.robust_fit, args.robust_seed)
+    elif args.robust_fit is not None:
+        raise InputError("--robust-fit needs --robust N, the number of draws")
     _say(f"{spec.building}, {len(spec.hazards)} hazard(s), {spec.kind} devices "
          f"({spec.params}) in {spec.brace} braces; stages {', '.join(STAGES)} "
          "(no time-history refinement yet)")
@@ -224,6 +230,11 @@ def cmd_design(args: argparse.Namespace) -> int:
     if res.verification is not None:
         _say(f"stage 4 (verification): {res.verification.message}")
     ver = res.verification
+    rob = None  # --robust: the verified design over device sets drawn from the fit
+    if robust is not None and ver is not None and ver.success and res.layout.n_devices:
+        from mfdopt.design.robust import robust_check_design
+        rob = robust_check_design(res, robust)
+        _say(f"robustness ({robust.where}): {rob.message}")
     written = None
     if res.layout is not None and res.layout.n_devices == 0:
         # a layout file holds at least one block: nothing to write for the bare building
@@ -283,6 +294,7 @@ def cmd_design(args: argparse.Namespace) -> int:
             "binding": binding,
             "per_hazard": per_hazard,
             "out": str(written) if written else None,
+            "robust": rob.to_dict() if rob is not None else None,
             "wall_s": time.perf_counter() - t0,
         }))
     return 0 if res.success else 1
@@ -325,6 +337,13 @@ def add_parsers(subparsers) -> None:
                    help="scale earthquakes to the site's ASCE 7 design spectrum")
     p.add_argument("--seed", type=int, default=None, help="seed of the wind phases")
     p.add_argument("--name", default=None, help="design name (default the --out stem)")
+    p.add_argument("--robust", type=int, default=None, metavar="N",
+                   help="friction designs: re-run the design for N device sets drawn from "
+                        "the fit's covariance; report exceedance probabilities and margins")
+    p.add_argument("--robust-fit", default=None, metavar="FILE",
+                   help="parameter JSON written by mfdopt fit (default the --device file)")
+    p.add_argument("--robust-seed", type=int, default=0, metavar="S",
+                   help="seed of the --robust draws (default 0)")
     p.add_argument("--out", required=True, help="layout file to write (.toml)")
     p.add_argument("--json", action="store_true", help="print the result as one JSON line")
     p.set_defaults(func=cmd_design)
