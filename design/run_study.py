@@ -157,6 +157,11 @@ def _verification(ver, layout: Layout | None, capacity: float | None) -> dict:
     return out
 
 
+def _finite(a) -> list:
+    """A list with None where the array is not finite (an unsolved stage's NaN)."""
+    return [float(v) if math.isfinite(v) else None for v in np.asarray(a, float).ravel()]
+
+
 def _summary(res, stages, note, wall) -> dict:
     spec = res.spec
     d = {"name": spec.name, "building": Path(spec.building).name, "hazards": list(spec.hazards),
@@ -167,8 +172,12 @@ def _summary(res, stages, note, wall) -> dict:
          "status": res.status, "success": res.success, "message": res.message,
          "stages": stages, "stages_note": note, "wall_s": wall,
          "sizing": {"status": str(res.sizing.status.status), "message": res.sizing.message,
-                    "stories": res.sizing.stories, "c_N_s_m": res.sizing.c,
-                    "objective_N_s_m": res.sizing.objective, "zeta": res.sizing.zeta},
+                    "stories": res.sizing.stories, "c_N_s_m": _finite(res.sizing.c),
+                    "objective_N_s_m": _finite([res.sizing.objective])[0],
+                    "zeta": _finite(res.sizing.zeta),
+                    # stage 1's own (SRSS) estimate of each peak at its sizes, worst channel
+                    "estimates": {h: {k: _finite([np.max(v)])[0] for k, v in e.items()}
+                                  for h, e in (res.sizing.estimates or {}).items()}},
          "devices": [], "total_devices": None}
     if res.placement is not None:
         d["placement"] = {"status": str(res.placement.status.status),
@@ -493,8 +502,9 @@ def report(folder: Path, cfg: dict, results: dict) -> str:
                   "| devices | " + " | ".join(str(d["count"]) for d in s["devices"]) + " |",
                   "", f"Total: {s['total_devices']} devices"
                   + (f", {s['total_c_N_s_m']:.4g} N s/m" if "total_c_N_s_m" in s else "")
-                  + f"; convex stage-1 total {s['sizing']['objective_N_s_m']:.4g} N s/m "
-                    "(equivalent viscous, continuous).", ""]
+                  + (f"; convex stage-1 total {s['sizing']['objective_N_s_m']:.4g} N s/m "
+                     "(equivalent viscous, continuous)." if s["sizing"]["objective_N_s_m"]
+                     is not None else "."), ""]
         ver = s.get("verification")
         if ver:
             L += ["Verified peaks (engine re-simulation, true maxima):", "",
@@ -516,6 +526,11 @@ def report(folder: Path, cfg: dict, results: dict) -> str:
                     f"{pf:.1f}{fc} | "
                     + (f"{wc['key']} {wc['ratio']:.3f}" if wc else "-") + " |")
             L += ["", f"Verdict: {ver['message']}.", ""]
+            est = s["sizing"].get("estimates") or {}
+            if est:
+                L += ["Stage 1's own SRSS estimates at its continuous sizes: " + "; ".join(
+                    f"{h}: " + ", ".join(f"{k} {v:.4g}" for k, v in e.items() if v is not None)
+                    for h, e in est.items()) + ".", ""]
             if s.get("capacity_N"):
                 worst = max((r.get("peak_force_over_capacity", 0.0)
                              for r in ver["per_hazard"].values()), default=0.0)
