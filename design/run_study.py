@@ -609,10 +609,18 @@ def report(folder: Path, cfg: dict, results: dict) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("folder", type=Path)
+    ap.add_argument("--report-only", action="store_true",
+                    help="rewrite report.md from the folder's results.json (no runs)")
     a = ap.parse_args(argv)
     folder = a.folder.resolve()
     cfg = read_toml(folder / "config.toml")
     st = cfg["study"]
+    if a.report_only:
+        import json
+
+        results = json.loads((folder / "results.json").read_text(encoding="utf-8"))
+        write_text_atomic(report(folder, cfg, results), folder / "report.md")
+        return 0
     st.setdefault("refine", False)
     t0 = time.perf_counter()
     results = KINDS[st["kind"]](folder, st | {"frame": cfg.get("frame", {}),
