@@ -160,3 +160,43 @@ def test_cli_robust_bad_input(tmp_path, extra, needle):
     code, out, err = _run([*argv, *extra, "--out", str(tmp_path / "d.toml")])
     lines = err.strip().splitlines()
     assert code == 2 and len(lines) == 1 and needle in lines[0], err
+
+
+def _scaled_file(tmp_path, s: float):
+    """mfd-200kN with its forces, stiffnesses and dampings times s, as a parameter file."""
+    from mfdopt.simulate.inputs import CAPACITY_SCALED
+
+    ps = load_parameter_set("mfd-200kN")
+    vals = {k: v * s if k in CAPACITY_SCALED else v for k, v in ps.values.items()}
+    p = tmp_path / f"scaled_{s:.6f}.json"
+    save_parameter_set(replace(ps, name=f"x{s}", values=vals), p)
+    return str(p)
+
+
+def test_size_for_target_finds_the_scale_that_meets_the_limit(case, tmp_path):
+    from mfdopt.design.robust import size_for_target
+
+    b, lay, exc, dur = case
+
+    def peak(s):
+        li = uniform_layout([1, 2, 3], 2, "toggle", angles=ANGLES,
+                            params=_scaled_file(tmp_path, s))
+        return verify_design(b, li, exc, [Limits(drift_ratio=0.5)], durations=dur) \
+            .hazards["eq"].peaks.peak_drift_ratio
+
+    d1, d2 = peak(1.0), peak(2.0)
+    assert d2 < d1
+    lim = Limits(drift_ratio=0.5 * (d1 + d2))
+    t = size_for_target(b, lay, exc, [lim], _fit(1e-9), 0.0, max_scale=2.0, rtol=0.02,
+                        options=RobustOptions(n_draws=2), durations=dur)
+    assert t.status == "met" and t.success and 1.0 < t.scale < 2.0
+    lo = max(s for s, p in t.history if p > 0.0)
+    assert t.scale / lo - 1.0 <= 0.02
+    # independently: the device file scaled by hand meets the limit at the scale, not below
+    assert peak(t.scale) <= lim.drift_ratio < peak(lo)
+    met = size_for_target(b, lay, exc, [Limits(drift_ratio=1.01 * d1)], _fit(1e-9), 0.0,
+                          max_scale=2.0, options=RobustOptions(n_draws=2), durations=dur)
+    assert met.status == "met_as_placed" and met.scale == 1.0
+    no = size_for_target(b, lay, exc, [Limits(drift_ratio=0.99 * d2)], _fit(1e-9), 0.0,
+                         max_scale=2.0, options=RobustOptions(n_draws=2), durations=dur)
+    assert no.status == "not_met" and not no.success

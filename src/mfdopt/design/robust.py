@@ -30,6 +30,11 @@ with the scaled ``mfd-200kN``), the relative deviations of the draws are
 carried over (:func:`mfdopt.models.parameter_draws.transfer_draws`) and a
 warning says so. Viscous designs have no device parameters to draw; they are
 refused.
+
+:func:`size_for_target` scales the capacity of every device (the engine's
+``capacity`` input) by bisection until the estimated probability that a draw
+exceeds any limit is at most a target, with the same draws at every scale.
+It is a Python function (and used by studies), not a command-line option.
 """
 
 from __future__ import annotations
@@ -60,7 +65,8 @@ from mfdopt.simulate.inputs import EngineParameters
 from mfdopt.simulate.structure import build_structure
 
 __all__ = ["ExceedanceCheck", "RobustOptions", "RobustRequest", "RobustResult",
-           "prepare_robust", "robust_check", "robust_check_design", "wilson_interval"]
+           "TargetSizing", "prepare_robust", "robust_check", "robust_check_design",
+           "size_for_target", "wilson_interval"]
 
 #: limit key -> measure of ResponseMeasures whose largest channel is compared
 _MEASURE = {"drift_ratio": "max_drift_ratio", "accel_m_s2": "max_acceleration",
@@ -348,6 +354,7 @@ def robust_check(
     actuation: np.ndarray | None = None,
     engine: EngineOptions | None = None,
     where: str | None = None,
+    capacity: float = 1.0,
 ) -> RobustResult:
     """Exceedance probabilities and margins of a friction design over drawn device sets.
 
@@ -370,12 +377,18 @@ def robust_check(
     engine : EngineOptions, optional
     where : str, optional
         Names the fit in messages.
+    capacity : float [-]
+        Capacity scale of every model device (engine input, see
+        :mod:`mfdopt.simulate.inputs`): forces, stiffnesses and dampings times
+        ``capacity``, travels and rates unchanged. 1: the design as placed.
 
     Returns
     -------
     RobustResult
     """
     t0 = time.perf_counter()
+    if not (math.isfinite(capacity) and capacity > 0):
+        raise InputError(f"capacity scale {capacity!r} must be a positive number")
     o = options or RobustOptions()
     where = where or fit.name
     st = build_structure(building, layout)
@@ -402,6 +415,7 @@ def robust_check(
     hold = _Hold(a)
     eng = Engine(st, engine)
     base = EngineParameters.nominal(st, gains=a)
+    base = replace(base, capacity=np.full(st.n_nonlinear, float(capacity)))
     cols = [j for j in range(st.n_nonlinear)]
 
     def member(ps: ParameterSet) -> EngineParameters:
@@ -498,3 +512,109 @@ def robust_check_design(result, request: RobustRequest,
     return robust_check(b, result.layout, exc, spec.limits, request.fit,
                         options=request.options, durations=dur, engine=engine,
                         where=request.where)
+
+
+@dataclass(frozen=True, eq=False)
+class TargetSizing:
+    """Outcome of :func:`size_for_target`.
+
+    Attributes
+    ----------
+    scale : float [-]
+        Smallest capacity scale found whose estimated P(any limit exceeded) is
+        at most the target (within ``rtol``); the upper end tried when none is.
+    target : float [-]
+    result : RobustResult
+        The check at ``scale``.
+    history : list of (float, float)
+        ``(scale, estimated probability)`` of every evaluation, in order.
+    upper_meets : bool
+        True when the Wilson upper bound at ``scale`` is also at most the
+        target (the estimate alone says less with few draws).
+    status : str
+        ``"met_as_placed"`` (scale 1 already meets it), ``"met"`` or
+        ``"not_met"`` (not even at ``max_scale``).
+    message : str
+    success : bool
+        ``status != "not_met"``.
+    """
+
+    scale: float
+    target: float
+    result: RobustResult
+    history: list
+    upper_meets: bool
+    status: str
+    message: str
+    success: bool
+
+
+def size_for_target(building: ShearBuilding, layout: Layout,
+                    excitations: Mapping[str, Excitation], limits: Sequence[Limits],
+                    fit: ParameterSet, target: float, *, max_scale: float = 4.0,
+                    rtol: float = 0.02, **kw) -> TargetSizing:
+    """Scale every device's capacity until the estimated exceedance is at most ``target``.
+
+    Bisection on the capacity scale between 1 and ``max_scale`` (geometric
+    midpoints) with the same draws at every scale (same seed: common random
+    numbers), so the estimate changes only through the scale. The criterion is
+    the estimate ``P(any limit exceeded) = k / N`` of :func:`robust_check`;
+    that the exceedance decreases with the scale is assumed, not checked
+    (friction devices do not always reduce every response).
+
+    Parameters
+    ----------
+    building, layout, excitations, limits, fit
+        As :func:`robust_check`.
+    target : float [-]
+        Largest accepted estimated probability, in [0, 1).
+    max_scale : float [-]
+        Largest capacity scale tried.
+    rtol : float [-]
+        Stop when the bracket ``hi / lo - 1`` is below it.
+    **kw
+        Passed to :func:`robust_check` (options, durations, engine, where).
+
+    Returns
+    -------
+    TargetSizing
+    """
+    if not (0.0 <= target < 1.0):
+        raise InputError(f"target exceedance probability {target!r} must lie in [0, 1)")
+    if not (math.isfinite(max_scale) and max_scale > 1.0) or not (0 < rtol < 1):
+        raise InputError("size_for_target: give max_scale > 1 and 0 < rtol < 1")
+    hist: list[tuple[float, float]] = []
+
+    def at(s: float, quiet: bool = True) -> RobustResult:
+        with warnings.catch_warnings():
+            if quiet:
+                warnings.simplefilter("ignore", InputWarning)
+            r = robust_check(building, layout, excitations, limits, fit, capacity=s, **kw)
+        hist.append((s, r.any_probability))
+        return r
+
+    r1 = at(1.0, quiet=False)
+    if r1.any_probability <= target:
+        best, s_best, status = r1, 1.0, "met_as_placed"
+    else:
+        rh = at(max_scale)
+        if rh.any_probability > target:
+            best, s_best, status = rh, max_scale, "not_met"
+        else:
+            lo, hi, best = 1.0, max_scale, rh
+            while hi / lo - 1.0 > rtol:
+                mid = math.sqrt(lo * hi)
+                rm = at(mid)
+                if rm.any_probability <= target:
+                    hi, best = mid, rm
+                else:
+                    lo = mid
+            s_best, status = hi, "met"
+    up = best.any_ci[1] <= target
+    msg = {"met_as_placed": "the design as placed meets the target",
+           "met": f"capacity scale {s_best:.4g} meets the target",
+           "not_met": f"not met up to capacity scale {max_scale:g}"}[status]
+    msg += (f": estimated P(any limit exceeded) = {best.any_probability:.3g} (target "
+            f"{target:g}; Wilson upper bound {best.any_ci[1]:.3g}"
+            f"{'' if up else ', above the target'}); {len(hist)} evaluations")
+    return TargetSizing(s_best, target, best, hist, up, status, msg, status != "not_met")
