@@ -50,7 +50,7 @@ import numpy as np
 from scipy.stats import norm
 
 from mfdopt.design.limits import Limits, limits_for
-from mfdopt.errors import InputError, InputWarning
+from mfdopt.errors import InputError, InputWarning, SolverError
 from mfdopt.models.building import ShearBuilding
 from mfdopt.models.layout import Layout
 from mfdopt.models.parameter_draws import (
@@ -134,7 +134,7 @@ class ExceedanceCheck:
     confidence : float [-]
     quantile : float [-]
     quantile_value : float
-        Sample ``quantile`` of the peaks (key's unit).
+        Sample ``quantile`` of the peaks of the runs that finished (key's unit).
     margin : float [-]
         ``limit / quantile_value`` (inf when the quantile is 0).
     """
@@ -429,7 +429,6 @@ def robust_check(
     durations = dict(durations or {})
     W = st.seismic_weight
     samples: dict[str, dict[str, np.ndarray]] = {}
-    nominal: dict[tuple[str, str], float] = {}
     failed_runs: dict[str, int] = {}
     bad_any = np.zeros(o.n_draws, dtype=bool)
     checks: list[ExceedanceCheck] = []
@@ -450,8 +449,8 @@ def robust_check(
                     v = float(arr.max(initial=0.0))
                     vals[k][b0 + i] = v / W if k == "force_ratio" else v
         if not ok[0]:
-            raise InputError(f"robustness: the nominal design run under {hz} failed; verify "
-                             "the design first")
+            raise SolverError(f"robustness: the nominal design run under {hz} failed; "
+                              "verify the design first")
         failed_runs[hz] = int(np.sum(~ok[1:]))
         samples[hz] = {k: v[1:] for k, v in vals.items()}
         for k, limit in keys:
@@ -461,7 +460,6 @@ def robust_check(
             kk = int(np.sum(exceed_i))
             fin = x[np.isfinite(x)]
             q = float(np.quantile(fin, o.quantile)) if fin.size else math.inf
-            nominal[(hz, k)] = float(vals[k][0])
             checks.append(ExceedanceCheck(
                 hz, k, float(limit), float(vals[k][0]), o.n_draws, kk, kk / o.n_draws,
                 wilson_interval(kk, o.n_draws, o.confidence), o.confidence, o.quantile, q,
