@@ -227,6 +227,12 @@ def cmd_design(args: argparse.Namespace) -> int:
             raise InputError(f"--refine-max-iter {args.refine_max_iter}: give an integer >= 1")
         ropts = RefineOptions(max_iter=args.refine_max_iter)
     stages = [s for s in STAGES if s != "refine" or not args.no_refine]
+    robust = None  # --robust: checked before the design runs (mfdopt.design.robust)
+    if args.robust is not None:
+        from mfdopt.design.robust import prepare_robust
+        robust = prepare_robust(spec, args.robust, args.robust_fit, args.robust_seed)
+    elif args.robust_fit is not None:
+        raise InputError("--robust-fit needs --robust N, the number of draws")
     _say(f"{spec.building}, {len(spec.hazards)} hazard(s), {spec.kind} devices "
          f"({spec.params}) in {spec.brace} braces; stages {', '.join(stages)}")
     res = run_design(spec, refine=not args.no_refine, refine_options=ropts, progress=_say)
@@ -239,6 +245,11 @@ def cmd_design(args: argparse.Namespace) -> int:
     if res.verification is not None:
         _say(f"stage 4 (verification): {res.verification.message}")
     ver = res.verification
+    rob = None  # --robust: the verified design over device sets drawn from the fit
+    if robust is not None and ver is not None and ver.success and res.layout.n_devices:
+        from mfdopt.design.robust import robust_check_design
+        rob = robust_check_design(res, robust)
+        _say(f"robustness ({robust.where}): {rob.message}")
     written = None
     if res.layout is not None and res.layout.n_devices == 0:
         # a layout file holds at least one block: nothing to write for the bare building
@@ -319,6 +330,7 @@ def cmd_design(args: argparse.Namespace) -> int:
             "binding": binding,
             "per_hazard": per_hazard,
             "out": str(written) if written else None,
+            "robust": rob.to_dict() if rob is not None else None,
             "wall_s": time.perf_counter() - t0,
         }))
     return 0 if res.success else 1
@@ -365,6 +377,13 @@ def add_parsers(subparsers) -> None:
     p.add_argument("--refine-max-iter", type=int, default=None, metavar="N",
                    help="IPOPT iterations per smoothing step of stage 3 (default 40)")
     p.add_argument("--name", default=None, help="design name (default the --out stem)")
+    p.add_argument("--robust", type=int, default=None, metavar="N",
+                   help="friction designs: re-run the design for N device sets drawn from "
+                        "the fit's covariance; report exceedance probabilities and margins")
+    p.add_argument("--robust-fit", default=None, metavar="FILE",
+                   help="parameter JSON written by mfdopt fit (default the --device file)")
+    p.add_argument("--robust-seed", type=int, default=0, metavar="S",
+                   help="seed of the --robust draws (default 0)")
     p.add_argument("--out", required=True, help="layout file to write (.toml)")
     p.add_argument("--json", action="store_true", help="print the result as one JSON line")
     p.set_defaults(func=cmd_design)
