@@ -157,5 +157,16 @@ def write_result(result: DesignResult, path: str | Path) -> Path:
     if result.verification is not None and result.verification.binding is not None:
         bd = result.verification.binding
         info.update(binding_key=bd.key, binding_hazard=bd.hazard, binding_ratio=bd.ratio)
+    # what the design was made for, so that a report can re-run its verification
+    # (read back by mfdopt.report.design_data.read_design_result)
+    sp = result.spec
+    info.update(hazards=list(sp.hazards), seed=int(sp.seed))
+    if sp.scale:
+        info["scale"] = sp.scale
+    if sp.duration is not None:
+        info["duration_s"] = float(sp.duration)
+    lims = [(lm.hazard, k, float(v)) for lm in sp.limits for k, v in lm.items()]
+    info.update(limit_hazards=[h for h, _, _ in lims], limit_keys=[k for _, k, _ in lims],
+                limit_values=[v for _, _, v in lims])
     return write_design(path, result.layout, viscous_c=result.viscous_c,
                         building=result.spec.building, info=info)
