@@ -54,7 +54,9 @@ def fmt(v: Any, digits: int = 4) -> str:
 
 def table(rows: Sequence[Mapping[str, Any]], columns: Mapping[str, str] | None = None,
           digits: int = 4):
-    """Rows as a pandas DataFrame of text cells (numbers formatted by :func:`fmt`).
+    """Rows as a table of text cells (numbers formatted by :func:`fmt`), without an index.
+
+    Returns a pandas ``Styler`` (a notebook shows it as an HTML table).
 
     Parameters
     ----------
@@ -69,7 +71,7 @@ def table(rows: Sequence[Mapping[str, Any]], columns: Mapping[str, str] | None =
     keys = list(columns) if columns else list(dict.fromkeys(k for r in rows for k in r))
     heads = [columns[k] for k in keys] if columns else keys
     data = [[fmt(r.get(k), digits) for k in keys] for r in rows]
-    return pd.DataFrame(data, columns=heads)
+    return pd.DataFrame(data, columns=heads).style.hide(axis="index")
 
 
 def png_of(fig: Figure, dpi: int = 110) -> bytes:
