@@ -60,6 +60,127 @@ def _run_set(files, params, sim, label, out_png, max_rows=6):
     return rows
 
 
+#: control cases of the demo's comparison
+DEMO_CONTROLS = ("passive-off", "passive-on", "smc:1", "viscous")
+#: the demo's design case: building, hazard, brace angles [deg] (the shipped toggle
+#: layouts' 31.9 and 43.2), drift-ratio limit [-] and design stroke [m] (our choices),
+#: most devices per story. Without the time-history refinement the convex sizing of
+#: friction devices is optimistic: the demo reports the verdict the verification gives.
+DEMO_DESIGN = {"building": "short", "hazard": "eq:elcentro1940_ns", "theta1_deg": 31.9,
+               "theta2_deg": 43.2, "drift_limit": 0.005, "stroke_m": 0.03, "max_per_story": 4}
+#: run length of the quick demo's design [s] (the record's strong part)
+QUICK_DURATION_S = 8.0
+
+
+def scale_like(fitted, source, target, name: str):
+    """Scale a parameter set by the per-parameter ratio of two reference sets.
+
+    ``mfd-200kN`` was made from ``mfd-prototype`` by scaling forces, travels and
+    stiffnesses; applying the same ratio ``target / source`` to every value of
+    ``fitted`` (ratio 1 where the source value is 0) gives the fitted device at
+    the design size. Bounds, standard errors, intervals and the covariance
+    scale with it, so the intervals stay those of the fit.
+
+    Parameters
+    ----------
+    fitted, source, target : ParameterSet
+        Same model.
+    name : str
+
+    Returns
+    -------
+    ParameterSet
+    """
+    from dataclasses import replace
+
+    from mfdopt.models.parameters import Provenance
+
+    if not fitted.model == source.model == target.model:
+        raise InputError(f"scale_like: models differ ({fitted.model}, {source.model}, "
+                         f"{target.model})")
+    r = {n: (target.values[n] / source.values[n] if source.values[n] != 0 else 1.0)
+         for n in fitted.names}
+    unc = {}
+    for n, u in fitted.uncertainty.items():
+        if n == "covariance":
+            names = list(u["names"])
+            k = np.array([r[m] for m in names])
+            unc[n] = {"names": names, "matrix": (np.asarray(u["matrix"]) * np.outer(k, k))
+                      .tolist()}
+        elif isinstance(u, dict) and n in r:
+            unc[n] = {"stderr": u["stderr"] * abs(r[n]),
+                      "ci95": sorted([u["ci95"][0] * r[n], u["ci95"][1] * r[n]])}
+    prov = fitted.provenance
+    return replace(
+        fitted, name=name,
+        values={n: v * r[n] for n, v in fitted.values.items()},
+        bounds={n: tuple(sorted((lo * r[n], hi * r[n]))) for n, (lo, hi) in
+                fitted.bounds.items()},
+        actuation_max=target.actuation_max, actuation_nominal=target.actuation_nominal,
+        uncertainty=unc,
+        provenance=Provenance(
+            source=prov.source, method=f"{prov.method}; scaled by {target.name} / {source.name} "
+            "per parameter", date=prov.date, representative=True,
+            notes=f"the fit of {fitted.name} scaled to the size of {target.name}"))
+
+
+def _design_chain(fitted, out: Path, quick: bool) -> dict:
+    """Steps 5-7: the design device, the design and the control comparison."""
+    import math
+
+    from mfdopt.design.limits import Limits
+    from mfdopt.design.pipeline import run_design, write_result
+    from mfdopt.design.spec import DesignSpec
+    from mfdopt.fileio import write_json_atomic
+    from mfdopt.models.parameters import load_parameter_set, save_parameter_set
+    from mfdopt.report.design_data import compare_controls, read_design_result
+
+    proto, big = load_parameter_set("mfd-prototype"), load_parameter_set("mfd-200kN")
+    dev = scale_like(fitted, proto, big, "fitted-200kN")
+    dev_path = (out / "fitted_200kN.json").resolve()
+    save_parameter_set(dev, dev_path)
+    from mfdopt.report.commands_sim import device_capacity
+
+    _say(f"5/8 the fitted device at design size: {dev.name}, capacity "
+         f"{device_capacity(dev) / 1e3:.4g} kN ({big.name}: {device_capacity(big) / 1e3:.4g} kN)")
+    dd = DEMO_DESIGN
+    dur = QUICK_DURATION_S if quick else None
+    spec = DesignSpec(
+        name="demo", building=dd["building"], hazards=(dd["hazard"],), scale=None,
+        duration=dur, seed=0, kind="friction", c_device=None, params=str(dev_path),
+        stroke=dd["stroke_m"], brace="toggle",
+        angles=(math.radians(dd["theta1_deg"]), math.radians(dd["theta2_deg"])), theta=None,
+        stories=None, max_per_story=dd["max_per_story"], budget=None, objective="count",
+        modes=None, limits=(Limits(drift_ratio=dd["drift_limit"], source="mfdopt demo"),),
+        source="mfdopt demo")
+    _say(f"6/8 designing {dev.name} dampers for building {dd['building']} under "
+         f"{dd['hazard']}" + (f" ({dur:g} s)" if dur else "")
+         + f", drift ratio <= {dd['drift_limit']:g}")
+    res = run_design(spec)
+    _say(f"  {res.status}: {res.message}")
+    if res.layout is None or res.layout.n_devices == 0:
+        raise InputError(f"demo design: {res.status}: {res.message}")
+    write_result(res, out / "design.toml")
+    d = read_design_result(out / "design.toml")
+    _say(f"7/8 comparing {', '.join(DEMO_CONTROLS)} on the design under {dd['hazard']}")
+    unc, runs = compare_controls(d, dd["hazard"], DEMO_CONTROLS)
+    rows = [r.row() for r in runs]
+    for r in rows:
+        if r["status"] == "ok":
+            _say(f"  {r['control']:12s} J1 {r['J1']:.4f}  J2 {r['J2']:.4f}  J3 {r['J3']:.4f}  "
+                 f"J4 {r['J4']:.4g}  peak drift ratio {r['peak_drift_ratio']:.4g}")
+        else:
+            _say(f"  {r['control']:12s} {r['status']}: {r['message']}")
+    write_json_atomic({"hazard": dd["hazard"], "duration_s": float(unc.time[-1]),
+                       "controls": rows}, out / "comparison.json")
+    return {"design": {"file": "design.toml", "device": dev.name, "building": dd["building"],
+                       "hazard": dd["hazard"], "drift_limit": dd["drift_limit"],
+                       "duration_s": float(unc.time[-1]), "status": res.status,
+                       "total_devices": int(res.layout.total_devices),
+                       "message": res.message},
+            "comparison": rows}
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     """Run the demo; see the module docstring."""
     from mfdopt.fileio import write_json_atomic, write_text_atomic
@@ -92,7 +213,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         synth = [f for f in synth if "0.5Hz" in f.name or "kobe" in f.name]
         brfd = brfd[2:5]
 
-    _say(f"1/5 checking {len(synth) + len(brfd)} lab-test files in {data}")
+    _say(f"1/8 checking {len(synth) + len(brfd)} lab-test files in {data}")
     summaries = check_files([str(f) for f in synth + brfd])
     for s in summaries:
         _say(f"  {Path(s['file']).name}: {s['samples']} samples, {s['duration_s']:.1f} s at "
@@ -102,7 +223,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     proto = load_parameter_set("mfd-prototype")
     harmonic = [f for f in synth if "harmonic" in f.name]
     quake = [f for f in synth if "_eq_" in f.name]
-    _say(f"2/5 simulating {len(synth)} synthetic MFD tests with {proto.name}")
+    _say(f"2/8 simulating {len(synth)} synthetic MFD tests with {proto.name}")
     result = {"synthetic": {"params": proto.name}, "brfd": None}
     result["synthetic"]["harmonic"] = _run_set(
         harmonic, proto, sim, "Synthetic MFD, harmonic tests: model vs data",
@@ -115,10 +236,13 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from mfdopt.identification.labdata import read_lab_csv
 
     train = [f for f in harmonic if "0.5Hz" in f.name]
-    _say(f"3/5 fitting the 3-stage model jointly to {len(train)} synthetic harmonic tests")
+    _say(f"3/8 fitting the 3-stage model jointly to {len(train)} synthetic harmonic tests")
     res = fit([read_lab_csv(f) for f in train], "mfd3",
               options=FitOptions(n_starts=1 if args.quick else 2), progress=_fit_progress)
     save_parameter_set(res.parameters, out / "fitted_synthetic.json")
+    from mfdopt.report.fit_data import fit_results_json
+
+    write_json_atomic(fit_results_json(res, [str(f) for f in train]), out / "fit_results.json")
     result["fit"] = {
         "status": res.status, "wall_s": res.wall_s, "warnings": res.warnings,
         "parameters": {n: {"fitted": e.value, "truth": proto.values[n], "stderr": e.stderr,
@@ -135,14 +259,35 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
     if "brfd-36lb" in available_parameter_sets():
         brfd_ps = load_parameter_set("brfd-36lb")
-        _say(f"4/5 simulating {len(brfd)} real BRFD tests with {brfd_ps.name}")
+        _say(f"4/8 simulating {len(brfd)} real BRFD tests with {brfd_ps.name}")
         result["brfd"] = {"params": brfd_ps.name, "tests": _run_set(
             brfd, brfd_ps, DeviceSimulator(brfd_ps.model),
             "BRFD (real data, Coble et al.): model vs measured", out / "brfd_harmonic.png")}
     else:
-        _say("4/5 no brfd-36lb parameter set shipped: skipping the BRFD comparison")
+        _say("4/8 no brfd-36lb parameter set shipped: skipping the BRFD comparison")
 
-    _say("5/5 writing summary")
+    chain = _design_chain(res.parameters, out, args.quick)
+    result.update(chain)
+
+    _say("8/8 writing the reports and the summary")
+    from mfdopt.report.notebooks import render_report
+
+    rep = render_report("design", {"design": str((out / "design.toml").resolve()),
+                                   "controls": list(DEMO_CONTROLS), "duration_s": None},
+                        out / "report.html")
+    _say(f"  report.html: {rep.cells} cells, {rep.figures} figures, {rep.bytes / 1e6:.2f} MB, "
+         f"{rep.wall_s:.1f} s")
+    rep_id = render_report("identification", {
+        "params": str((out / "fitted_synthetic.json").resolve()),
+        "tests": [str(f) for f in train],
+        "fit_results": str((out / "fit_results.json").resolve())},
+        out / "identification_report.html")
+    _say(f"  identification_report.html: {rep_id.figures} figures, {rep_id.wall_s:.1f} s")
+    result["reports"] = {
+        "design": {"file": "report.html", "figures": rep.figures, "bytes": rep.bytes,
+                   "wall_s": rep.wall_s},
+        "identification": {"file": "identification_report.html", "figures": rep_id.figures,
+                           "bytes": rep_id.bytes, "wall_s": rep_id.wall_s}}
     result["wall_s"] = time.perf_counter() - t_start
     result["files"] = summaries
     write_json_atomic(result, out / "summary.json")
@@ -160,6 +305,15 @@ def cmd_demo(args: argparse.Namespace) -> int:
         lines.append(f"BRFD tests with {result['brfd']['params']}:")
         lines += [f"  {r['file']:45s} RMSE {r['rmse_N']:8.1f} N  NRMSE {r['nrmse']:.4f}"
                   for r in result["brfd"]["tests"]]
+    d = result["design"]
+    lines.append(f"design {d['file']} ({d['device']}, {d['building']}, {d['hazard']}, limit drift "
+                 f"ratio {d['drift_limit']:g}): {d['status']}, {d['total_devices']} devices")
+    lines.append(f"control comparison under {d['hazard']} ({d['duration_s']:.4g} s):")
+    lines += [f"  {r['control']:12s} " + ("  ".join(f"{k} {r[k]:.4f}" for k in
+                                                    ("J1", "J2", "J3", "J4"))
+                                          if r["status"] == "ok" else r["status"])
+              for r in result["comparison"]]
+    lines.append("reports: report.html, identification_report.html")
     lines.append(f"wall time {result['wall_s']:.1f} s")
     write_text_atomic("\n".join(lines) + "\n", out / "summary.txt")
     _say(f"done in {result['wall_s']:.1f} s: figures and summary in {out}")

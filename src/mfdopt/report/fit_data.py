@@ -80,7 +80,7 @@ def resolve_tests(ps, params_path: str | os.PathLike,
 
 
 def read_fit_results(path: str | os.PathLike) -> dict[str, Any]:
-    """The saved output of ``mfdopt fit --json`` (last JSON line of the file).
+    """The saved output of ``mfdopt fit --json`` (the file, or its last line, as JSON).
 
     Raises
     ------
@@ -92,12 +92,14 @@ def read_fit_results(path: str | os.PathLike) -> dict[str, Any]:
         raise InputError(f"--fit-results {p}: no such file; save the output of mfdopt fit "
                          "--json to a file")
     text = p.read_text(encoding="utf-8", errors="replace").strip()
-    line = text.splitlines()[-1] if text else ""
-    try:
-        doc = json.loads(line)
+    try:  # the whole file (saved JSON), else its last line (captured stdout)
+        doc = json.loads(text)
     except json.JSONDecodeError:
-        raise InputError(f"--fit-results {p}: its last line is not JSON; save the output of "
-                         "mfdopt fit --json") from None
+        try:
+            doc = json.loads(text.splitlines()[-1] if text else "")
+        except json.JSONDecodeError:
+            raise InputError(f"--fit-results {p}: neither the file nor its last line is JSON; "
+                             "save the output of mfdopt fit --json") from None
     if not isinstance(doc, dict) or "status" not in doc or "parameters" not in doc:
         raise InputError(f"--fit-results {p}: not the output of mfdopt fit --json (no status "
                          "and parameters)")

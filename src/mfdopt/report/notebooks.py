@@ -2,8 +2,8 @@
 
 The report notebooks are jupytext percent scripts (``# %%`` cells). Their one
 source is the repository's ``notebooks/`` folder; a wheel carries the same
-files as package data under ``mfdopt/report/notebooks/`` (see
-``pyproject.toml``). :func:`notebook_path` looks in the package first, then
+files as package data under ``mfdopt/report/report_notebooks/`` (see
+``pyproject.toml``; not ``notebooks/``, which would shadow this module's name). :func:`notebook_path` looks in the package first, then
 in the source checkout, so an editable install, ``PYTHONPATH=src`` and an
 installed wheel all find them.
 
@@ -127,14 +127,14 @@ def notebook_path(kind: str) -> Path:
     if kind not in NOTEBOOKS:
         raise InputError(f"unknown report {kind!r}; use one of {', '.join(NOTEBOOKS)}")
     name = NOTEBOOKS[kind]
-    packaged = resources.files("mfdopt.report").joinpath("notebooks", name)
+    packaged = resources.files("mfdopt.report").joinpath("report_notebooks", name)
     if packaged.is_file():
         return Path(str(packaged))
     p = _source_checkout_dir() / name
     if p.is_file():
         return p
     raise InputError(f"report notebook {name} not found (looked in the package's "
-                     f"mfdopt/report/notebooks and in {p.parent}); reinstall mfdopt")
+                     f"mfdopt/report/report_notebooks and in {p.parent}); reinstall mfdopt")
 
 
 def read_notebook(path: str | os.PathLike):
