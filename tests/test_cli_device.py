@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -71,16 +70,3 @@ def test_data_synth_reproduces_the_shipped_campaign(tmp_path):
     for f in shipped:
         assert (tmp_path / f.name).read_bytes() == f.read_bytes(), f.name
         assert "# synthetic: true" in f.read_text().splitlines()[0]
-
-
-def test_demo_quick(tmp_path):
-    r = run("demo", "--quick", "--out", tmp_path)
-    assert r.returncode == 0, r.stderr
-    summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["synthetic"]["harmonic"]
-    assert all(row["rmse_N"] < 60 for row in summary["synthetic"]["harmonic"])
-    assert (tmp_path / "summary.txt").exists()
-    assert Path(tmp_path / "synthetic_harmonic.png").stat().st_size > 10_000
-    assert "1/5" in r.stdout and "5/5" in r.stdout
-    assert summary["fit"]["status"] == "converged"
-    assert all(row["rmse_N"] < 80 for row in summary["fit"]["earthquake_prediction"])

@@ -96,7 +96,7 @@ def test_design_report_tables_hold_the_design_numbers(design):
         assert re.search(rf"\b{pl.story} {pl.count} toggle 3\.19", text), pl
     # the verification re-runs the design: the peak the design command verified
     (hz,) = doc["per_hazard"]
-    assert f"verified peak" in text and fmt(hz["peak_drift_ratio"]) in text
+    assert "verified peak" in text and fmt(hz["peak_drift_ratio"]) in text
     assert fmt(info["binding_ratio"]) in text
     # the stages the file does not hold are said to be not run
     assert "3 time-history refinement (NLP) not run" in text

@@ -3,9 +3,10 @@
 The report notebooks are jupytext percent scripts (``# %%`` cells). Their one
 source is the repository's ``notebooks/`` folder; a wheel carries the same
 files as package data under ``mfdopt/report/report_notebooks/`` (see
-``pyproject.toml``; not ``notebooks/``, which would shadow this module's name). :func:`notebook_path` looks in the package first, then
-in the source checkout, so an editable install, ``PYTHONPATH=src`` and an
-installed wheel all find them.
+``pyproject.toml``; not ``notebooks/``, a folder of the same name as this
+module). :func:`notebook_path` looks in the package first, then in the source
+checkout, so an editable install, ``PYTHONPATH=src`` and an installed wheel
+all find them.
 
 :func:`render_report` is the whole pipeline:
 
