@@ -156,32 +156,36 @@ def placement_figure(rows: Sequence[Mapping[str, Any]], n_stories: int, title: s
 
 
 def interval_figure(rows: Sequence[Mapping[str, Any]], title: str) -> Figure | None:
-    """Each parameter's 95% interval relative to its value (None without intervals).
+    """Each parameter's 95% interval half-width relative to its estimate (None without any).
+
+    Bars on a log axis; parameters flagged not identifiable (relative standard
+    error above 50%) in red.
 
     Parameters
     ----------
     rows : sequence of dict
-        ``parameter``, ``value``, ``ci95_low``, ``ci95_high`` (``device_parameter_rows``).
+        ``parameter``, ``value``, ``ci95_low``, ``ci95_high`` and optionally
+        ``flag`` (:func:`mfdopt.report.fit_data.parameter_rows`).
     """
     rs = [r for r in rows if r.get("ci95_low") is not None and r["value"] != 0]
     if not rs:
         return None
-    fig = Figure(figsize=(7, 0.3 * len(rs) + 1.6), layout="constrained")
+    half = np.array([100 * abs(r["ci95_high"] - r["ci95_low"]) / 2 / abs(r["value"])
+                     for r in rs])
+    half = np.maximum(half, 1e-6)
+    bad = np.array([r.get("flag") == "not identifiable" for r in rs])
+    fig = Figure(figsize=(7, 0.3 * len(rs) + 1.8), layout="constrained")
     ax = fig.subplots()
     y = np.arange(len(rs))
-    lo = np.array([r["ci95_low"] / r["value"] for r in rs])
-    hi = np.array([r["ci95_high"] / r["value"] for r in rs])
-    lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
-    ax.errorbar(np.ones(len(rs)), y, xerr=[1 - lo, hi - 1], fmt="o", color="C0", capsize=3,
-                label="95% interval / value")
-    ax.axvline(1.0, color="0.5", lw=0.7)
+    ax.barh(y[~bad], half[~bad], color="C0", label="identifiable")
+    if bad.any():
+        ax.barh(y[bad], half[bad], color="C3", label="not identifiable")
     ax.set_yticks(y, [r["parameter"] for r in rs])
-    ax.set_xlabel("interval bounds relative to the estimate [-]")
+    ax.set_xscale("log")
+    ax.set_xlabel("95% interval half-width / |estimate| [%]")
     ax.set_title(title)
     ax.legend(fontsize=8, loc="lower right")
-    ax.grid(True, axis="x", alpha=0.3)
-    span = max(float(np.max(hi)) - 1, 1 - float(np.min(lo)), 0.05)
-    ax.set_xlim(1 - 1.1 * min(span, 3.0), 1 + 1.1 * min(span, 3.0))
+    ax.grid(True, axis="x", alpha=0.3, which="both")
     return fig
 
 
@@ -237,24 +241,36 @@ def story_history_figure(reference, runs: Sequence, story: int, title: str) -> F
     return fig
 
 
-def grouped_indices_figure(cells: Mapping[str, Mapping[str, Any]], title: str,
-                           keys: Sequence[str] = ("J1", "J2", "J3", "J4")) -> Figure:
-    """Grouped bars of J indices per control (``cells[control][key]``)."""
+def grouped_indices_figure(cells: Mapping[str, Mapping[str, Any]], title: str) -> Figure:
+    """J1-J3 per control as grouped bars, J4 on its own axis (``cells[control][key]``)."""
     ctrls = list(cells)
-    fig = Figure(figsize=(max(6.0, 1.4 * len(ctrls) + 3), 3.8), layout="constrained")
-    ax = fig.subplots()
+
+    def val(c, k):
+        v = cells[c].get(k)
+        return np.nan if v is None else float(v)
+
+    fig = Figure(figsize=(max(7.0, 1.6 * len(ctrls) + 4), 3.8), layout="constrained")
+    ax, ax4 = fig.subplots(1, 2, gridspec_kw={"width_ratios": [3, 1.3]})
+    keys = ("J1", "J2", "J3")
     w = 0.8 / len(keys)
     x = np.arange(len(ctrls))
     for i, k in enumerate(keys):
-        v = [cells[c].get(k) for c in ctrls]
-        v = [np.nan if a is None else float(a) for a in v]
-        ax.bar(x + (i - (len(keys) - 1) / 2) * w, v, w, label=k, color=f"C{i}")
+        ax.bar(x + (i - 1) * w, [val(c, k) for c in ctrls], w, label=k, color=f"C{i}")
     ax.axhline(1.0, color="0.4", lw=0.8, ls=":", label="uncontrolled (J = 1)")
     ax.set_xticks(x, ctrls, rotation=20)
-    ax.set_ylabel("performance index [-]")
-    ax.set_title(title)
-    ax.legend(fontsize=8, ncol=3)
+    ax.set_ylabel("response over uncontrolled [-]")
+    ax.set_title("J1 peak drift, J2 peak accel., J3 RMS drift", fontsize=9)
+    top = np.nanmax([val(c, k) for c in ctrls for k in keys] + [1.0])
+    ax.set_ylim(0, 1.3 * top)  # room for the legend above the bars
+    ax.legend(fontsize=8, ncol=4, loc="upper center")
     ax.grid(True, axis="y", alpha=0.3)
+    ax4.bar(x, [val(c, "J4") for c in ctrls], 0.6, color="C3", label="J4")
+    ax4.set_xticks(x, ctrls, rotation=20)
+    ax4.set_ylabel("peak device force / seismic weight [-]")
+    ax4.set_title("J4", fontsize=9)
+    ax4.legend(fontsize=8)
+    ax4.grid(True, axis="y", alpha=0.3)
+    fig.suptitle(title)
     return fig
 
 
@@ -266,18 +282,19 @@ def grouped_indices_figure(cells: Mapping[str, Mapping[str, Any]], title: str,
 def residual_figure(time: np.ndarray, measured: np.ndarray, model: np.ndarray,
                     displacement: np.ndarray, title: str) -> Figure:
     """Force residual (measured - model) against time and against displacement."""
-    r = (np.asarray(measured) - np.asarray(model)) / 1e3
+    r = np.asarray(measured) - np.asarray(model)
     fig = Figure(figsize=(11, 3.2), layout="constrained")
     ax_t, ax_x = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.6, 1]})
     ax_t.plot(time, r, color="C0", lw=0.6, label="measured - model")
     ax_t.axhline(0, color="0.4", lw=0.6)
     ax_t.set_xlabel("time [s]")
-    ax_t.set_ylabel("force residual [kN]")
+    ax_t.set_ylabel("force residual [N]")
     ax_t.legend(fontsize=8)
-    ax_x.plot(np.asarray(displacement) * 1e3, r, color="C1", lw=0.5, label="measured - model")
+    ax_x.plot(np.asarray(displacement) * 1e3, r, ".", color="C1", ms=1.5,
+              label="measured - model")
     ax_x.axhline(0, color="0.4", lw=0.6)
     ax_x.set_xlabel("displacement [mm]")
-    ax_x.set_ylabel("force residual [kN]")
+    ax_x.set_ylabel("force residual [N]")
     ax_x.legend(fontsize=8)
     for ax in (ax_t, ax_x):
         ax.grid(True, alpha=0.3)
