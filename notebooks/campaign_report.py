@@ -22,6 +22,7 @@ store = "campaign"  # store folder of `mfdopt campaign run --store`
 
 # %%
 import numpy as np
+from IPython.display import display
 
 from mfdopt.campaign.summary import summarize
 from mfdopt.report import campaign_data as cd

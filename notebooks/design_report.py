@@ -22,6 +22,7 @@ duration_s = None  # run length of the comparison [s] (None: the design's)
 
 # %%
 import numpy as np
+from IPython.display import display
 
 from mfdopt.report import design_data as dd
 from mfdopt.report import report_plots as rp
@@ -114,7 +115,7 @@ rp.show(rp.placement_figure(prows, d.building.n_stories,
                             f"{d.path.name}: devices per story ({d.layout.total_devices} total)"))
 
 # %%
-rp.table([{"key": k, "value": rp.fmt(v) if not isinstance(v, list) else dd._short(v)}
+rp.table([{"key": k, "value": rp.fmt(v) if not isinstance(v, list) else dd.short_text(v)}
           for k, v in d.info.items()], {"key": "[design] key", "value": "value"})
 
 # %% [markdown]
@@ -185,5 +186,5 @@ rob = dd.robustness_table(d)
 if not rob:
     print("robustness: not run (the design file holds no [robust] results)")
 else:
-    display(rp.table([{"key": k, "value": dd._short(v)} for k, v in rob.items()],
+    display(rp.table([{"key": k, "value": dd.short_text(v)} for k, v in rob.items()],
                      {"key": "robustness", "value": "value"}))

@@ -24,6 +24,7 @@ fit_results = None  # saved output of `mfdopt fit --json` (None: not given)
 from pathlib import Path
 
 import numpy as np
+from IPython.display import display
 
 from mfdopt.models.parameters import load_parameter_set
 from mfdopt.report import fit_data as fd

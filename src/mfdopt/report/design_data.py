@@ -38,8 +38,12 @@ __all__ = [
     "device_parameter_rows",
     "limits_from_info",
     "placement_rows",
+    "hazard_rows",
     "read_design_result",
+    "robustness_table",
+    "short_text",
     "verification_rows",
+    "verify",
 ]
 
 #: control cases compared for a friction design by default
@@ -201,7 +205,7 @@ def design_stages(d: DesignReportInputs) -> list[dict[str, str]]:
     status = next((str(v) for k, v in ref.items() if k.endswith("status")), None)
     rows.append({"stage": "3 time-history refinement (NLP)",
                  "status": status or ("recorded" if ref else "not run"),
-                 "detail": "; ".join(f"{k} = {_short(v)}" for k, v in ref.items()
+                 "detail": "; ".join(f"{k} = {short_text(v)}" for k, v in ref.items()
                                      if not k.endswith("status"))})
     ver = info.get("stage") == "verified" or "binding_key" in info
     detail = ""
@@ -214,7 +218,7 @@ def design_stages(d: DesignReportInputs) -> list[dict[str, str]]:
     rstatus = next((str(v) for k, v in rob.items() if k.endswith("status")), None)
     rows.append({"stage": "robustness (parameter draws)",
                  "status": rstatus or ("recorded" if rob else "not run"),
-                 "detail": "; ".join(f"{k} = {_short(v)}" for k, v in rob.items()
+                 "detail": "; ".join(f"{k} = {short_text(v)}" for k, v in rob.items()
                                      if not k.endswith("status") and not isinstance(v, list))})
     return rows
 
@@ -229,13 +233,14 @@ def robustness_table(d: DesignReportInputs) -> dict[str, Any]:
     return out
 
 
-def _short(v: Any) -> str:
+def short_text(v: Any) -> str:
+    """A value as short text for a table cell (floats to 4 digits, lists cut at 6 items)."""
     if isinstance(v, float):
         return f"{v:.4g}"
     if isinstance(v, list):
-        return "[" + ", ".join(_short(x) for x in v[:6]) + (", ...]" if len(v) > 6 else "]")
+        return "[" + ", ".join(short_text(x) for x in v[:6]) + (", ...]" if len(v) > 6 else "]")
     if isinstance(v, dict):
-        return "{" + ", ".join(f"{k}: {_short(x)}" for k, x in list(v.items())[:6]) + "}"
+        return "{" + ", ".join(f"{k}: {short_text(x)}" for k, x in list(v.items())[:6]) + "}"
     return str(v)
 
 
