@@ -305,3 +305,4 @@ def test_the_kernel_is_the_python_of_a_fresh_venv(tmp_path):
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == str(py)
     assert f"kernel: {py}" in text_of(tmp_path / "w.html")
+

@@ -282,7 +282,7 @@ def render_report(
     """
     import nbformat
     from nbclient import NotebookClient
-    from nbclient.exceptions import CellExecutionError, CellTimeoutError
+    from nbclient.exceptions import CellExecutionError, CellTimeoutError, DeadKernelError
     from nbconvert import HTMLExporter
 
     from mfdopt.fileio import write_text_atomic
@@ -301,28 +301,38 @@ def render_report(
                             resources={"metadata": {"path": str(wd)}}, allow_errors=False)
     n_code = 0
     cell_s = []
-    with client.setup_kernel():
-        for i, cell in enumerate(nb.cells):
-            if cell.cell_type != "code":
-                continue
-            n_code += 1
-            tc = time.perf_counter()
-            try:
-                client.execute_cell(cell, i)
-            except (CellExecutionError, CellTimeoutError) as exc:
-                where = (f"{path.name}: injected parameters cell" if i == injected else
-                         f"{path.name} cell {i + 1 - (i > injected)}")
-                line = _script_line(script, cell.source) if i != injected else None
-                if line is not None:
-                    where += f" (line {line})"
-                if isinstance(exc, CellTimeoutError):
-                    msg = f"timed out after {timeout:g} s"
-                else:
-                    ename = getattr(exc, "ename", "") or "Error"
-                    evalue = getattr(exc, "evalue", "") or str(exc).splitlines()[-1]
-                    msg = f"{ename}: {_one_line(evalue)}"
-                raise NotebookError(f"report notebook {where} failed: {msg}") from None
-            cell_s.append(time.perf_counter() - tc)
+    try:
+        with client.setup_kernel():
+            for i, cell in enumerate(nb.cells):
+                if cell.cell_type != "code":
+                    continue
+                n_code += 1
+                tc = time.perf_counter()
+                try:
+                    client.execute_cell(cell, i)
+                except (CellExecutionError, CellTimeoutError, DeadKernelError) as exc:
+                    where = (f"{path.name}: injected parameters cell" if i == injected else
+                             f"{path.name} cell {i + 1 - (i > injected)}")
+                    line = _script_line(script, cell.source) if i != injected else None
+                    if line is not None:
+                        where += f" (line {line})"
+                    if isinstance(exc, CellTimeoutError):
+                        msg = f"timed out after {timeout:g} s (raise --timeout)"
+                    elif isinstance(exc, DeadKernelError):
+                        msg = "the kernel died (out of memory?)"
+                    else:
+                        ename = getattr(exc, "ename", "") or "Error"
+                        evalue = getattr(exc, "evalue", "") or str(exc).splitlines()[-1]
+                        msg = f"{ename}: {_one_line(evalue)}"
+                    raise NotebookError(f"report notebook {where} failed: {msg}") from None
+                cell_s.append(time.perf_counter() - tc)
+    except NotebookError:
+        raise
+    except (OSError, RuntimeError) as exc:  # the kernel did not start
+        raise NotebookError(
+            f"report notebook {path.name}: the python3 kernel ({sys.executable} -m "
+            f"ipykernel_launcher) did not start: {_one_line(exc)}; check that ipykernel is "
+            "installed in this environment") from None
     nbformat.validate(nb)
     # the lab template without its network scripts (MathJax, require.js, mermaid)
     templates = resources.files("mfdopt.report").joinpath("html_template")
