@@ -306,3 +306,12 @@ def test_the_kernel_is_the_python_of_a_fresh_venv(tmp_path):
     assert r.stdout.strip() == str(py)
     assert f"kernel: {py}" in text_of(tmp_path / "w.html")
 
+
+
+def test_a_dying_kernel_is_one_line(tmp_path):
+    script = tmp_path / "dies.py"
+    script.write_text('# %% tags=["parameters"]\nx = 1\n\n# %%\nimport os\n\nos._exit(3)\n')
+    with pytest.raises(nbk.NotebookError) as e:
+        nbk.render_report("campaign", {}, tmp_path / "out.html", notebook=script, timeout=120)
+    assert str(e.value) == ("report notebook dies.py cell 2 (line 5) failed: the kernel died "
+                            "(out of memory?)")

@@ -209,7 +209,7 @@ def _kernel_manager():
     name another Python; the report must run where ``mfdopt`` runs.
     """
     from jupyter_client.kernelspec import KernelSpec, KernelSpecManager
-    from jupyter_client.manager import KernelManager
+    from jupyter_client.manager import AsyncKernelManager
 
     # log level ERROR: the kernel's start-up notices (e.g. about its local TCP
     # transport) would otherwise land on the user's stderr
@@ -221,7 +221,9 @@ def _kernel_manager():
         def get_kernel_spec(self, kernel_name: str) -> KernelSpec:  # noqa: D401
             return spec
 
-    return KernelManager(kernel_name="python3", kernel_spec_manager=_ThisPython())
+    # asynchronous, as nbclient expects: a blocking client would starve nbclient's check
+    # that the kernel is still alive, and a dead kernel would hang the report
+    return AsyncKernelManager(kernel_name="python3", kernel_spec_manager=_ThisPython())
 
 
 def _script_line(script: str, source: str) -> int | None:
