@@ -63,14 +63,17 @@ def test_viscous_design_comparison_runs_its_dashpots(viscous):
 
 
 def test_stages_not_run_and_recorded(viscous, tmp_path):
-    _, _, path = viscous
+    _, doc, path = viscous
     stages = {r["stage"]: r for r in dd.design_stages(dd.read_design_result(path))}
-    assert stages["3 time-history refinement (NLP)"]["status"] == "not run"
+    # stage 3 as the design command reported it
+    assert stages["3 time-history refinement (NLP)"]["status"] == doc["stage_status"]["refine"]
     assert stages["robustness (parameter draws)"]["status"] == "not run"
     assert stages["4 verification (re-simulation)"]["status"] in ("feasible", "infeasible")
     # a file with a refinement status and a [robust] table (written by later stages)
-    text = path.read_text().replace("[design]\n", '[design]\nrefine_status = "converged"\n'
-                                    "refine_iterations = 12\n")
+    text = "".join(line for line in path.read_text().splitlines(keepends=True)
+                   if not line.startswith("refine_"))
+    text = text.replace("[design]\n", '[design]\nrefine_status = "converged"\n'
+                        "refine_iterations = 12\n")
     text += '\n[robust]\nstatus = "feasible"\ndraws = 20\nworst_drift_ratio = 0.0029\n'
     later = tmp_path / "later.toml"
     later.write_text(text)
