@@ -55,6 +55,23 @@ def test_ks_bound_holds(run):
         assert np.all(excess <= m.ks_bound[i] * (1 + 1e-12)), q
 
 
+@pytest.mark.parametrize("sharpness", [2000.0, 0.5])
+def test_ks_is_the_log_sum_exp_of_the_history(lab_structure, run, sharpness):
+    # the loop's shifted two-exponential update equals the KS of the recorded samples
+    # (at a low sharpness the -v terms of small samples matter too)
+    mo = MeasureOptions(sharpness=sharpness)
+    if sharpness != MeasureOptions().sharpness:
+        o = EngineOptions(jit=False, dt=0.001, measure_options=mo)
+        run = Engine(lab_structure, o).run(_quake(0.1), PassiveController(3e5))
+    m = run.measures
+    rho = mo.rho(run.structure)
+    for i, (q, v) in enumerate(_history(run).items()):
+        a = np.concatenate([v, -v]) * rho[i]
+        top = a.max(axis=0)
+        ks = (top + np.log(np.exp(a - top).sum(axis=0))) / rho[i]
+        np.testing.assert_allclose(getattr(m, f"ks_{q}"), ks, rtol=1e-12, err_msg=q)
+
+
 def test_ks_tends_to_the_true_maximum(lab_structure):
     exc = _quake()
     excess = []

@@ -124,9 +124,15 @@ def accumulate(A, drift_ratio, accel, force, stroke, power0, power1, rho, h: flo
         k = v.size1()
         M, S, Q = A[off : off + k], A[off + k : off + 2 * k], A[off + 2 * k : off + 3 * k]
         off += 3 * k
-        M1 = ca.fmax(M, ca.fabs(v))
+        a = ca.fabs(v)
+        M1 = ca.fmax(M, a)
         r = rho[q]
-        S1 = S * ca.exp(r * (M - M1)) + ca.exp(r * (v - M1)) + ca.exp(r * (-v - M1))
+        # S exp(r (M - M1)) + exp(r (a - M1)) (1 + exp(-2 r a)) with two exponentials
+        # instead of three: one of M - M1 and a - M1 is zero, the other is -|M - a|
+        t = ca.exp(-r * ca.fabs(M - a))
+        new = a > M
+        S1 = (S * ca.if_else(new, t, 1.0) + ca.if_else(new, 1.0, t)
+              * (1.0 + ca.exp(-2.0 * r * a)))
         out += [M1, S1, Q + h * v**2]
     out.append(A[off:] + 0.5 * h * (power0 + power1))
     return ca.vertcat(*out)
