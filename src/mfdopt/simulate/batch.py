@@ -19,13 +19,14 @@ excitation's, or ``duration``); shorter loads are zero past their end.
 
 from __future__ import annotations
 
+import os
 import time as _time
 from dataclasses import dataclass
 
 import numpy as np
 
 from mfdopt.errors import InputError
-from mfdopt.simulate.graph import ChunkKey, call, chunk_sizes, derived_chunk, flat, law_chunk
+from mfdopt.simulate.graph import ChunkKey, call, chunk_sizes, derived_chunk, flat, native_chunk
 from mfdopt.simulate.measures import ResponseMeasures, measures_from_state
 
 __all__ = ["BatchResult", "run_batch"]
@@ -68,7 +69,7 @@ def _broadcast(a, B: int, what: str) -> list:
 
 
 def run_batch(engine, excitations, controller=None, *, params=None,
-              duration: float | None = None) -> BatchResult:
+              duration: float | None = None, threads: int | None = None) -> BatchResult:
     """Run every member of a batch through the same compiled chunks.
 
     Parameters
@@ -80,6 +81,10 @@ def run_batch(engine, excitations, controller=None, *, params=None,
     params : EngineParameters or list of EngineParameters, optional
     duration : float [s], optional
         Default: the longest excitation.
+    threads : int, optional
+        Members evaluated in parallel (CasADi ``map`` with ``"thread"``
+        parallelization; each member's arithmetic is unchanged). Default:
+        the number of CPUs, at most the batch size; 1 for serial.
 
     Returns
     -------
@@ -107,11 +112,20 @@ def run_batch(engine, excitations, controller=None, *, params=None,
     lim = engine.options.drift_ratio_limit
     n = r0.st.n
     a0 = cfg.n_x - cfg.na  # drift-ratio maxima are the first n accumulators
+    nt = int(threads) if threads is not None else min(B, os.cpu_count() or 1)
+    if nt < 1:
+        raise InputError(f"run_batch: threads = {threads!r} must be >= 1")
+    nt = min(nt, B)
     j = 0
-    for J in chunk_sizes(r0.n_ctrl, engine.options.chunk):
-        f = law_chunk(cfg, r0.law, r0.law_key, r0.c0.size, J, kind="lean")
-        key = ChunkKey(cfg.key, r0.law_key, J, "lean")
-        fm = derived_chunk(f, key, f"map{B}", lambda f=f: f.map(B))
+    sizes = chunk_sizes(r0.n_ctrl, engine.options.chunk)
+    for J in sizes:
+        f = native_chunk(cfg, r0.law, r0.law_key, r0.c0.size, J, kind="lean", sizes=sizes)
+        key = ChunkKey(cfg.key, r0.law_key, J, "lean:native" if cfg.jit else "lean")
+
+        def build(f=f):
+            return f.map(B) if nt == 1 else f.map(B, "thread", nt)
+
+        fm = derived_chunk(f, key, f"map{B}x{nt}", build)
         k0, k1 = j * n_sub, (j + J) * n_sub
 
         def stack(name, a, b, runs=runs):

@@ -122,7 +122,7 @@ from mfdopt.simulate.graph import (
     discretize,
     flat,
     is_viscous,
-    law_chunk,
+    native_chunk,
 )
 from mfdopt.simulate.inputs import EngineParameters
 from mfdopt.simulate.loads import Excitation, load_increments
@@ -560,8 +560,9 @@ class Engine:
         if r.symbolic:
             c = r.c0
             j = 0
-            for J in chunk_sizes(n_ctrl, o.chunk):
-                f = law_chunk(cfg, r.law, r.law_key, c.size, J)
+            sizes = chunk_sizes(n_ctrl, o.chunk)
+            for J in sizes:
+                f = native_chunk(cfg, r.law, r.law_key, c.size, J, sizes=sizes)
                 k0, k1 = j * n_sub, (j + J) * n_sub
                 X1, c1 = np.empty(X.size), np.empty(c.size)
                 ys, U = np.empty((ny, J), order="F"), np.empty((mm, J), order="F")
@@ -706,14 +707,15 @@ class Engine:
                         params=params, duration=duration)
 
     def run_batch(self, excitations, controller=None, *, params=None,
-                  duration: float | None = None):
+                  duration: float | None = None, threads: int | None = None):
         """Many runs of this structure in one compiled call per chunk.
 
         See :func:`mfdopt.simulate.batch.run_batch` (same arguments).
         """
         from mfdopt.simulate.batch import run_batch
 
-        return run_batch(self, excitations, controller, params=params, duration=duration)
+        return run_batch(self, excitations, controller, params=params, duration=duration,
+                         threads=threads)
 
     def _sparse_S(self):
         S = getattr(self, "_S_sparse", None)

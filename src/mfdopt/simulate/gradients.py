@@ -63,6 +63,7 @@ from mfdopt.simulate.graph import (
     discretize,
     flat,
     law_chunk,
+    native_chunk,
 )
 from mfdopt.simulate.inputs import parse_name
 from mfdopt.simulate.loads import load_increments
@@ -268,7 +269,8 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
         dc = np.zeros((c.size, nw))
     j = 0
     for J in sizes:
-        f = law_chunk(cfg, r.law, r.law_key, c.size, J, kind="ad")
+        # the values through the compiled loop (the same arithmetic as the "ad" chunk)
+        f = native_chunk(cfg, r.law, r.law_key, c.size, J, kind="lean", sizes=sizes)
         ins = chunk_inputs(j, J, X, y, c)
         X1, y1, c1 = np.empty(X.size), np.empty(ny), np.empty(c.size)
         if mode == "reverse":

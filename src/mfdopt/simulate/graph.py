@@ -38,7 +38,8 @@ from __future__ import annotations
 
 import hashlib
 import math
-from dataclasses import dataclass, field
+import warnings
+from dataclasses import dataclass, field, replace
 from typing import NamedTuple
 
 import casadi as ca
@@ -47,7 +48,7 @@ import scipy.linalg
 
 from mfdopt.errors import InputError, SolverError
 from mfdopt.models.friction import DeviceModel
-from mfdopt.simulate.compile import LRUCache, compile_function, compile_functions, find_compiler
+from mfdopt.simulate.compile import LRUCache, compile_functions, find_compiler
 from mfdopt.simulate.devices import engine_device_functions
 from mfdopt.simulate.inputs import EngineParameters, capacity_mask
 from mfdopt.simulate.measures import accumulate, n_accumulators
@@ -71,6 +72,7 @@ __all__ = [
     "initial_function",
     "is_viscous",
     "law_chunk",
+    "native_chunk",
     "measure_function",
     "shape_key",
     "substep_function",
@@ -245,7 +247,10 @@ class Config:
 
     ``Phi``, ``G0``, ``G1`` are those of the structure the configuration was
     built from (for a viscous structure they change with the dashpots and
-    are recomputed per run).
+    are recomputed per run). With ``jit`` the sub-step and period are
+    compiled to C on first use (:attr:`substep`, :attr:`period`): a run with
+    a symbolic law compiles its chunks with the sub-step inlined instead
+    (:func:`native_chunk`) and never needs them.
     """
 
     h: float
@@ -253,8 +258,6 @@ class Config:
     Phi: np.ndarray
     G0: np.ndarray
     G1: np.ndarray
-    substep: ca.Function
-    period: ca.Function
     substep_sx: ca.Function
     measure0: ca.Function
     init: ca.Function
@@ -269,6 +272,38 @@ class Config:
     key: ConfigKey
     lazy: dict = field(default_factory=dict, repr=False)
 
+    def _build_period(self, sub: ca.Function, name: str) -> ca.Function:
+        return _period(sub, self.measure0, self.n_x - 2 * self.n_nl - self.nd - self.na,
+                       self.n_nl, self.layout, self.n_sub, self.n_x, self.ny, name)
+
+    @property
+    def period_source(self) -> ca.Function:
+        """The period on the SX sub-step (MX around SX: C can be generated from it)."""
+        if "period_source" not in self.lazy:
+            self.lazy["period_source"] = self._build_period(self.substep_sx, "mfdopt_period")
+        return self.lazy["period_source"]
+
+    def _compiled(self) -> tuple[ca.Function, ca.Function]:
+        if "compiled" not in self.lazy:
+            src = self.period_source
+            if self.jit:
+                # one library: the sub-step and the whole period with it inlined
+                (sub, per), ok = compile_functions([self.substep_sx, src], flags=("-O1",))
+                self.lazy["compiled"] = (sub, per) if ok else (self.substep_sx, src)
+            else:
+                self.lazy["compiled"] = (self.substep_sx, src)
+        return self.lazy["compiled"]
+
+    @property
+    def substep(self) -> ca.Function:
+        """The sub-step: compiled C with ``jit`` (on first use), else the SX Function."""
+        return self._compiled()[0]
+
+    @property
+    def period(self) -> ca.Function:
+        """``N`` sub-steps with the command held, then the sensors (compiled with ``jit``)."""
+        return self._compiled()[1]
+
     def period_ad(self) -> ca.Function:
         """The period Function with derivatives: through a C sub-step compiled with its
         forward and reverse derivatives (built on first use), or the SX one."""
@@ -278,11 +313,16 @@ class Config:
             sx = self.substep_sx
             (sub, *_), ok = compile_functions([sx, sx.forward(1), sx.reverse(1)],
                                               flags=("-O1",))
-            self.lazy["period_ad"] = _period(sub if ok else sx, self.measure0, self.n_x - 2 *
-                                             self.n_nl - self.nd - self.na, self.n_nl,
-                                             self.layout, self.n_sub, self.n_x, self.ny,
-                                             "mfdopt_period_ad")
+            self.lazy["period_ad"] = self._build_period(sub if ok else sx, "mfdopt_period_ad")
         return self.lazy["period_ad"]
+
+    def source(self) -> Config:
+        """This configuration with :attr:`period` on the SX sub-step (for generating C)."""
+        if "source" not in self.lazy:
+            src = replace(self, jit=False, lazy={})
+            src.lazy["compiled"] = (self.substep_sx, self.period_source)
+            self.lazy["source"] = src
+        return self.lazy["source"]
 
 
 def _mat(a):
@@ -541,25 +581,23 @@ def configuration(st: Structure, h: float, n_sub: int, *, rate_limit: float,
         # "auto": a configuration first run briefly in the VM is compiled when a long run comes
         if cached.jit or jit != "auto" or find_compiler() is None:
             return cached
-        if cached.substep.n_instructions() * n_steps <= JIT_THRESHOLD:
+        if cached.substep_sx.n_instructions() * n_steps <= JIT_THRESHOLD:
             return cached
     sub, Phi, G0, G1, nd, na, lay = substep_function(st, h, rate_limit, measures)
     use_jit = jit is True or (
         jit == "auto" and sub.n_instructions() * n_steps > JIT_THRESHOLD
         and find_compiler() is not None
     )
-    sub_sx = sub
-    if use_jit:
-        compiled = compile_function(sub)
-        use_jit = compiled is not sub
-        sub = compiled
+    if use_jit and find_compiler() is None:
+        warnings.warn("no C compiler ($CC, gcc or cc) found: the engine runs on CasADi's "
+                      "virtual machine (slower, same results)", RuntimeWarning, stacklevel=3)
+        use_jit = False
     meas, ny = measure_function(st, sensors, nd, na)
     lay = ParamLayout(lay.n, lay.m, lay.mm, lay.np_max, ny, lay.viscous)
     nx = sub.size1_in(0)
     n_rec = sub.size1_out(1)
-    period = _period(sub, meas, 2 * st.n, st.n_nonlinear, lay, n_sub, nx, ny, "mfdopt_period")
     init = initial_function(st, nd, na, lay)
-    cfg = Config(h, n_sub, Phi, G0, G1, sub, period, sub_sx, meas, init, nx, n_rec, ny,
+    cfg = Config(h, n_sub, Phi, G0, G1, sub, meas, init, nx, n_rec, ny,
                  st.n_nonlinear, nd, na, lay, use_jit, key)
     return CONFIGS.put(key, cfg)
 
@@ -619,6 +657,58 @@ def law_chunk(cfg: Config, law: ca.Function, law_key: str, nc: int, n_periods: i
     else:
         raise ValueError("kind must be 'full', 'lean' or 'ad'")
     return CHUNKS.put(key, f)
+
+
+#: chunk sizes compiled together on a configuration's first run with a law (those of
+#: :func:`chunk_sizes` by default): one C compilation serves every run length
+NATIVE_SIZES = (100, 10, 1)
+
+
+def _renamed(f: ca.Function, name: str) -> ca.Function:
+    """``f`` under another name (several chunks share one library)."""
+    ins = [ca.MX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
+    return ca.Function(name, ins, f.call(ins), f.name_in(), f.name_out())
+
+
+def native_chunk(cfg: Config, law: ca.Function, law_key: str, nc: int, n_periods: int,
+                 kind: str = "full", sizes=NATIVE_SIZES) -> ca.Function:
+    """:func:`law_chunk` compiled to C as one Function, the sub-step and sensors inlined.
+
+    With ``cfg.jit`` the chunk of ``n_periods`` and those of ``sizes`` and
+    :data:`NATIVE_SIZES` that are not yet built are generated as C together (one library, one
+    compilation; the sub-step's code once) and cached under the kind
+    ``"<kind>:native"``. The virtual machine then no longer runs between
+    the sub-steps: inside a chunk the whole loop (law, sub-steps, sensors)
+    is compiled code. Without ``jit``, for ``kind="ad"`` (derivatives need
+    the graph) or when C cannot be generated for the law, this is
+    :func:`law_chunk` itself (CasADi generates C for a Python callback only
+    as a stub, so such a law is found out by the failed compilation, which
+    warns). Same inputs, outputs and results.
+    """
+    if not cfg.jit or kind not in ("full", "lean"):
+        return law_chunk(cfg, law, law_key, nc, n_periods, kind)
+    key = ChunkKey(cfg.key, law_key, n_periods, f"{kind}:native")
+    hit = CHUNKS.peek(key)
+    if hit is not None:
+        return hit
+    want = sorted({int(n_periods), *(int(J) for J in sizes), *NATIVE_SIZES})
+    want = [J for J in want
+            if J == n_periods or ChunkKey(cfg.key, law_key, J, f"{kind}:native") not in CHUNKS]
+    src = cfg.source()
+    try:
+        fs = [_renamed(law_chunk(src, law, f"{law_key}|source", nc, J, kind),
+                       f"mfdopt_{kind}_chunk_{J}") for J in want]
+        compiled, ok = compile_functions(fs, flags=("-O1",))
+    except RuntimeError as exc:  # a law CasADi generates no C for (e.g. a callback)
+        warnings.warn(f"controller law {law.name()!r}: no C code for the compiled loop "
+                      f"({str(exc).splitlines()[0][:120]}); its chunks run through the "
+                      "virtual machine", RuntimeWarning, stacklevel=2)
+        ok = False
+    if not ok:  # remembered for every size: one failed attempt per law and configuration
+        compiled = [law_chunk(cfg, law, law_key, nc, J, kind) for J in want]
+    for J, g in zip(want, compiled, strict=True):
+        CHUNKS.put(ChunkKey(cfg.key, law_key, J, f"{kind}:native"), g)
+    return CHUNKS.peek(key)
 
 
 def derived_chunk(base: ca.Function, key: ChunkKey, what: str, build) -> ca.Function:

@@ -1,0 +1,131 @@
+"""The compiled loop (chunks generated as C with the sub-step inlined) against the other paths."""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import replace
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from mfdopt.control.passive import PassiveController
+from mfdopt.simulate import compile as compile_mod
+from mfdopt.simulate import engine as engine_mod
+from mfdopt.simulate import graph
+from mfdopt.simulate.engine import Engine, EngineOptions, Excitation
+from mfdopt.simulate.measures import MEASURE_NAMES
+
+pytestmark = pytest.mark.skipif(compile_mod.find_compiler() is None, reason="no C compiler")
+
+
+def _quake(T=0.35, amp=2.0, f=4.0):
+    t = np.arange(0, T, 0.001)
+    return Excitation(t, ground_accel=amp * np.sin(2 * np.pi * f * t) * np.minimum(t / 0.1, 1),
+                      name="harmonic")
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    mp = pytest.MonkeyPatch()
+    mp.setenv("MFDOPT_CACHE", str(tmp_path_factory.mktemp("cache")))
+    yield
+    mp.undo()
+
+
+def _same(a, b, rtol):
+    for k in ("displacement", "velocity", "acceleration", "device_force", "actuation"):
+        np.testing.assert_allclose(getattr(a, k), getattr(b, k), rtol=rtol,
+                                   atol=rtol * np.abs(getattr(b, k)).max(), err_msg=k)
+    for k in MEASURE_NAMES:
+        np.testing.assert_allclose(getattr(a.measures, k), getattr(b.measures, k), rtol=rtol,
+                                   atol=1e-300, err_msg=k)
+
+
+def test_compiled_loop_matches_the_interpreted_loops(lab_structure, cache, monkeypatch):
+    ctrl = PassiveController(3e5)
+    exc = _quake()
+    o = EngineOptions(dt=0.001, dt_control=0.002)
+    native = Engine(lab_structure, replace(o, jit=True)).run(exc, ctrl)
+    vm = Engine(lab_structure, replace(o, jit=False)).run(exc, ctrl)
+    _same(native, vm, 1e-10)
+    # the same compiled sub-step driven by the virtual machine between sub-steps: bit for bit
+
+    def interpreted(cfg, law, key, nc, J, kind="full", sizes=()):
+        return graph.law_chunk(cfg, law, key, nc, J, kind)
+
+    monkeypatch.setattr(engine_mod, "native_chunk", interpreted)
+    legacy = Engine(lab_structure, replace(o, jit=True)).run(exc, ctrl)
+    _same(native, legacy, 0.0)
+
+
+def test_compiled_loop_compiles_once_for_every_run_length(lab_structure, cache):
+    graph.CONFIGS.clear()
+    graph.CHUNKS.clear()
+    eng = Engine(lab_structure, EngineOptions(dt=0.001, jit=True))
+    ctrl = PassiveController(3e5)
+    c0 = compile_mod.COUNTS["requested"]
+    for T in (0.35, 0.123, 1.05):  # chunks of 10 and 1 periods, then of 100
+        eng.run(_quake(T), ctrl)
+    assert compile_mod.COUNTS["requested"] - c0 == 1
+
+
+def test_threaded_batch_agrees_with_sequential_runs(lab_structure, cache):
+    eng = Engine(lab_structure, EngineOptions(dt=0.001, jit=True))
+    ctrl = PassiveController(3e5)
+    exc = _quake()
+    p0 = eng.parameters(ctrl)
+    sets = [replace(p0, capacity=np.array([s])) for s in (0.5, 1.0, 1.5, 2.0)]
+    two = eng.run_batch(exc, ctrl, params=sets, threads=2)
+    one = eng.run_batch(exc, ctrl, params=sets, threads=1)
+    assert two.success
+    np.testing.assert_array_equal(two.final_states, one.final_states)
+    for m, p in zip(two.measures, sets, strict=True):
+        ref = eng.run(exc, ctrl, params=p).measures
+        for k in MEASURE_NAMES:
+            np.testing.assert_allclose(getattr(m, k), getattr(ref, k), rtol=1e-12,
+                                       atol=1e-300, err_msg=k)
+
+
+class _Passive(ca.Callback):
+    """A law CasADi cannot generate C for (a Python callback): ``u = g``."""
+
+    def __init__(self, n):
+        ca.Callback.__init__(self)
+        self.n = n
+        self.construct("py_law", {})
+
+    def get_n_in(self):
+        return 1
+
+    def get_n_out(self):
+        return 1
+
+    def get_sparsity_in(self, i):
+        return ca.Sparsity.dense(self.n, 1)
+
+    def get_sparsity_out(self, i):
+        return ca.Sparsity.dense(self.n, 1)
+
+    def eval(self, arg):
+        return [arg[0]]
+
+
+class _CallbackController(PassiveController):
+    def build_law(self, n_devices, n_measurements, dt_control):
+        self._cb = _Passive(n_devices)  # kept alive with the controller
+        y = ca.MX.sym("y", n_measurements)
+        c = ca.MX.sym("c", 0)
+        g = ca.MX.sym("g", n_devices)
+        return ca.Function("law_cb", [y, c, g], [self._cb(g), c]), np.zeros(0)
+
+
+def test_a_law_without_c_code_falls_back_to_the_virtual_machine(lab_structure, cache):
+    exc = _quake(0.05)
+    o = EngineOptions(dt=0.001, jit=True)
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        res = Engine(lab_structure, o).run(exc, _CallbackController(3e5))
+    assert any("virtual machine" in str(x.message) for x in w)
+    ref = Engine(lab_structure, o).run(exc, PassiveController(3e5))
+    _same(res, ref, 0.0)
