@@ -85,7 +85,15 @@ Procedure, per case
    cache) is measured in a fresh subprocess and reported apart.
 5. *Floor*: the bare linear update ``x[k+1] = Phi x[k] + Gamma u[k]`` over the
    engine's steps, compiled to C (same compiler and -O1) and called in blocks
-   of 100 control periods through CasADi buffers, every state stored.
+   of 100 control periods through CasADi buffers, every state stored. Like
+   the engine's chunks (:func:`mfdopt.simulate.graph.native_chunk`), each
+   block is one generated C function, the loop over its steps included
+   (before 2026-12-18 both ran their step loop in CasADi's virtual
+   machine); both use the same dense physical-coordinate building update,
+   so the ratio is like for like. The floor's loads ``u`` are prepared
+   before its timer starts; the engine's (the load increments of
+   :func:`mfdopt.simulate.loads.load_increments`) are inside its timed
+   run, as are its set-up and its history post-processing.
 
 Keys of the ``--json`` line (per case): ``speedup_vs_opensees`` = OpenSees wall
 over engine run (warm); ``speedup_vs_opensees_cold`` = OpenSees wall over the
@@ -199,13 +207,15 @@ def floor_function(structure, h: float, block: int):
     x = ca.SX.sym("x", n2)
     u = ca.SX.sym("u", n)
     f = ca.Function("mfdopt_floor", [x, u], [ca.mtimes(ca.DM(Phi), x) + ca.mtimes(ca.DM(gamma), u)])
-    (fc,), compiled = compile_functions([f], flags=("-O1",))
-    acc = fc.mapaccum("mfdopt_floor_acc", block)
+    # the whole block (the loop over its steps too) is generated as C, like the engine's chunks
+    acc = f.mapaccum("mfdopt_floor_acc", block)
     X = ca.MX.sym("X", n2)
     U = ca.MX.sym("U", n, block)
     Xs = acc(X, U)
-    how = "compiled C" if compiled else "CasADi VM (no C compiler)"
-    return ca.Function("mfdopt_floor_block", [X, U], [Xs[:, -1], Xs]), how
+    blk = ca.Function("mfdopt_floor_block", [X, U], [Xs[:, -1], Xs])
+    (fc,), compiled = compile_functions([blk], flags=("-O1",))
+    how = "compiled C, loop included" if compiled else "CasADi VM (no C compiler)"
+    return fc, how
 
 
 def time_floor(structure, exc, h, steps, block, repeat):

@@ -329,6 +329,7 @@ class Engine:
         self.options = options or EngineOptions()
         self.sensors = sensors or Sensors()
         self._modal = modal_analysis(structure.building)
+        self._rho: dict = {}
 
     # -- step selection ------------------------------------------------------
     def step_sizes(self) -> tuple[float, int]:
@@ -430,7 +431,9 @@ class Engine:
             Phi, G0, G1 = cfg.Phi, cfg.G0, cfg.G1
         t = np.arange(K + 1) * h
         p, ff, ag, E = load_increments(st, excitation, h, K, Phi, G0, G1)
-        W = np.vstack([p[1:].T, ag[None, 1:]])
+        W = np.empty((n + 1, K), order="F")  # column-major, as the chunks read it
+        W[:n] = p[1:].T
+        W[n] = ag[1:]
         if initial_state is not None:
             s0 = np.asarray(initial_state, dtype=float).ravel()
             if s0.size != 2 * n or not np.all(np.isfinite(s0)):
@@ -440,7 +443,9 @@ class Engine:
             s0 = self.static_state(excitation)
         ny = cfg.ny
         noise, drop = self.sensors.draws(ny, n_ctrl + 1)
-        rho = o.measure_options.rho(st0)
+        rho = self._rho.get(o.measure_options)
+        if rho is None:  # the device levels are CasADi calls: once per engine
+            rho = self._rho[o.measure_options] = o.measure_options.rho(st0)
         Cy = measurement_matrices(st, self.sensors)[0] if cfg.layout.viscous else None
         Ps, Pm = cfg.layout.pack(params, rho, Phi, Cy)
         v_dev = st.S[st.nonlinear] @ s0[n:]

@@ -148,7 +148,9 @@ class Sensors:
         std = self.noise_levels(n_channels)
         if not np.any(std) and self.dropout == 0:
             # exact sensors: no draws (they cost more than a short run)
-            return np.zeros((n_channels, n_samples)), np.zeros((n_channels, n_samples))
+            # column-major, as the engine's chunks read them (no copy before the loop)
+            return (np.zeros((n_channels, n_samples), order="F"),
+                    np.zeros((n_channels, n_samples), order="F"))
         rng = np.random.default_rng(self.seed)
         noise = rng.standard_normal((n_channels, n_samples)) * std[:, None]
         drop = (rng.random((n_channels, n_samples)) < self.dropout).astype(float)
