@@ -257,3 +257,29 @@ def test_one_initial_state_for_every_simulator(name):
     resp = sim.simulate(th, drive, f0=f0)
     ref = reference_device_response(m, th, x, v, drive.time[:3], 800 * PSI, f0=f0)
     assert ref[0] == pytest.approx(resp.force[0], rel=1e-12, abs=1e-9)
+
+
+def test_mfd3_initial_state_force_at_rest_is_the_smoothing_residual():
+    """Known limit, characterised: the mfd3 state latched at the stroke with no force held
+    carries a few N of the smoothed stage terms at rest (the -5.8 N of mfd-200kN at zero
+    actuation, where its friction level is 0 and no latch gives exactly 0 N; 3.1 N at
+    5 MPa). It is set by the widths of Smoothing and vanishes with them."""
+    import casadi as ca
+
+    from mfdopt.simulate.device import build_initial_state
+
+    ps = load_parameter_set("mfd-200kN")
+
+    def at_rest(smoothing, u0, d0):
+        m = DeviceModel("mfd3", smoothing)
+        th = theta_for(m, ps)
+        st = np.asarray(build_initial_state(m)(0.01, 0.0, d0, u0, th)).ravel()
+        z, lat = st[: m.nz], st[m.nz :]
+        return float(ca.evalf(m.force(ca.DM(z), 0.01, 0.0, ca.DM(lat), ca.DM(th), u0)))
+
+    f0 = at_rest(Smoothing(), 0.0, 1.0)
+    assert f0 == pytest.approx(-5.795, abs=0.01)
+    assert at_rest(Smoothing(), 0.0, -1.0) == pytest.approx(-f0, rel=1e-12)
+    level = 0.5 * (ps.values["Cc_fwd"] + ps.values["Cc_bwd"]) * 5e6
+    assert abs(at_rest(Smoothing(), 5e6, 1.0)) < 1e-4 * level
+    assert abs(at_rest(Smoothing().scaled(0.1), 0.0, 1.0)) < 0.2 * abs(f0)
