@@ -121,3 +121,57 @@ def test_bad_requests_are_named(mfd_case):
         eng.gradient(exc, ctrl, measures=["energy"], wrt=["capacity[0]"], mode="sideways")
     with pytest.raises(InputError, match="dashpot"):
         eng.gradient(exc, ctrl, measures=["energy"], wrt=["viscous_c[0]"])
+
+
+@pytest.fixture(scope="module")
+def short_mfd():
+    """The shipped short building, one mfd-200kN device per story, held at full pressure."""
+    from mfdopt.models.building_io import load_building
+    from mfdopt.models.layout import uniform_layout
+    from mfdopt.simulate.structure import build_structure
+
+    b, _ = load_building("short")
+    lay = uniform_layout(range(1, b.n_stories + 1), count=1, brace="chevron",
+                         params="mfd-200kN", name="short-chevron-mfd")
+    return build_structure(b, lay)
+
+
+def test_short_building_mfd_gradient_under_earthquake(short_mfd):
+    from mfdopt.hazards import load_shipped
+
+    rec = load_shipped("elcentro1940_ns")
+    keep = rec.time - rec.time[0] <= 5.0 + 1e-9
+    exc = Excitation(rec.time[keep] - rec.time[0], ground_accel=rec.accel[keep], name=rec.name)
+    eng = Engine(short_mfd, EngineOptions(jit=False, dt=0.02))
+    ctrl = PassiveController(short_mfd.actuation_max, "passive-on")
+    meas = ["ks_drift_ratio[0]", "ks_drift_ratio[9]", "ks_acceleration[9]",
+            "ks_device_force[0]", "rms_drift_ratio[4]", "energy[0]"]
+    wrt = ["theta[0].sigma0_0", "capacity[3]", "gains[0]"]
+    g = eng.gradient(exc, ctrl, measures=meas, wrt=wrt)
+    assert g.success
+    res = eng.run(exc, ctrl)
+    assert int(np.sum(np.diff(np.sign(res.stroke_rate[1:, 0])) != 0)) >= 5
+    fd = _fd(eng, exc, ctrl, meas, wrt)
+    # relative sensitivities (parameter times derivative), compared within each measure
+    p0 = eng.parameters(ctrl)
+    rel_s = np.abs(fd) * np.abs([p0.value(w, short_mfd) for w in wrt])
+    big = rel_s > 1e-6 * rel_s.max(axis=1, keepdims=True)
+    assert big.sum() >= 15
+    assert (np.abs(g.jacobian - fd)[big] / np.abs(fd)[big]).max() < 1e-4
+
+
+def test_short_building_viscous_gradient_under_wind(short_mfd):
+    from mfdopt.hazards import boston_tall, tributary_areas, wind_floor_forces
+
+    vs = viscous_structure(short_mfd, 0.02)
+    z = vs.building.floor_elevations
+    load = wind_floor_forces(z, tributary_areas(z, 40.0), boston_tall(duration=4.0), seed=0)
+    exc = Excitation(load.time, floor_forces=load.force, name="boston wind")
+    eng = Engine(vs, EngineOptions(jit=False, dt=0.02))
+    meas = ["ks_drift_ratio[0]", "ks_acceleration[9]", "ks_device_force[2]", "energy[2]",
+            "rms_acceleration[9]"]
+    wrt = ["viscous_c[2]", "viscous_c[7]"]
+    g = eng.gradient(exc, None, measures=meas, wrt=wrt)
+    fd = _fd(eng, exc, None, meas, wrt, rel=1e-5)
+    assert np.all(np.abs(fd) > 0)
+    assert _rel(g.jacobian, fd).max() < 1e-4
