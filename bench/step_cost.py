@@ -6,7 +6,10 @@ with the measure accumulators, without them, and of the bare building
 (no devices: the exact linear update and the recorded accelerations). The
 difference between the last two is the devices with their coupling (the
 predictor and corrector products and the device steps). Counts, not times:
-they do not depend on the machine's load.
+they do not depend on the machine's load. An instruction is not a unit of
+time: an exponential, square root, hyperbolic tangent or division costs
+tens of multiplications, so these are counted apart (``transcendental``:
+``exp``, ``expm1``, ``log``, ``sqrt``, ``tanh``, ``pow`` and divisions).
 """
 
 from __future__ import annotations
@@ -15,8 +18,18 @@ import argparse
 import json
 import sys
 
+import casadi as ca
+
 from mfdopt.simulate import graph
 from simulation import make_case
+
+SLOW = {getattr(ca, f"OP_{k}") for k in ("EXP", "EXPM1", "LOG", "SQRT", "TANH", "POW", "DIV",
+                                         "CONSTPOW")}
+
+
+def slow_ops(f) -> int:
+    """Transcendental operations and divisions of an SX Function."""
+    return sum(f.instruction_id(k) in SLOW for k in range(f.n_instructions()))
 
 
 def main(argv=None) -> int:
@@ -26,16 +39,20 @@ def main(argv=None) -> int:
     out = {}
     for case in ("short_elcentro", "tall_wind"):
         st, bare, *_ = make_case(case, True)
-        full = graph.substep_function(st, 0.02, float("inf"), True)[0].n_instructions()
-        nomeas = graph.substep_function(st, 0.02, float("inf"), False)[0].n_instructions()
-        b = graph.substep_function(bare, 0.02, float("inf"), False)[0].n_instructions()
+        fs = [graph.substep_function(s, 0.02, float("inf"), m)[0]
+              for s, m in ((st, True), (st, False), (bare, False))]
+        full, nomeas, b = (f.n_instructions() for f in fs)
+        tf, tn, tb = (slow_ops(f) for f in fs)
         n2 = 2 * st.n
         out[case] = {"substep": full, "measures": full - nomeas, "devices_and_coupling":
                      nomeas - b, "bare_building": b, "dense_state_update": 2 * n2 * n2,
+                     "transcendental": {"substep": tf, "measures": tf - tn,
+                                        "devices_and_coupling": tn - tb, "bare_building": tb},
                      "devices": st.n_nonlinear, "stories": st.n}
         print(f"{case}: {full} instructions per sub-step = building {b} (of which the dense "
               f"Phi s {2 * n2 * n2}) + devices and coupling {nomeas - b} + measures "
-              f"{full - nomeas}", file=sys.stderr if args.json else sys.stdout)
+              f"{full - nomeas}; transcendental and divisions {tf} = building {tb} + devices "
+              f"{tn - tb} + measures {tf - tn}", file=sys.stderr if args.json else sys.stdout)
     if args.json:
         print(json.dumps(out))
     return 0

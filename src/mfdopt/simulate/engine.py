@@ -62,7 +62,12 @@ Time step ``h`` [s] (the *sub-step*); ``N`` sub-steps make one control period
 6. **Compilation.** Large configurations are compiled to C once and cached
    on disk (:func:`mfdopt.simulate.compile.cache_dir`) when a C compiler is
    found (``EngineOptions.jit``); otherwise CasADi's virtual machine runs the
-   same Functions.
+   same Functions. With a symbolic controller the chunks themselves are
+   generated as C with the law, the sub-steps and the sensors inlined
+   (:func:`mfdopt.simulate.graph.native_chunk`, one library for the chunk
+   sizes of 100, 10 and 1 periods), so inside a chunk no virtual machine
+   runs between the sub-steps; a Python controller drives the compiled
+   control period (sub-steps and sensors in one C function).
 7. **Numbers as inputs.** Device parameters, capacity scales, command
    limits, dashpot coefficients and controller gains
    (:class:`~mfdopt.simulate.inputs.EngineParameters`, ``Engine.run(...,

@@ -31,7 +31,8 @@ Functions built here:
 * ``mfdopt_period``: ``N`` sub-steps with the command held, then the sensors
   (:func:`configuration`);
 * ``mfdopt_ctrl_chunk``: many control periods with a symbolic controller law
-  in the loop (:func:`law_chunk`).
+  in the loop (:func:`law_chunk`); with compilation the same chunks are
+  generated as C as a whole, the sub-step inlined (:func:`native_chunk`).
 """
 
 from __future__ import annotations
