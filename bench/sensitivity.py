@@ -28,13 +28,24 @@ Keys of the ``--json`` line:
 * ``batch_speedup``: 16 parameter sets (capacity scales 0.5 to 2) in one
   :meth:`Engine.run_batch` call against 16 sequential :meth:`Engine.run`
   calls (which also return the histories); ``batch_speedup_measures_only``
-  against 16 sequential one-member ``run_batch`` calls (same outputs).
+  against 16 sequential one-member ``run_batch`` calls (same outputs). The
+  batch maps the compiled lean chunk over its members with CasADi's
+  ``"thread"`` parallelization, ``batch_threads`` threads (the CPU count):
+  on a shared machine the speed-up depends on the free cores, so
+  ``batch_serial_speedup`` (one thread) is given too.
+
+Since 2026-12-18 the simulation, the batch members and the value pass of the
+gradient run through chunks generated as C as a whole
+(:func:`mfdopt.simulate.graph.native_chunk`); the reverse sweep still runs
+the chunk's derivative graph in CasADi's virtual machine over the compiled
+sub-step derivatives.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
 import time
@@ -155,6 +166,9 @@ def main(argv=None) -> int:
     eng.run_batch(exc, ctrl, params=sets, duration=T)
     eng.run_batch(exc, ctrl, params=sets[:1], duration=T)
     bat_s, bo = timed(lambda: eng.run_batch(exc, ctrl, params=sets, duration=T), args.repeat)
+    eng.run_batch(exc, ctrl, params=sets, duration=T, threads=1)
+    ser_s, _ = timed(lambda: eng.run_batch(exc, ctrl, params=sets, duration=T, threads=1),
+                     args.repeat)
     seq_s, _ = timed(lambda: [eng.run(exc, ctrl, duration=T, params=p) for p in sets],
                      args.repeat)
     one_s, _ = timed(lambda: [eng.run_batch(exc, ctrl, params=[p], duration=T) for p in sets],
@@ -167,10 +181,15 @@ def main(argv=None) -> int:
     out["sequential_batch1_s"] = one_s
     out["batch_speedup"] = seq_s / bat_s
     out["batch_speedup_measures_only"] = one_s / bat_s
+    out["batch_threads"] = min(len(sets), os.cpu_count() or 1)
+    out["batch_serial_s"] = ser_s
+    out["batch_serial_speedup"] = seq_s / ser_s
     out["batch_vs_sequential_rel_diff"] = agree
     log(f"batch of 16: {bat_s:.3f} s; 16 x run {seq_s:.3f} s (speed-up "
         f"{out['batch_speedup']:.2f}); 16 x one-member batch {one_s:.3f} s (speed-up "
-        f"{out['batch_speedup_measures_only']:.2f}); measures agree to {agree:.1e}")
+        f"{out['batch_speedup_measures_only']:.2f}); {out['batch_threads']} threads; one "
+        f"thread {ser_s:.3f} s (speed-up {out['batch_serial_speedup']:.2f}); measures agree "
+        f"to {agree:.1e}")
     if args.json:
         print(json.dumps(out))
     return 0
