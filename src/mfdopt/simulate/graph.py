@@ -672,7 +672,7 @@ def _renamed(f: ca.Function, name: str) -> ca.Function:
 
 
 def native_chunk(cfg: Config, law: ca.Function, law_key: str, nc: int, n_periods: int,
-                 kind: str = "full", sizes=NATIVE_SIZES) -> ca.Function:
+                 kind: str = "full", sizes=NATIVE_SIZES, **options) -> ca.Function:
     """:func:`law_chunk` compiled to C as one Function, the sub-step and sensors inlined.
 
     With ``cfg.jit`` the chunk of ``n_periods`` and those of ``sizes`` and
@@ -684,20 +684,22 @@ def native_chunk(cfg: Config, law: ca.Function, law_key: str, nc: int, n_periods
     the graph) or when C cannot be generated for the law, this is
     :func:`law_chunk` itself (CasADi generates C for a Python callback only
     as a stub, so such a law is found out by the failed compilation, which
-    warns). Same inputs, outputs and results.
+    warns). Same inputs, outputs and results. Further keyword ``options`` go
+    to :func:`law_chunk` unchanged (and into the cache key).
     """
     if not cfg.jit or kind not in ("full", "lean"):
-        return law_chunk(cfg, law, law_key, nc, n_periods, kind)
-    key = ChunkKey(cfg.key, law_key, n_periods, f"{kind}:native")
+        return law_chunk(cfg, law, law_key, nc, n_periods, kind, **options)
+    tag = f"{kind}:native" + (f":{sorted(options.items())!r}" if options else "")
+    key = ChunkKey(cfg.key, law_key, n_periods, tag)
     hit = CHUNKS.peek(key)
     if hit is not None:
         return hit
     want = sorted({int(n_periods), *(int(J) for J in sizes), *NATIVE_SIZES})
     want = [J for J in want
-            if J == n_periods or ChunkKey(cfg.key, law_key, J, f"{kind}:native") not in CHUNKS]
+            if J == n_periods or ChunkKey(cfg.key, law_key, J, tag) not in CHUNKS]
     src = cfg.source()
     try:
-        fs = [_renamed(law_chunk(src, law, f"{law_key}|source", nc, J, kind),
+        fs = [_renamed(law_chunk(src, law, f"{law_key}|source", nc, J, kind, **options),
                        f"mfdopt_{kind}_chunk_{J}") for J in want]
         compiled, ok = compile_functions(fs, flags=("-O1",))
     except RuntimeError as exc:  # a law CasADi generates no C for (e.g. a callback)
@@ -706,9 +708,9 @@ def native_chunk(cfg: Config, law: ca.Function, law_key: str, nc: int, n_periods
                       "virtual machine", RuntimeWarning, stacklevel=2)
         ok = False
     if not ok:  # remembered for every size: one failed attempt per law and configuration
-        compiled = [law_chunk(cfg, law, law_key, nc, J, kind) for J in want]
+        compiled = [law_chunk(cfg, law, law_key, nc, J, kind, **options) for J in want]
     for J, g in zip(want, compiled, strict=True):
-        CHUNKS.put(ChunkKey(cfg.key, law_key, J, f"{kind}:native"), g)
+        CHUNKS.put(ChunkKey(cfg.key, law_key, J, tag), g)
     return CHUNKS.peek(key)
 
 
