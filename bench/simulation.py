@@ -103,6 +103,15 @@ between the two tools at their chosen steps; the timings and steps.
 
 Usage: ``python bench/simulation.py [--json] [--repeat N] [--quick]``
 (``--quick``: 10 s of El Centro, 60 s of wind, one repeat).
+
+``--ratio-only``: the engine (at ``H0``, the step the full procedure chose
+for it in both cases) and the floor only, no OpenSees, timed alternately
+``--repeat`` times in this process; medians and minima. On a shared machine
+the minimum is the run least disturbed by other jobs (a run of the engine
+lasts longer than one of the floor and is preempted more often). Also timed
+alongside: the engine with its chunks run by CasADi's virtual machine around
+the compiled sub-step and period (the method before
+:func:`mfdopt.simulate.graph.native_chunk`), ``interpreted_loop``.
 """
 
 from __future__ import annotations
@@ -398,11 +407,59 @@ def run_case(case: str, args, log) -> dict:
     return out
 
 
+def ratio_only(case: str, args, log) -> dict:
+    """Engine, engine with the interpreted loop, and floor, timed alternately."""
+    from mfdopt.simulate import engine as engine_mod
+    from mfdopt.simulate import graph
+
+    st, _, exc, T, _, desc = make_case(case, args.quick)
+    eng, ctrl, res = engine_run(st, exc, T, H0)
+    steps = res.time.size - 1
+    block = 100 * int(round(res.dt_control / res.dt))
+    f, how = floor_function(st, res.dt, block)
+    native = engine_mod.native_chunk
+
+    def interpreted(cfg, law, key, nc, J, kind="full", sizes=(), **options):
+        return graph.law_chunk(cfg, law, key, nc, J, kind, **options)
+
+    walls = {"engine": [], "interpreted_loop": [], "floor": []}
+    for i in range(args.repeat + 1):
+        for name in ("engine", "interpreted_loop"):
+            engine_mod.native_chunk = native if name == "engine" else interpreted
+            try:
+                t0 = time.perf_counter()
+                eng.run(exc, ctrl, duration=T)
+                w = time.perf_counter() - t0
+            finally:
+                engine_mod.native_chunk = native
+            if i:  # the first round warms up
+                walls[name].append(w)
+        w, _ = time_floor(st, exc, res.dt, steps, block, 1)
+        if i:
+            walls["floor"].append(w)
+    med = {k: statistics.median(v) for k, v in walls.items()}
+    low = {k: min(v) for k, v in walls.items()}
+    out = {"description": desc, "dt_s": res.dt, "steps": steps, "walls_s": walls,
+           "median_s": med, "min_s": low, "floor_method": how,
+           "ratio_to_floor": med["engine"] / med["floor"],
+           "ratio_to_floor_min": low["engine"] / low["floor"],
+           "interpreted_loop_ratio_to_floor": med["interpreted_loop"] / med["floor"],
+           "native_over_interpreted": med["engine"] / med["interpreted_loop"],
+           "native_over_interpreted_min": low["engine"] / low["interpreted_loop"]}
+    log(f"{case}: engine {med['engine']:.4f} s (min {low['engine']:.4f}), interpreted loop "
+        f"{med['interpreted_loop']:.4f} s (min {low['interpreted_loop']:.4f}), floor "
+        f"{med['floor']:.5f} s (min {low['floor']:.5f}); ratio_to_floor "
+        f"{out['ratio_to_floor']:.2f} (of minima {out['ratio_to_floor_min']:.2f})")
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true", help="print one JSON object last")
     ap.add_argument("--repeat", type=int, default=3, help="timed runs per tool (median)")
     ap.add_argument("--quick", action="store_true", help="10 s El Centro, 60 s wind, 1 repeat")
+    ap.add_argument("--ratio-only", action="store_true",
+                    help="engine and floor only, timed alternately (medians and minima)")
     ap.add_argument("--cold", nargs=2, metavar=("CASE", "DT"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.cold:
@@ -411,6 +468,16 @@ def main(argv=None) -> int:
     if args.quick:
         args.repeat = 1
     log = print if not args.json else (lambda *a, **k: print(*a, file=sys.stderr, **k))
+    if args.ratio_only:
+        cases = {c: ratio_only(c, args, log) for c in ("short_elcentro", "tall_wind")}
+        out = {"ratio_to_floor": {c: v["ratio_to_floor"] for c, v in cases.items()},
+               "ratio_to_floor_min": {c: v["ratio_to_floor_min"] for c, v in cases.items()},
+               "native_over_interpreted": {c: v["native_over_interpreted"]
+                                           for c, v in cases.items()},
+               "repeat": args.repeat, "quick": bool(args.quick), "cases": cases}
+        if args.json:
+            print(json.dumps(out))
+        return 0
     cases = {c: run_case(c, args, log) for c in ("short_elcentro", "tall_wind")}
     out = {
         "speedup_vs_opensees": {c: v["speedup_vs_opensees"] for c, v in cases.items()},
