@@ -85,7 +85,15 @@ Procedure, per case
    cache) is measured in a fresh subprocess and reported apart.
 5. *Floor*: the bare linear update ``x[k+1] = Phi x[k] + Gamma u[k]`` over the
    engine's steps, compiled to C (same compiler and -O1) and called in blocks
-   of 100 control periods through CasADi buffers, every state stored.
+   of 100 control periods through CasADi buffers, every state stored. Like
+   the engine's chunks (:func:`mfdopt.simulate.graph.native_chunk`), each
+   block is one generated C function, the loop over its steps included
+   (before 2026-12-18 both ran their step loop in CasADi's virtual
+   machine); both use the same dense physical-coordinate building update,
+   so the ratio is like for like. The floor's loads ``u`` are prepared
+   before its timer starts; the engine's (the load increments of
+   :func:`mfdopt.simulate.loads.load_increments`) are inside its timed
+   run, as are its set-up and its history post-processing.
 
 Keys of the ``--json`` line (per case): ``speedup_vs_opensees`` = OpenSees wall
 over engine run (warm); ``speedup_vs_opensees_cold`` = OpenSees wall over the
@@ -95,6 +103,15 @@ between the two tools at their chosen steps; the timings and steps.
 
 Usage: ``python bench/simulation.py [--json] [--repeat N] [--quick]``
 (``--quick``: 10 s of El Centro, 60 s of wind, one repeat).
+
+``--ratio-only``: the engine (at ``H0``, the step the full procedure chose
+for it in both cases) and the floor only, no OpenSees, timed alternately
+``--repeat`` times in this process; medians and minima. On a shared machine
+the minimum is the run least disturbed by other jobs (a run of the engine
+lasts longer than one of the floor and is preempted more often). Also timed
+alongside: the engine with its chunks run by CasADi's virtual machine around
+the compiled sub-step and period (the method before
+:func:`mfdopt.simulate.graph.native_chunk`), ``interpreted_loop``.
 """
 
 from __future__ import annotations
@@ -199,13 +216,15 @@ def floor_function(structure, h: float, block: int):
     x = ca.SX.sym("x", n2)
     u = ca.SX.sym("u", n)
     f = ca.Function("mfdopt_floor", [x, u], [ca.mtimes(ca.DM(Phi), x) + ca.mtimes(ca.DM(gamma), u)])
-    (fc,), compiled = compile_functions([f], flags=("-O1",))
-    acc = fc.mapaccum("mfdopt_floor_acc", block)
+    # the whole block (the loop over its steps too) is generated as C, like the engine's chunks
+    acc = f.mapaccum("mfdopt_floor_acc", block)
     X = ca.MX.sym("X", n2)
     U = ca.MX.sym("U", n, block)
     Xs = acc(X, U)
-    how = "compiled C" if compiled else "CasADi VM (no C compiler)"
-    return ca.Function("mfdopt_floor_block", [X, U], [Xs[:, -1], Xs]), how
+    blk = ca.Function("mfdopt_floor_block", [X, U], [Xs[:, -1], Xs])
+    (fc,), compiled = compile_functions([blk], flags=("-O1",))
+    how = "compiled C, loop included" if compiled else "CasADi VM (no C compiler)"
+    return fc, how
 
 
 def time_floor(structure, exc, h, steps, block, repeat):
@@ -388,11 +407,59 @@ def run_case(case: str, args, log) -> dict:
     return out
 
 
+def ratio_only(case: str, args, log) -> dict:
+    """Engine, engine with the interpreted loop, and floor, timed alternately."""
+    from mfdopt.simulate import engine as engine_mod
+    from mfdopt.simulate import graph
+
+    st, _, exc, T, _, desc = make_case(case, args.quick)
+    eng, ctrl, res = engine_run(st, exc, T, H0)
+    steps = res.time.size - 1
+    block = 100 * int(round(res.dt_control / res.dt))
+    f, how = floor_function(st, res.dt, block)
+    native = engine_mod.native_chunk
+
+    def interpreted(cfg, law, key, nc, J, kind="full", sizes=(), **options):
+        return graph.law_chunk(cfg, law, key, nc, J, kind, **options)
+
+    walls = {"engine": [], "interpreted_loop": [], "floor": []}
+    for i in range(args.repeat + 1):
+        for name in ("engine", "interpreted_loop"):
+            engine_mod.native_chunk = native if name == "engine" else interpreted
+            try:
+                t0 = time.perf_counter()
+                eng.run(exc, ctrl, duration=T)
+                w = time.perf_counter() - t0
+            finally:
+                engine_mod.native_chunk = native
+            if i:  # the first round warms up
+                walls[name].append(w)
+        w, _ = time_floor(st, exc, res.dt, steps, block, 1)
+        if i:
+            walls["floor"].append(w)
+    med = {k: statistics.median(v) for k, v in walls.items()}
+    low = {k: min(v) for k, v in walls.items()}
+    out = {"description": desc, "dt_s": res.dt, "steps": steps, "walls_s": walls,
+           "median_s": med, "min_s": low, "floor_method": how,
+           "ratio_to_floor": med["engine"] / med["floor"],
+           "ratio_to_floor_min": low["engine"] / low["floor"],
+           "interpreted_loop_ratio_to_floor": med["interpreted_loop"] / med["floor"],
+           "native_over_interpreted": med["engine"] / med["interpreted_loop"],
+           "native_over_interpreted_min": low["engine"] / low["interpreted_loop"]}
+    log(f"{case}: engine {med['engine']:.4f} s (min {low['engine']:.4f}), interpreted loop "
+        f"{med['interpreted_loop']:.4f} s (min {low['interpreted_loop']:.4f}), floor "
+        f"{med['floor']:.5f} s (min {low['floor']:.5f}); ratio_to_floor "
+        f"{out['ratio_to_floor']:.2f} (of minima {out['ratio_to_floor_min']:.2f})")
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true", help="print one JSON object last")
     ap.add_argument("--repeat", type=int, default=3, help="timed runs per tool (median)")
     ap.add_argument("--quick", action="store_true", help="10 s El Centro, 60 s wind, 1 repeat")
+    ap.add_argument("--ratio-only", action="store_true",
+                    help="engine and floor only, timed alternately (medians and minima)")
     ap.add_argument("--cold", nargs=2, metavar=("CASE", "DT"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.cold:
@@ -401,6 +468,16 @@ def main(argv=None) -> int:
     if args.quick:
         args.repeat = 1
     log = print if not args.json else (lambda *a, **k: print(*a, file=sys.stderr, **k))
+    if args.ratio_only:
+        cases = {c: ratio_only(c, args, log) for c in ("short_elcentro", "tall_wind")}
+        out = {"ratio_to_floor": {c: v["ratio_to_floor"] for c, v in cases.items()},
+               "ratio_to_floor_min": {c: v["ratio_to_floor_min"] for c, v in cases.items()},
+               "native_over_interpreted": {c: v["native_over_interpreted"]
+                                           for c, v in cases.items()},
+               "repeat": args.repeat, "quick": bool(args.quick), "cases": cases}
+        if args.json:
+            print(json.dumps(out))
+        return 0
     cases = {c: run_case(c, args, log) for c in ("short_elcentro", "tall_wind")}
     out = {
         "speedup_vs_opensees": {c: v["speedup_vs_opensees"] for c, v in cases.items()},

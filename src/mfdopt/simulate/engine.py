@@ -62,7 +62,12 @@ Time step ``h`` [s] (the *sub-step*); ``N`` sub-steps make one control period
 6. **Compilation.** Large configurations are compiled to C once and cached
    on disk (:func:`mfdopt.simulate.compile.cache_dir`) when a C compiler is
    found (``EngineOptions.jit``); otherwise CasADi's virtual machine runs the
-   same Functions.
+   same Functions. With a symbolic controller the chunks themselves are
+   generated as C with the law, the sub-steps and the sensors inlined
+   (:func:`mfdopt.simulate.graph.native_chunk`, one library for the chunk
+   sizes of 100, 10 and 1 periods), so inside a chunk no virtual machine
+   runs between the sub-steps; a Python controller drives the compiled
+   control period (sub-steps and sensors in one C function).
 7. **Numbers as inputs.** Device parameters, capacity scales, command
    limits, dashpot coefficients and controller gains
    (:class:`~mfdopt.simulate.inputs.EngineParameters`, ``Engine.run(...,
@@ -122,7 +127,7 @@ from mfdopt.simulate.graph import (
     discretize,
     flat,
     is_viscous,
-    law_chunk,
+    native_chunk,
 )
 from mfdopt.simulate.inputs import EngineParameters
 from mfdopt.simulate.loads import Excitation, load_increments
@@ -329,6 +334,7 @@ class Engine:
         self.options = options or EngineOptions()
         self.sensors = sensors or Sensors()
         self._modal = modal_analysis(structure.building)
+        self._rho: dict = {}
 
     # -- step selection ------------------------------------------------------
     def step_sizes(self) -> tuple[float, int]:
@@ -430,7 +436,9 @@ class Engine:
             Phi, G0, G1 = cfg.Phi, cfg.G0, cfg.G1
         t = np.arange(K + 1) * h
         p, ff, ag, E = load_increments(st, excitation, h, K, Phi, G0, G1)
-        W = np.vstack([p[1:].T, ag[None, 1:]])
+        W = np.empty((n + 1, K), order="F")  # column-major, as the chunks read it
+        W[:n] = p[1:].T
+        W[n] = ag[1:]
         if initial_state is not None:
             s0 = np.asarray(initial_state, dtype=float).ravel()
             if s0.size != 2 * n or not np.all(np.isfinite(s0)):
@@ -440,7 +448,9 @@ class Engine:
             s0 = self.static_state(excitation)
         ny = cfg.ny
         noise, drop = self.sensors.draws(ny, n_ctrl + 1)
-        rho = o.measure_options.rho(st0)
+        rho = self._rho.get(o.measure_options)
+        if rho is None:  # the device levels are CasADi calls: once per engine
+            rho = self._rho[o.measure_options] = o.measure_options.rho(st0)
         Cy = measurement_matrices(st, self.sensors)[0] if cfg.layout.viscous else None
         Ps, Pm = cfg.layout.pack(params, rho, Phi, Cy)
         v_dev = st.S[st.nonlinear] @ s0[n:]
@@ -560,8 +570,9 @@ class Engine:
         if r.symbolic:
             c = r.c0
             j = 0
-            for J in chunk_sizes(n_ctrl, o.chunk):
-                f = law_chunk(cfg, r.law, r.law_key, c.size, J)
+            sizes = chunk_sizes(n_ctrl, o.chunk)
+            for J in sizes:
+                f = native_chunk(cfg, r.law, r.law_key, c.size, J, sizes=sizes)
                 k0, k1 = j * n_sub, (j + J) * n_sub
                 X1, c1 = np.empty(X.size), np.empty(c.size)
                 ys, U = np.empty((ny, J), order="F"), np.empty((mm, J), order="F")
@@ -706,14 +717,15 @@ class Engine:
                         params=params, duration=duration)
 
     def run_batch(self, excitations, controller=None, *, params=None,
-                  duration: float | None = None):
+                  duration: float | None = None, threads: int | None = None):
         """Many runs of this structure in one compiled call per chunk.
 
         See :func:`mfdopt.simulate.batch.run_batch` (same arguments).
         """
         from mfdopt.simulate.batch import run_batch
 
-        return run_batch(self, excitations, controller, params=params, duration=duration)
+        return run_batch(self, excitations, controller, params=params, duration=duration,
+                         threads=threads)
 
     def _sparse_S(self):
         S = getattr(self, "_S_sparse", None)
