@@ -18,6 +18,15 @@ Two kinds, both duck-typed by the engine (simulate never imports control):
   it into the loop (many periods per call). Its ``command`` evaluates the same
   law numerically, so it works in either mode.
 
+  Named inputs: a law whose inputs are named from
+  :data:`~mfdopt.simulate.loop_law.LAW_INPUTS` (``y``, ``c``, ``g``, ``t``
+  [s], ``u_applied`` [Pa, N or V]) gets them by name: the time at the start of
+  the period and the actuation each device really has (after clipping, rate
+  limit, computation delay and actuator lag). Outputs after ``c_next`` are
+  internals the engine records (``force``, ``sliding``, ...). A Python
+  controller gets the applied actuation when its ``command`` takes the
+  keyword ``u_applied``.
+
   Gains as inputs: ``law`` may take a third input, the gains ``g``,
   ``law(y, c, g) -> (commands, c_next)``, with the controller's values given
   by ``gains()``. The engine then compiles the law once for any gain values
@@ -44,10 +53,10 @@ import casadi as ca
 import numpy as np
 
 from mfdopt.errors import InputError
-from mfdopt.simulate.engine import law_with_gains  # the engine's own adapter, re-exported
+from mfdopt.simulate.loop_law import LAW_INPUTS, law_with_gains, normal_law  # the engine's own
 
-__all__ = ["Controller", "MeasurementHistory", "SymbolicController", "law_with_gains",
-           "shift_window"]
+__all__ = ["LAW_INPUTS", "Controller", "MeasurementHistory", "SymbolicController",
+           "law_with_gains", "normal_law", "shift_window"]
 
 
 @runtime_checkable
@@ -70,7 +79,11 @@ class Controller(Protocol):
         """Prepare a run with ``n_devices`` model devices and period ``dt_control`` [s]."""
 
     def command(self, t: float, measurements: np.ndarray) -> np.ndarray:
-        """Commands (n_devices,) [Pa or N] at time ``t`` [s] from the measurements."""
+        """Commands (n_devices,) [Pa or N] at time ``t`` [s] from the measurements.
+
+        May also take the keyword ``u_applied`` (n_devices,) [Pa, N or V]:
+        the actuation the devices have at ``t``.
+        """
 
 
 class SymbolicController(ABC):
@@ -116,16 +129,26 @@ class SymbolicController(ABC):
         self._law = None
         self._state = None
 
-    def command(self, t: float, measurements: np.ndarray) -> np.ndarray:
-        """Evaluate the law numerically and advance its state."""
+    def command(self, t: float, measurements: np.ndarray,
+                u_applied: np.ndarray | None = None) -> np.ndarray:
+        """Evaluate the law numerically and advance its state.
+
+        Parameters
+        ----------
+        t : float [s]
+            Time (the law's ``t`` input, if it has one).
+        measurements : array (n_measurements,)
+        u_applied : array (n_devices,) [Pa, N or V], optional
+            Actuation the devices have at ``t`` (default 0); the law's
+            ``u_applied`` input, if it has one.
+        """
         y = np.asarray(measurements, dtype=float).ravel()
         if self._law is None:
-            self._law, c0 = self.build_law(self._n_devices, y.size, self._dt)
+            law, c0 = self.build_law(self._n_devices, y.size, self._dt)
+            self._law = normal_law(law, self._n_devices)[0]
             self._state = np.asarray(c0, dtype=float).ravel()
-        if self._law.n_in() == 3:
-            u, c = self._law(y, self._state, self.gains())
-        else:
-            u, c = self._law(y, self._state)
+        ua = np.zeros(self._n_devices) if u_applied is None else np.asarray(u_applied, float)
+        u, c, _ = self._law(y, self._state, self.gains(), float(t), ua)
         self._state = np.asarray(c).ravel()
         return np.asarray(u).ravel()
 

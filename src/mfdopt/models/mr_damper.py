@@ -148,6 +148,22 @@ class MRDamperModel:
         c = self.coefficients(theta, u)
         return c["c0"] * xdot + c["alpha"] * self.z_saturation(theta)
 
+    def preyield_stiffness(self, theta, u):
+        """Stiffest force-displacement slope of the damper [N/m] at filtered voltage ``u`` [V].
+
+        At ``z = 0`` the evolutionary variable follows the relative stroke at
+        rate ``A`` (``zdot = A (xdot - ydot)``), so the Bouc-Wen branch acts
+        as a spring ``alpha A`` in parallel with ``k0``; both reach the
+        force through the dashpot split ``c1 / (c0 + c1)``, and ``k1`` adds
+        directly: ``(alpha A + k0) c1 / (c0 + c1) + k1``. The step of the
+        closed-loop engine is sized from it
+        (:meth:`mfdopt.simulate.structure.Structure.device_stiffness_rate`).
+        """
+        p = self.unpack(theta)
+        c = self.coefficients(theta, u)
+        return ((c["alpha"] * p["A"] + p["k0"]) * c["c1"] / (c["c0"] + c["c1"])
+                + p["k1"])
+
     def initial_state(self, x0, u0):
         """State at rest at stroke ``x0`` [m] with filtered voltage ``u0`` [V]: ``[x0, 0, u0]``.
 

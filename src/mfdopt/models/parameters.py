@@ -127,6 +127,12 @@ MR_MODEL_PARAMS: dict[str, tuple[str, ...]] = {
 #: Every device model a parameter set may name: friction models and the MR damper.
 DEVICE_MODEL_PARAMS: dict[str, tuple[str, ...]] = {**MODEL_PARAMS, **MR_MODEL_PARAMS}
 
+def _number(v, key: str) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise InputError(f"{key} = {v!r} is not a number")
+    return float(v)
+
+
 #: Actuation kinds and their SI unit.
 ACTUATION_UNITS = {"pressure": "Pa", "tension": "N", "voltage": "V", "none": "-"}
 
@@ -181,6 +187,14 @@ class ParameterSet:
         Where the numbers came from.
     uncertainty : dict
         Optional standard errors and intervals from identification.
+    actuator_tau_s : float or None [s]
+        Time constant of the first-order lag between the command and the
+        actuation (hydraulic pressure build-up); None: no lag. JSON:
+        ``actuation.tau_s``. The MR damper's voltage filter is part of its
+        model (``eta``) and needs none.
+    actuator_tau_source : str
+        Where the time constant comes from (required with ``actuator_tau_s``);
+        JSON: ``actuation.tau_source``.
     """
 
     name: str
@@ -192,8 +206,19 @@ class ParameterSet:
     actuation_nominal: float = 0.0
     bounds: dict[str, tuple[float, float]] = field(default_factory=dict)
     uncertainty: dict = field(default_factory=dict)
+    actuator_tau_s: float | None = None
+    actuator_tau_source: str = ""
 
     def __post_init__(self) -> None:
+        tau = self.actuator_tau_s
+        if tau is not None:
+            if isinstance(tau, bool) or not isinstance(tau, (int, float)) or not (
+                    0 < float(tau) < 1e3):
+                raise InputError(f"parameter set {self.name!r}: actuation tau_s = {tau!r} s "
+                                 "must be a number in (0, 1000) s, or left out (no lag)")
+            if not str(self.actuator_tau_source).strip():
+                raise InputError(f"parameter set {self.name!r}: actuation tau_s needs a "
+                                 "tau_source saying where the time constant comes from")
         if self.model not in DEVICE_MODEL_PARAMS:
             raise InputError(
                 f"parameter set {self.name!r}: unknown model {self.model!r}; "
@@ -256,6 +281,9 @@ class ParameterSet:
                 "unit": ACTUATION_UNITS[self.actuation_kind],
                 "max": self.actuation_max,
                 "nominal": self.actuation_nominal,
+                **({"tau_s": float(self.actuator_tau_s),
+                    "tau_source": self.actuator_tau_source}
+                   if self.actuator_tau_s is not None else {}),
             },
             "values": {n: float(self.values[n]) for n in self.names},
             "units": {n: SPECS[n].unit for n in self.names},
@@ -292,6 +320,9 @@ class ParameterSet:
                     notes=str(prov.get("notes", "")),
                 ),
                 uncertainty=dict(d.get("uncertainty", {})),
+                actuator_tau_s=(None if act.get("tau_s") is None else
+                                _number(act["tau_s"], "actuation.tau_s")),
+                actuator_tau_source=str(act.get("tau_source", "")),
             )
         except KeyError as exc:
             raise InputError(f"{origin}: missing key {exc.args[0]!r} in parameter set") from None

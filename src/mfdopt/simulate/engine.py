@@ -123,9 +123,17 @@ from mfdopt.simulate.graph import (
     flat,
     is_viscous,
     law_chunk,
+    sequence_period,
 )
 from mfdopt.simulate.inputs import EngineParameters
 from mfdopt.simulate.loads import Excitation, load_increments
+from mfdopt.simulate.loop_law import (
+    LoopLaw,
+    actuator_function,
+    lag_factors,
+    law_with_gains,
+    loop_law,
+)
 from mfdopt.simulate.measures import MeasureOptions, measures_from_state
 from mfdopt.simulate.reference import reference_response
 from mfdopt.simulate.results import SimulationResult
@@ -142,6 +150,7 @@ __all__ = [
     "SimulationResult",
     "compile_function",
     "discretize",
+    "law_with_gains",
     "reference_response",
     "simulate",
 ]
@@ -195,6 +204,15 @@ class EngineOptions:
     measure_options : MeasureOptions
         Sharpness and scales of the smooth maxima (inputs of the loop: other
         values do not recompile).
+    computation_delay : int
+        Whole control periods between a measurement and the period its
+        command acts over (0: the same period). Until the first command
+        arrives the devices hold zero actuation
+        (:mod:`mfdopt.simulate.loop_law`).
+    actuator_lag : bool
+        Apply each device's first-order actuator lag, the time constant
+        ``actuator_tau_s`` of its parameter set (devices without one have
+        none). False ignores the time constants.
     """
 
     dt: float | None = None
@@ -207,8 +225,14 @@ class EngineOptions:
     progress: bool | Callable[[int, int], None] = False
     measures: bool = True
     measure_options: MeasureOptions = field(default_factory=MeasureOptions)
+    computation_delay: int = 0
+    actuator_lag: bool = True
 
     def __post_init__(self) -> None:
+        d = self.computation_delay
+        if isinstance(d, bool) or not isinstance(d, (int, np.integer)) or d < 0:
+            raise InputError(f"engine computation_delay = {d!r} must be a whole number of "
+                             "control periods >= 0")
         if self.dt is not None and not (np.isfinite(self.dt) and self.dt > 0):
             raise InputError(f"engine dt = {self.dt!r} s must be > 0")
         if self.dt_control is not None and not (
@@ -238,31 +262,6 @@ def _zero_law(mm: int, ny: int) -> ca.Function:
     y, c, g = ca.SX.sym("y", ny), ca.SX.sym("c", 0), ca.SX.sym("g", 0)
     return ca.Function("law_zero", [y, c, g], [ca.SX.zeros(mm), c], ["y", "c", "g"],
                        ["u", "c_next"])
-
-
-def law_with_gains(law: ca.Function) -> ca.Function:
-    """``law`` as a three-input Function ``law(y, c, g)`` (an empty ``g`` for a two-input law).
-
-    Parameters
-    ----------
-    law : casadi.Function
-        ``law(y, c) -> (commands, c_next)`` or ``law(y, c, g) -> ...``.
-
-    Raises
-    ------
-    InputError
-        A law with another number of inputs or outputs.
-    """
-    if law.n_out() != 2 or law.n_in() not in (2, 3):
-        raise InputError(f"controller law {law.name()!r} has {law.n_in()} inputs and "
-                         f"{law.n_out()} outputs; give law(y, c[, g]) -> (commands, c_next)")
-    if law.n_in() == 3:
-        return law
-    y = ca.MX.sym("y", law.sparsity_in(0))
-    c = ca.MX.sym("c", law.sparsity_in(1))
-    u, c1 = law(y, c)
-    return ca.Function(f"{law.name()}_g", [y, c, ca.MX.sym("g", 0)], [u, c1],
-                       ["y", "c", "g"], ["u", "c_next"])
 
 
 @dataclass(frozen=True, eq=False)
@@ -298,6 +297,8 @@ class Prepared:
     law_key: str | None
     c0: np.ndarray
     g: np.ndarray
+    loop: LoopLaw | None = None
+    lag: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -448,17 +449,20 @@ class Engine:
         X0 = np.asarray(cfg.init(s0, dir0, Ps)).ravel()
         y0 = np.asarray(cfg.measure0(X0, p[0], ag[0], np.zeros(ny), noise[:, 0], drop[:, 0],
                                      Pm)).ravel()
+        lag = self.lag_factors(h)
         law = law_key = None
+        loop = None
         c0 = np.zeros(0)
         g = np.zeros(0)
         if is_sym:
             if controller is None:
-                law, c0 = _zero_law(mm, ny), np.zeros(0)
+                law0, c0 = _zero_law(mm, ny), np.zeros(0)
             else:
-                law, c0 = controller.build_law(mm, ny, dtc)
-            law = law_with_gains(law)
+                law0, c0 = controller.build_law(mm, ny, dtc)
+            loop = loop_law(law0, c0, n_devices=mm, dt_control=dtc, h=h, n_sub=n_sub,
+                            delay=o.computation_delay, lag=lag, rate_limit=o.rate_limit)
+            law, c0 = loop.law, loop.c0
             law_key = hashlib.sha1(law.serialize().encode()).hexdigest()
-            c0 = np.asarray(c0, dtype=float).ravel()
             ng = law.size1_in(2)
             g = np.asarray(params.gains, dtype=float).ravel()
             if g.size != ng:
@@ -470,7 +474,16 @@ class Engine:
         return Prepared(st, cfg, h, n_sub, dtc, T, n_ctrl, K, t, p, ff, ag,
                         np.asfortranarray(E), np.asfortranarray(W), s0, dir0, X0, y0,
                         np.asfortranarray(noise), np.asfortranarray(drop), Ps, Pm, rho, params,
-                        is_sym, law, law_key, c0, g)
+                        is_sym, law, law_key, c0, g, loop, lag)
+
+    def lag_factors(self, h: float) -> np.ndarray:
+        """``exp(-h / tau)`` of each model device's actuator lag (0: none), see
+        :func:`mfdopt.simulate.loop_law.lag_factors`."""
+        st = self.structure
+        if not self.options.actuator_lag:
+            return np.zeros(st.n_nonlinear)
+        return lag_factors([getattr(st.params[j], "actuator_tau_s", None)
+                            for j in st.nonlinear], h)
 
     def run(
         self,
@@ -557,6 +570,10 @@ class Engine:
 
         fail: _Failure | None = None
         j_done = 0  # control periods whose commands were issued
+        D = o.computation_delay
+        u_off = 2 * n + cfg.nd + mm  # applied actuation in the loop state X = [s; D; F; u; A]
+        loop = r.loop
+        Z = np.zeros((n_ctrl, sum(sz for _, sz in loop.internals) if loop else 0))
         if r.symbolic:
             c = r.c0
             j = 0
@@ -565,15 +582,17 @@ class Engine:
                 k0, k1 = j * n_sub, (j + J) * n_sub
                 X1, c1 = np.empty(X.size), np.empty(c.size)
                 ys, U = np.empty((ny, J), order="F"), np.empty((mm, J), order="F")
+                Zj = np.empty((Z.shape[1], J), order="F")
                 call(f, [X, y, c, flat(E[:, k0:k1]), flat(W[:, k0:k1]),
                          flat(noise[:, j + 1 : j + J + 1]), flat(drop[:, j + 1 : j + J + 1]),
                          Ps, Pm, r.g],
-                     [X1, flat(ys), c1, flat(rec[:, k0:k1]), flat(U)])
+                     [X1, flat(ys), c1, flat(rec[:, k0:k1]), flat(U), flat(Zj)])
                 X, c = X1, c1
                 meas[j] = y
                 if J > 1:
                     meas[j + 1 : j + J] = ys[:, :-1].T
                 cmds[j : j + J] = U.T
+                Z[j : j + J] = Zj.T
                 y = ys[:, -1]
                 j += J
                 j_done = j
@@ -582,7 +601,11 @@ class Engine:
                     break
                 progress.update(j)
         else:
-            period = cfg.period
+            lagged = bool(np.any(r.lag > 0))
+            period = sequence_period(cfg) if lagged else cfg.period
+            act = actuator_function(r.lag, n_sub, h, o.rate_limit) if lagged else None
+            pending = [np.zeros(mm) for _ in range(D)]
+            pass_ua = _takes_u_applied(controller)
             every = max(1, n_ctrl // 20)
             k_checked = 0
             for j in range(n_ctrl):
@@ -592,7 +615,10 @@ class Engine:
                 if controller is None:
                     cmd = np.zeros(mm)
                 else:
-                    cmd = np.asarray(controller.command(tj, y.copy()), dtype=float).ravel()
+                    ua = X[u_off : u_off + mm].copy()
+                    out = (controller.command(tj, y.copy(), u_applied=ua) if pass_ua
+                           else controller.command(tj, y.copy()))
+                    cmd = np.asarray(out, dtype=float).ravel()
                     if cmd.size != mm:
                         raise InputError(
                             f"controller returned {cmd.size} commands for {mm} devices"
@@ -607,6 +633,11 @@ class Engine:
                             "; check its gains and inputs",
                         )
                         break
+                if D:
+                    pending.append(cmd)
+                    cmd = pending.pop(0)
+                if lagged:
+                    cmd = flat(np.asarray(act(cmd, X[u_off : u_off + mm], umax)))
                 k0, k1 = j * n_sub, (j + 1) * n_sub
                 X1, y1 = np.empty(X.size), np.empty(ny)
                 call(period, [X, flat(E[:, k0:k1]), flat(W[:, k0:k1]), cmd, y,
@@ -632,12 +663,14 @@ class Engine:
             k_end = fail.k - 1 if fail.status == "nonfinite" else fail.k
         n_calls = j_done if fail is None else min(j_done, k_end // n_sub + 1)
         cmds, meas = cmds[:n_calls], meas[:n_calls]
-        u0 = np.clip(cmds[0], 0.0, umax) if mm and n_calls else np.zeros(mm)
+        # sample 0 shows the actuation held over the first sub-step (as the others do)
+        held0 = (mm and n_calls and D == 0 and math.isinf(o.rate_limit)
+                 and not np.any(r.lag > 0))
+        u0 = np.clip(cmds[0], 0.0, umax) if held0 else np.zeros(mm)
         t, p, ff, ag = r.t[: k_end + 1], r.p[: k_end + 1], r.ff[: k_end + 1], r.ag[: k_end + 1]
         acc0 = st.absolute_acceleration(r.s0[None, :n], r.s0[None, n:], p[:1],
                                         np.zeros((1, mm)), ag[:1])[0]
-        first = np.concatenate([r.s0, np.zeros(mm), u0 if math.isinf(o.rate_limit) else
-                                np.zeros(mm), acc0])
+        first = np.concatenate([r.s0, np.zeros(mm), u0, acc0])
         # row = sample; the accelerations come from the loop (recorded in rec)
         full = np.empty((k_end + 1, cfg.n_rec))
         full[0] = first
@@ -688,9 +721,7 @@ class Engine:
             success=fail is None,
             measures=measures,
             parameters=r.params,
-            # duck-typed (simulate never imports control): MDC, VMDC, ISDC keep a history
-            controller_history=(dict(controller.history_arrays())
-                                if hasattr(controller, "history_arrays") else None),
+            controller_history=_history(controller, loop, Z[:n_calls], cmds, dtc),
         )
 
     def gradient(self, excitation: Excitation, controller=None, *, measures, wrt,
@@ -765,6 +796,36 @@ class Engine:
                      "building matrices, or reduce dt")
         return _Failure(status, k, f"simulation of {excitation.name!r} diverged at "
                                    f"t = {t:.4g} s: {event}; {cause}")
+
+
+def _takes_u_applied(controller) -> bool:
+    """True when ``controller.command`` accepts the keyword ``u_applied``."""
+    import inspect
+
+    try:
+        sig = inspect.signature(controller.command)
+    except (TypeError, ValueError, AttributeError):
+        return False
+    return "u_applied" in sig.parameters or any(
+        p.kind is inspect.Parameter.VAR_KEYWORD for p in sig.parameters.values())
+
+
+def _history(controller, loop: LoopLaw | None, Z: np.ndarray, cmds: np.ndarray,
+             dtc: float) -> dict[str, np.ndarray] | None:
+    """Controller history: a Python controller's own (``history_arrays``, duck-typed:
+    simulate never imports control), or a symbolic law's internal outputs."""
+    if controller is None:
+        return None
+    if hasattr(controller, "history_arrays"):
+        return dict(controller.history_arrays())
+    if loop is None or not loop.internals:
+        return None
+    out = {"t": np.arange(cmds.shape[0]) * dtc, "command": cmds.copy()}
+    o = 0
+    for name, size in loop.internals:
+        out[name] = Z[:, o : o + size].copy()
+        o += size
+    return out
 
 
 def _name(controller) -> str:

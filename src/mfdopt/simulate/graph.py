@@ -72,6 +72,7 @@ __all__ = [
     "is_viscous",
     "law_chunk",
     "measure_function",
+    "sequence_period",
     "shape_key",
     "substep_function",
 ]
@@ -486,20 +487,26 @@ def measure_function(st: Structure, sensors: Sensors, nd: int, na: int = 0
     return f, ny
 
 
-def _period(sub, meas, n2, mm, lay, n_sub, nx, ny, name):
-    """One control period: ``n_sub`` sub-steps with the command held, then the sensors."""
+def _period(sub, meas, n2, mm, lay, n_sub, nx, ny, name, sequence: bool = False):
+    """One control period: ``n_sub`` sub-steps, then the sensors.
+
+    ``sequence=False``: the input ``cmd`` (mm,) is held over the sub-steps;
+    ``sequence=True``: ``cmd`` is (mm, n_sub), one command per sub-step (the
+    applied actuation of an actuator lag, :mod:`mfdopt.simulate.loop_law`).
+    """
     n = n2 // 2
     acc = sub.mapaccum(f"{name}_acc", n_sub)
     X = ca.MX.sym("X", nx)
     E = ca.MX.sym("E", 2 * n, n_sub)
     W = ca.MX.sym("W", n + 1, n_sub)
-    cmd = ca.MX.sym("cmd", mm)
+    cmd = ca.MX.sym("cmd", mm, n_sub if sequence else 1)
     y_last = ca.MX.sym("y_last", ny)
     noise = ca.MX.sym("noise", ny)
     drop = ca.MX.sym("drop", ny)
     Ps = ca.MX.sym("Ps", lay.n_sub_params)
     Pm = ca.MX.sym("Pm", lay.n_meas_params)
-    Xs, R = acc(X, E, W, ca.repmat(cmd, 1, n_sub), ca.repmat(Ps, 1, n_sub))
+    Xs, R = acc(X, E, W, cmd if sequence else ca.repmat(cmd, 1, n_sub),
+                ca.repmat(Ps, 1, n_sub))
     X_end = Xs[:, -1]
     y = meas(X_end, W[:n, -1], W[n, -1], y_last, noise, drop, Pm)
     return ca.Function(
@@ -509,6 +516,17 @@ def _period(sub, meas, n2, mm, lay, n_sub, nx, ny, name):
         ["X", "E", "W", "cmd", "y_last", "noise", "drop", "Ps", "Pm"],
         ["X_end", "y", "rec"],
     )
+
+
+def sequence_period(cfg: Config, ad: bool = False) -> ca.Function:
+    """The period Function with one command per sub-step (built on first use, kept in
+    ``cfg.lazy``); ``ad=True`` through the SX sub-step (for derivatives)."""
+    key = "period_seq_ad" if ad else "period_seq"
+    if key not in cfg.lazy:
+        sub = cfg.substep_sx if ad else cfg.substep
+        cfg.lazy[key] = _period(sub, cfg.measure0, cfg.Phi.shape[0], cfg.n_nl, cfg.layout,
+                                cfg.n_sub, cfg.n_x, cfg.ny, f"mfdopt_{key}", sequence=True)
+    return cfg.lazy[key]
 
 
 def configuration(st: Structure, h: float, n_sub: int, *, rate_limit: float,
@@ -568,10 +586,15 @@ def law_chunk(cfg: Config, law: ca.Function, law_key: str, nc: int, n_periods: i
               kind: str = "full") -> ca.Function:
     """``n_periods`` control periods with the symbolic law in the loop, one Function.
 
-    ``law(y, c, g) -> (commands, c_next)`` (gains ``g``); ``law_key``
-    identifies the law (a hash of its serialisation), ``nc`` is the size of
-    its state ``c``. Inputs ``[X, y, c, E, W, noise, drop, Ps, Pm, g]``.
-    ``kind="full"``: outputs ``[X_end, ys, c_end, rec, U]``; ``kind="lean"``:
+    ``law`` is either a loop law of :func:`mfdopt.simulate.loop_law.loop_law`,
+    ``law(y, c, g, u_applied, umax) -> (U, c_next, cmd, z)`` (``u_applied``
+    read from the loop state, ``umax`` from ``Ps``; ``U`` held over the period
+    or one column per sub-step), or a plain ``law(y, c, g) -> (commands,
+    c_next)``. ``law_key`` identifies the law (a hash of its serialisation),
+    ``nc`` is the size of its state ``c``. Inputs ``[X, y, c, E, W, noise,
+    drop, Ps, Pm, g]``. ``kind="full"``: outputs ``[X_end, ys, c_end, rec, U]``
+    (plain law) or ``[X_end, ys, c_end, rec, cmds, zs]`` (loop law: the
+    issued commands and the internals per period); ``kind="lean"``:
     ``[X_end, y_end, c_end]`` only (batches of measures); ``kind="ad"``: the
     same through the SX sub-step, for derivatives.
     """
@@ -592,15 +615,25 @@ def law_chunk(cfg: Config, law: ca.Function, law_key: str, nc: int, n_periods: i
     Ps = ca.MX.sym("Ps", cfg.layout.n_sub_params)
     Pm = ca.MX.sym("Pm", cfg.layout.n_meas_params)
     g = ca.MX.sym("g", law.size1_in(2))
-    cmd, c1 = law(y, c, g)
-    if cmd.size1() != mm:
-        raise InputError(f"controller law returns {cmd.size1()} commands for {mm} devices")
-    period = cfg.period_ad() if kind == "ad" else cfg.period
-    X1, y1, rec = period(X, E, W, cmd, y, noise, drop, Ps, Pm)
+    loop = law.n_in() == 5
+    if loop:
+        u_off = n2 + cfg.nd + mm  # X = [s; D; F; u; A]
+        a, b = cfg.layout.offsets["actuation_max"]
+        U, c1, cmd, z = law(y, c, g, X[u_off : u_off + mm], Ps[a:b])
+    else:
+        U, c1 = law(y, c, g)
+        cmd, z = U, ca.MX(0, 1)
+    if U.size1() != mm:
+        raise InputError(f"controller law returns {U.size1()} commands for {mm} devices")
+    if U.size2() == 1:
+        period = cfg.period_ad() if kind == "ad" else cfg.period
+    else:
+        period = sequence_period(cfg, ad=kind == "ad")
+    X1, y1, rec = period(X, E, W, U, y, noise, drop, Ps, Pm)
     step = ca.Function(
         "mfdopt_ctrl_step",
         [X, y, c, E, W, noise, drop, Ps, Pm, g],
-        [X1, y1, c1, rec, cmd],
+        [X1, y1, c1, rec, cmd, z],
     )
     acc = step.mapaccum("mfdopt_ctrl_acc", n_periods, 3)
     Ej = ca.MX.sym("E", n2, cfg.n_sub * n_periods)
@@ -608,12 +641,13 @@ def law_chunk(cfg: Config, law: ca.Function, law_key: str, nc: int, n_periods: i
     Nj = ca.MX.sym("N", ny, n_periods)
     Dj = ca.MX.sym("D", ny, n_periods)
     rep = [ca.repmat(a, 1, n_periods) for a in (Ps, Pm, g)]
-    Xs, ys, cs, R, U = acc(X, y, c, Ej, Wj, Nj, Dj, *rep)
+    Xs, ys, cs, R, Us, Zs = acc(X, y, c, Ej, Wj, Nj, Dj, *rep)
     ins = [X, y, c, Ej, Wj, Nj, Dj, Ps, Pm, g]
     # only the final state leaves the Function: converting every period's state to
     # numpy would cost more than computing it
     if kind == "full":
-        f = ca.Function("mfdopt_ctrl_chunk", ins, [Xs[:, -1], ys, cs[:, -1], R, U])
+        outs = [Xs[:, -1], ys, cs[:, -1], R, Us] + ([Zs] if loop else [])
+        f = ca.Function("mfdopt_ctrl_chunk", ins, outs)
     elif kind in ("lean", "ad"):
         f = ca.Function(f"mfdopt_ctrl_{kind}", ins, [Xs[:, -1], ys[:, -1], cs[:, -1]])
     else:

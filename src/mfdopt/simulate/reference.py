@@ -22,7 +22,9 @@ from scipy.integrate import solve_ivp
 
 from mfdopt.errors import InputError, SolverError
 from mfdopt.models.friction import DeviceModel
+from mfdopt.models.mr_damper import MR_MODEL, MRDamperModel
 from mfdopt.simulate.device import build_initial_state
+from mfdopt.simulate.mr_step import build_mr_initial_state
 from mfdopt.simulate.structure import Structure
 
 __all__ = ["reference_device_response", "reference_response"]
@@ -135,29 +137,48 @@ def reference_device_response(
 # ---------------------------------------------------------------------------
 
 
-def _loop_functions(st: Structure):
+def _device_models(st: Structure) -> list:
+    """The symbolic model of each model device (friction model or MR damper)."""
+    models = {g.model: (MRDamperModel() if g.model == MR_MODEL else DeviceModel(g.model))
+              for g in st.groups}
+    mdl = [None] * st.n_nonlinear
+    for g in st.groups:
+        for j in g.index:
+            mdl[j] = models[g.model]
+    return mdl
+
+
+def _loop_functions(st: Structure, lagged: np.ndarray, tau: np.ndarray):
     """RHS, Jacobian, force and reversal Functions of building plus devices (SX).
 
-    Every Function takes the actuation ``u`` (one value per model device) as
-    an input, so one build serves any actuation history.
+    The state is ``[s; device states; lagged actuations]``. Every Function
+    takes the commands ``c`` (one value per model device) as an input, so one
+    build serves any command history: a device without a lag acts at its
+    command, a lagged one at its state ``u`` with ``udot = (c - u) / tau``
+    (``c`` clipped to ``[0, actuation_max]``).
     """
     n, mm = st.n, st.n_nonlinear
-    models = {g.model: DeviceModel(g.model) for g in st.groups}
+    mdl = _device_models(st)
     nz = [0] * mm
     nl = [0] * mm
     theta = [None] * mm
-    mdl = [None] * mm
     for g in st.groups:
         for c, j in enumerate(g.index):
-            mdl[j] = models[g.model]
             theta[j] = ca.DM(g.theta[:, c])
             nz[j] = mdl[j].nz
             nl[j] = mdl[j].nlatch
+    lag_idx = np.flatnonzero(lagged)
     s = ca.SX.sym("s", 2 * n)
     z = ca.SX.sym("z", sum(nz))
+    ul = ca.SX.sym("u_lag", lag_idx.size)
     latch = ca.SX.sym("latch", sum(nl))
     p = ca.SX.sym("p", n)
-    u = ca.SX.sym("u", mm)
+    cmd = ca.SX.sym("c", mm)
+    umax = ca.DM(np.asarray(st.actuation_max, dtype=float).reshape(mm)) if mm else ca.DM(0, 1)
+    u_parts = [cmd[j] for j in range(mm)]
+    for i, j in enumerate(lag_idx):
+        u_parts[j] = ul[i]
+    u = ca.vertcat(*u_parts) if mm else ca.SX(0, 1)
     Snl = ca.DM(st.S[st.nonlinear])
     xd_ = ca.mtimes(Snl, s[:n])
     vd_ = ca.mtimes(Snl, s[n:])
@@ -168,16 +189,23 @@ def _loop_functions(st: Structure):
         lj = latch[ol : ol + nl[j]]
         oz += nz[j]
         ol += nl[j]
-        F.append(mdl[j].force(zj, xd_[j], vd_[j], lj, theta[j], u[j]))
-        zdot.append(mdl[j].zdot(zj, vd_[j], theta[j], u[j]))
+        if isinstance(mdl[j], MRDamperModel):
+            F.append(mdl[j].force(zj, xd_[j], vd_[j], theta[j]))
+            zdot.append(mdl[j].rhs(zj, xd_[j], vd_[j], u[j], theta[j]))
+        else:
+            F.append(mdl[j].force(zj, xd_[j], vd_[j], lj, theta[j], u[j]))
+            zdot.append(mdl[j].zdot(zj, vd_[j], theta[j], u[j]))
     Fv = ca.vertcat(*F) if mm else ca.SX(0, 1)
     g = p + (ca.mtimes(ca.DM(st.lam_nl), Fv) if mm else 0)
     sdot = ca.mtimes(ca.DM(st.A), s) + ca.mtimes(ca.DM(st.B), g)
-    y = ca.vertcat(s, z)
-    ydot = ca.vertcat(sdot, *zdot) if mm else sdot
-    rhs = ca.Function("ref_rhs", [y, latch, p, u], [ydot])
-    jac = ca.Function("ref_jac", [y, latch, p, u], [ca.jacobian(ydot, y)])
-    force = ca.Function("ref_force", [y, latch, u], [Fv])
+    c_clip = ca.fmin(ca.fmax(cmd, 0), umax)
+    udot = [(c_clip[j] - ul[i]) / float(tau[j]) for i, j in enumerate(lag_idx)]
+    y = ca.vertcat(s, z, ul)
+    ydot = ca.vertcat(sdot, *zdot, *udot)
+    rhs = ca.Function("ref_rhs", [y, latch, p, cmd], [ydot])
+    jac = ca.Function("ref_jac", [y, latch, p, cmd], [ca.jacobian(ydot, y)])
+    force = ca.Function("ref_force", [y, latch, cmd], [Fv])
+    applied = ca.Function("ref_u", [y, cmd], [u])
     # reversal of device j: its latch after the reversal (others unchanged)
     nd = ca.SX.sym("new_dir")
     revs = []
@@ -185,14 +213,18 @@ def _loop_functions(st: Structure):
     for j in range(mm):
         zj = z[oz : oz + nz[j]]
         lj = latch[ol : ol + nl[j]]
-        new = mdl[j].on_reversal(zj, xd_[j], vd_[j], lj, theta[j], u[j], nd)
-        revs.append((ol, nl[j], ca.Function(f"ref_rev{j}", [y, latch, u, nd], [new])))
+        if nl[j]:
+            new = mdl[j].on_reversal(zj, xd_[j], vd_[j], lj, theta[j], u[j], nd)
+            revs.append((ol, nl[j], ca.Function(f"ref_rev{j}", [y, latch, cmd, nd], [new])))
+        else:
+            revs.append(None)
         oz += nz[j]
         ol += nl[j]
-    d_idx = [mdl[j].latch_names.index("d_r") for j in range(mm)]
+    d_idx = [mdl[j].latch_names.index("d_r") if nl[j] else -1 for j in range(mm)]
     lat_off = np.cumsum([0] + nl[:-1]).astype(int) if mm else np.zeros(0, int)
-    inits = [build_initial_state(mdl[j]) for j in range(mm)]
-    return rhs, jac, force, revs, d_idx, lat_off, nz, inits, theta
+    inits = [build_mr_initial_state() if isinstance(mdl[j], MRDamperModel)
+             else build_initial_state(mdl[j]) for j in range(mm)]
+    return rhs, jac, force, applied, revs, d_idx, lat_off, nz, inits, theta, mdl
 
 
 def _actuation_schedule(actuation, mm: int, t_end: float):
@@ -228,6 +260,7 @@ def reference_response(
     atol: float | None = None,
     initial_state: np.ndarray | None = None,
     max_step: float = np.inf,
+    actuator_tau: str | np.ndarray | None = "params",
 ) -> dict[str, np.ndarray]:
     """Tight ``solve_ivp`` integration of building plus model devices.
 
@@ -238,7 +271,14 @@ def reference_response(
     direction); the latch is updated there with ``on_reversal`` and the
     integration restarts. The integration also restarts at every switch of
     the actuation, which is piecewise constant (no rate limit: give the
-    engine's applied history if it used one).
+    engine's applied history if it used one). A device with an actuator lag
+    integrates its actuation ``u`` with the rest of the state,
+    ``udot = (clip(c) - u) / tau`` with ``c`` the scheduled command (the ODE,
+    not the engine's exponential step). MR dampers integrate their own model
+    (:class:`~mfdopt.models.mr_damper.MRDamperModel`, voltage filter
+    included; no reversal events). The schedule is what acts on the
+    devices: for an engine run with a computation delay give the commands
+    shifted by the delay.
 
     Parameters
     ----------
@@ -260,6 +300,10 @@ def reference_response(
         zero held force, latched at their initial stroke (as the engine does).
     max_step : float [s]
         Largest solver step (e.g. the load's sample interval).
+    actuator_tau : "params", array (n_model_devices,) [s] or None
+        Time constants of the actuator lags: ``"params"`` those of the
+        parameter sets (``actuator_tau_s``), an array (0: no lag) or None (no
+        lag anywhere). A lagged actuation starts at 0.
 
     Returns
     -------
@@ -272,18 +316,33 @@ def reference_response(
     """
     st = structure
     n, mm = st.n, st.n_nonlinear
-    rhs, jac, force, revs, d_idx, lat_off, nz, inits, theta = _loop_functions(st)
+    if isinstance(actuator_tau, str):
+        if actuator_tau != "params":
+            raise InputError(f"actuator_tau = {actuator_tau!r}: give 'params', times [s] or None")
+        tau = np.array([getattr(st.params[j], "actuator_tau_s", None) or 0.0
+                        for j in st.nonlinear], dtype=float)
+    elif actuator_tau is None:
+        tau = np.zeros(mm)
+    else:
+        tau = np.broadcast_to(np.asarray(actuator_tau, dtype=float), (mm,)).copy()
+        if not np.all(np.isfinite(tau) & (tau >= 0)):
+            raise InputError("actuator_tau: give finite time constants >= 0 [s]")
+    lagged = tau > 0
+    rhs, jac, force, applied, revs, d_idx, lat_off, nz, inits, theta, mdl = \
+        _loop_functions(st, lagged, tau)
     times = np.asarray(times, dtype=float)
     t0, tend = float(times[0]), float(times[-1])
     breaks, uvals = _actuation_schedule(actuation, mm, tend)
     s0 = np.zeros(2 * n) if initial_state is None else np.asarray(initial_state, float).ravel()
     Snl = st.S[st.nonlinear]
     x_dev, v_dev = Snl @ s0[:n], Snl @ s0[n:]
-    init = [np.asarray(inits[j](x_dev[j], 0.0, -1.0 if v_dev[j] < 0 else 1.0, uvals[0, j],
-                                theta[j])).ravel() for j in range(mm)]
+    # the engine's initial state: an MR damper's filtered voltage starts at 0 V
+    init = [np.asarray(inits[j](x_dev[j], 0.0, -1.0 if v_dev[j] < 0 else 1.0,
+                                0.0 if isinstance(mdl[j], MRDamperModel) or lagged[j]
+                                else uvals[0, j], theta[j])).ravel() for j in range(mm)]
     z0 = np.concatenate([v[: nz[j]] for j, v in enumerate(init)]) if mm else np.zeros(0)
     latch = np.concatenate([v[nz[j] :] for j, v in enumerate(init)]) if mm else np.zeros(0)
-    y = np.concatenate([s0, z0])
+    y = np.concatenate([s0, z0, np.zeros(int(lagged.sum()))])
     if atol is None:
         atol = 1e-12
     out_y = np.zeros((times.size, y.size))
@@ -302,6 +361,8 @@ def reference_response(
         t_seg = min(tend, float(breaks[seg + 1]))
         events = []
         for j in range(mm):
+            if revs[j] is None:  # no reversal latch (MR damper)
+                continue
             dj = float(latch[lat_off[j] + d_idx[j]])
 
             def ev(tt, yy, j=j, dj=dj):
@@ -331,9 +392,10 @@ def reference_response(
         t_stop = t_seg
         hit = None
         if status == 1:
-            for j, te in enumerate(sol.t_events):
+            ev_dev = [j for j in range(mm) if revs[j] is not None]
+            for i, te in enumerate(sol.t_events):
                 if te.size and te[0] <= t_stop:
-                    t_stop, hit = float(te[0]), j
+                    t_stop, hit = float(te[0]), ev_dev[i]
         # outputs up to the stop; at a switch the value before it (the samples the
         # engine records at a control time are the end of the previous period)
         while k < times.size and times[k] <= t_stop + 1e-13:
@@ -341,7 +403,7 @@ def reference_response(
             out_y[k] = yk
             if mm:
                 out_f[k] = np.asarray(force(yk, latch, u)).ravel()
-                out_u[k] = u
+                out_u[k] = np.asarray(applied(yk, u)).ravel()
             k += 1
         if k >= times.size or t_stop >= tend:
             break
@@ -359,7 +421,7 @@ def reference_response(
         "x": out_y[:, :n],
         "xd": out_y[:, n : 2 * n],
         "f_nl": out_f,
-        "z": out_y[:, 2 * n :],
+        "z": out_y[:, 2 * n : 2 * n + sum(nz)],
         "actuation": out_u,
         "n_events": n_events,
         "event_times": np.array(event_times),

@@ -50,6 +50,7 @@ from mfdopt.errors import InputError
 from mfdopt.models.building import ShearBuilding, modal_analysis
 from mfdopt.models.friction import DeviceModel
 from mfdopt.models.layout import Layout
+from mfdopt.models.mr_damper import MR_MODEL, MRDamperModel
 from mfdopt.models.parameters import ParameterSet, load_parameter_set
 
 __all__ = [
@@ -250,8 +251,9 @@ class Structure:
 
         ``sqrt(max eig(M^-1 S^T diag(count k) S))`` with ``k`` the stiffest
         branch of each model device at maximum actuation (bristle ``sigma0``
-        from the model's actuation law, or the stage-3 stiffness ``k3``). The
-        engine's default step is ``ACCURACY_STEP / omega`` (see
+        from the model's actuation law, or the stage-3 stiffness ``k3``; for
+        the MR damper :meth:`~mfdopt.models.mr_damper.MRDamperModel.preyield_stiffness`
+        at full voltage). The engine's default step is ``ACCURACY_STEP / omega`` (see
         :mod:`mfdopt.simulate.engine`).
         """
         if not self.n_nonlinear:
@@ -259,6 +261,10 @@ class Structure:
         k = np.zeros(self.m)
         for j in self.nonlinear:
             ps = self.params[j]
+            if ps.model == MR_MODEL:  # the MR damper's pre-yield stiffness (ctrlloop)
+                k[j] = float(MRDamperModel().preyield_stiffness(ca.DM(ps.vector()),
+                                                                ps.actuation_max))
+                continue
             _, sigma0 = _levels(ps, ps.actuation_max)
             k[j] = max(sigma0, float(ps.values.get("k3", 0.0)))
         mult = self.layout.multiplicity if self.layout is not None else np.ones(self.m)
