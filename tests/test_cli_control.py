@@ -10,6 +10,7 @@ import math
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 CASE = ("--building", "short", "--hazard", "eq:elcentro1940_ns", "--duration", "4", "--quiet")
@@ -68,6 +69,36 @@ def test_delay_feedback_controllers_from_settings_files(tmp_path, kind, passive_
     assert np.nanmin(tau) > 0
 
 
+@pytest.mark.parametrize("kind", ["mdc", "vmdc", "isdc"])
+def test_bare_delay_feedback_controllers_take_settings_from_the_structure(tmp_path, kind,
+                                                                          passive_off_J1):
+    """No settings file: tau = T1/4 and gains for 5% added damping, said in one warning."""
+    import pyarrow.parquet as pq
+
+    r = simulate(tmp_path, kind)
+    ind = indices(r)
+    warn = [ln for ln in r.stderr.splitlines() if "no settings file" in ln]
+    assert len(warn) == 1 and "T1/4" in warn[0] and "added damping" in warn[0], r.stderr
+    assert ind["J1"] < passive_off_J1
+    table = pq.read_table(tmp_path / "run.parquet")
+    tau = table.column("ctrl_tau_s").to_numpy()
+    assert np.nanmin(tau) > 0 and np.isfinite(table.column("ctrl_force1_N").to_numpy()).any()
+
+
+def test_model_based_internals_and_computation_delay_reach_the_table(tmp_path):
+    """SMC records its desired forces and sliding variables; the delay is in the metadata."""
+    import pyarrow.parquet as pq
+
+    indices(simulate(tmp_path, "smc:2", "--computation-delay", "2"))
+    table = pq.read_table(tmp_path / "run.parquet")
+    meta = json.loads(table.schema.metadata[b"mfdopt"])
+    assert meta["computation_delay_periods"] == 2
+    names = set(table.column_names)
+    assert {"ctrl_force1_N", "ctrl_sliding1_m_s", "ctrl_command1"} <= names
+    f = table.column("ctrl_force1_N").to_numpy()
+    assert np.isfinite(f).sum() == round(4.0 / meta["dt_control_s"]) and np.nanmax(np.abs(f)) > 0
+
+
 def test_control_rate_sets_the_control_period(tmp_path):
     import pyarrow.parquet as pq
 
@@ -79,7 +110,9 @@ def test_control_rate_sets_the_control_period(tmp_path):
 @pytest.mark.parametrize("control, extra, says", [
     ("nope", (), "unknown control 'nope'"),
     ("smc:missing.toml", (), "missing.toml"),
-    ("mdc", (), "mdc:FILE"),
+    ("mdc:", (), "mdc:FILE"),
+    ("smc:2", ("--computation-delay", "-1"), "computation-delay"),
+    ("passive-on", ("--computation-delay", "1"), "semi-active"),
     ("clipped-optimal", ("--sensors", "stroke:all"), "force:1"),
     ("smc:2", ("--sensors", "bogus:1"), "bogus"),
     ("passive-on", ("--control-rate", "100"), "semi-active"),

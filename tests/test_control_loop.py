@@ -81,6 +81,8 @@ def test_normal_law_maps_inputs_by_name_and_keeps_old_forms():
     f, internals = normal_law(old)
     assert internals == () and f.name_in() == ["y", "c", "g", "t", "u_applied"]
     assert float(f([2.0, 0.0], 1.0, ca.DM(0, 1), 0.0, 0.0)[0]) == 3.0
+    with_g = ca.Function("with_g", [y, c, g], [g * y[0], c])  # positional y, c, g
+    assert float(normal_law(with_g)[0]([2.0, 0.0], 1.0, 4.0, 0.0, 0.0)[0]) == 8.0
     t, ua = ca.SX.sym("t"), ca.SX.sym("u_applied")
     named = ca.Function("named", [ua, y, t, c], [t * ua, c, y[1]],
                         ["u_applied", "y", "t", "c"], ["u", "c_next", "force"])

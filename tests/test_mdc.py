@@ -330,3 +330,37 @@ def test_isdc_on_the_engine_with_the_context_stability_check():
     assert abs(ctrl.check(ctrl.lag, ctrl.gains) - full.abscissa) < 0.02 * abs(full.abscissa)
     assert np.max(np.abs(res.drift_ratio)) < 0.95 * np.max(np.abs(off.drift_ratio))
     np.testing.assert_allclose(ctrl.history_arrays()["command"], res.commands)
+
+
+@pytest.mark.parametrize("name", ["short", "dyke3"])
+def test_structure_defaults_add_the_target_damping_to_the_first_mode(name):
+    """Bare ``--control mdc``: tau = T1/4 and c_eq for 5% added damping of mode 1.
+
+    Checked on the closed loop of the building with the devices as dashpots
+    ``F = c_eq * stroke rate``: the damping ratio of its first eigenvalue
+    rises by the target (within 5%: the dashpots also couple the modes).
+    """
+    from mfdopt.control.mdc import structure_defaults
+    from mfdopt.models.layout import uniform_layout
+
+    b, lay = load_building(name)
+    st = build_structure(b, lay if lay is not None else uniform_layout([1], brace="chevron"))
+    ctx = controller_context(st, Sensors(("stroke:all",)), 0.005)
+    d = structure_defaults(ctx)
+    T1 = float(modal_analysis(b).periods[0])
+    assert d.T1 == pytest.approx(T1, rel=1e-9)
+    assert abs(d.tau - T1 / 4) <= 0.0025 + 1e-12
+    assert d.channels == tuple(range(ctx.n_devices))  # stroke:all, device order
+    n = ctx.n_floors
+
+    def first_mode_zeta(c):
+        Acl = ctx.A + ctx.B @ ctx.Lam @ (c * np.hstack([np.zeros_like(ctx.S), ctx.S]))
+        lam = np.linalg.eigvals(Acl)
+        lam = lam[lam.imag > 0]
+        k = np.argmin(np.abs(lam))
+        return float(-lam[k].real / abs(lam[k]))
+
+    added = first_mode_zeta(d.c_eq) - first_mode_zeta(0.0)
+    assert added == pytest.approx(d.damping_target, rel=0.05), added
+    assert d.gain == pytest.approx(d.c_eq * 2 * math.pi / T1)
+    assert n == st.n

@@ -419,7 +419,11 @@ class ClippedOptimalController(SymbolicController):
                            ["y", "s_hat", "p"], ["u", "s_hat_next", "f_des"])
 
     def build_law(self, n_devices: int, n_measurements: int, dt_control: float):
-        """``law(y, c) -> (u, c_next)``, the gains carried in ``c`` (module docstring)."""
+        """``law(y, c) -> (u, c_next, force)``, the gains carried in ``c`` (module docstring).
+
+        ``force`` (k,) [N], the desired device forces, is an internal output the
+        engine records (``controller_history["force"]``).
+        """
         d = self.design
         if n_devices != d.K.shape[0] or n_measurements != d.Cy.shape[0]:
             raise InputError(
@@ -431,7 +435,7 @@ class ClippedOptimalController(SymbolicController):
         N = self.n_states
         y = ca.SX.sym("y", n_measurements)
         c = ca.SX.sym("c", N + d.gains.size)
-        u, s_next, _ = law_p(y, c[:N], c[N:])
-        law = ca.Function("law_clipped_optimal", [y, c], [u, ca.vertcat(s_next, c[N:])],
-                          ["y", "c"], ["u", "c_next"])
+        u, s_next, f_des = law_p(y, c[:N], c[N:])
+        law = ca.Function("law_clipped_optimal", [y, c], [u, ca.vertcat(s_next, c[N:]), f_des],
+                          ["y", "c"], ["u", "c_next", "force"])
         return law, np.concatenate([np.zeros(N), d.gains])

@@ -49,7 +49,9 @@ from mfdopt.control.embedding import delay_from_mutual_information
 from mfdopt.errors import InputError
 
 __all__ = [
+    "DAMPING_TARGET",
     "MDC",
+    "StructureDefaults",
     "VMDC",
     "ClippingRealiser",
     "DelayFeedbackController",
@@ -57,6 +59,8 @@ __all__ = [
     "Realiser",
     "VMDCSettings",
     "multi_delay_force",
+    "stroke_channels",
+    "structure_defaults",
 ]
 
 #: ``realise(desired_force (n_devices,) [N], stroke_velocity [m/s] or None) -> commands``
@@ -452,6 +456,115 @@ class VMDC(DelayFeedbackController):
             return
         self.lag = self._mi_lag(x)
         self.tau = self.lag * self._run.dt
+
+
+#: added damping ratio of the first mode the default gain aims at [OURS]
+DAMPING_TARGET = 0.05
+
+
+@dataclass(frozen=True)
+class StructureDefaults:
+    """Settings of MDC, VMDC and ISDC chosen from the structure (:func:`structure_defaults`).
+
+    Attributes
+    ----------
+    T1 : float [s]
+        First natural period (undamped, devices left out).
+    tau : float [s]
+        ``T1 / 4`` rounded to whole control periods (at least one): the delay
+        at which ``g_1 x(t - tau)`` acts as a damper on the first mode.
+    c_eq : float [N s/m]
+        Equivalent viscous coefficient per device that adds
+        ``damping_target`` to the first mode.
+    gain : float [N/m]
+        ``g_1 = c_eq omega_1`` (the delayed term ``g_1 x(t - T1/4)`` equals
+        ``-(g_1 / omega_1) xdot`` on the first mode).
+    damping_target : float [-]
+    channels : tuple of int
+        Stroke channel of each device.
+    window : int
+        Observation window: two first periods [samples], at least 64.
+    recompute_every : int
+        A quarter of the first period [control periods], at least 1.
+    tau_min, tau_max : float [s]
+        ``T1 / 16`` (at least one period) and ``T1 / 2``.
+    """
+
+    T1: float
+    tau: float
+    c_eq: float
+    gain: float
+    damping_target: float
+    channels: tuple
+    window: int
+    recompute_every: int
+    tau_min: float
+    tau_max: float
+
+
+def stroke_channels(ctx) -> tuple[int, ...]:
+    """The measured channel of each device's stroke (``stroke_j`` sensors), in device order.
+
+    Raises
+    ------
+    InputError
+        A device whose stroke is not measured.
+    """
+    n = ctx.n_floors
+    out = []
+    for j in range(ctx.n_devices):
+        row = np.r_[ctx.S[j], np.zeros(n)]
+        hit = np.flatnonzero(np.all(np.isclose(ctx.Cy, row, rtol=0, atol=1e-12), axis=1)
+                             & np.all(ctx.DyF == 0, axis=1) & np.all(ctx.Dyp == 0, axis=1)
+                             & (ctx.Dyg == 0))
+        if hit.size == 0:
+            raise InputError(f"delay feedback needs the stroke of device {j + 1} measured; add "
+                             "the sensor channels stroke:all or give a settings file")
+        out.append(int(hit[0]))
+    return tuple(out)
+
+
+def structure_defaults(ctx, damping_target: float = DAMPING_TARGET) -> StructureDefaults:
+    """Delay-feedback settings from the structure of a controller context [OURS].
+
+    ``tau = T1 / 4`` from the first mode ``phi`` (``K phi = omega^2 M phi``,
+    ``K = M (M^-1 K)`` read from ``ctx.A``), ``d = 2`` with gains
+    ``(0, g_1)``, and ``g_1 = c_eq omega_1`` with the same ``c_eq`` on every
+    device so that the devices as dashpots add ``damping_target`` to the
+    first mode: ``c_eq = 2 zeta omega_1 (phi' M phi) / (-phi' Lam S phi)``
+    (``Lam S`` is negative semi-definite: the devices resist their strokes).
+
+    Parameters
+    ----------
+    ctx : ControllerContext
+    damping_target : float [-]
+        Added damping ratio of the first mode.
+    """
+    import scipy.linalg
+
+    n = ctx.n_floors
+    M = np.diag(ctx.masses)
+    K = M @ (-ctx.A[n:, :n])
+    K = 0.5 * (K + K.T)
+    w2, V = scipy.linalg.eigh(K, M, subset_by_index=[0, 0])
+    w1 = float(np.sqrt(w2[0]))
+    phi = V[:, 0]
+    T1 = 2 * math.pi / w1
+    dt = ctx.dt_control
+    lag = max(1, int(round(T1 / 4 / dt)))
+    tau = lag * dt
+    m1 = float(phi @ M @ phi)
+    # a device force resisting its stroke pushes the floors back: Lam S is negative
+    coupling = -float(phi @ ctx.Lam @ ctx.S @ phi)
+    if not coupling > 0:
+        raise InputError("delay feedback defaults: the devices do not move with the first "
+                         "mode; give a settings file")
+    c_eq = 2 * damping_target * w1 * m1 / coupling
+    return StructureDefaults(
+        T1=T1, tau=tau, c_eq=c_eq, gain=c_eq * w1, damping_target=damping_target,
+        channels=stroke_channels(ctx), window=max(64, int(math.ceil(2 * T1 / dt))),
+        recompute_every=max(1, int(round(T1 / 4 / dt))), tau_min=max(dt, T1 / 16),
+        tau_max=max(T1 / 2, 2 * dt))
 
 
 def _as_tuple(v) -> tuple:

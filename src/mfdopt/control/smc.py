@@ -537,7 +537,11 @@ class SMCController(SymbolicController):
                            ["y", "z_hat", "p"], ["u", "z_hat_next", "f_des", "S"])
 
     def build_law(self, n_devices: int, n_measurements: int, dt_control: float):
-        """``law(y, c) -> (u, c_next)`` with ``c = [z_hat; p]`` (module docstring)."""
+        """``law(y, c) -> (u, c_next, force, sliding)`` with ``c = [z_hat; p]`` (module docstring).
+
+        ``force`` (k,) [N] the desired device forces and ``sliding`` (k,) [m/s]
+        the sliding variables ``S``: internal outputs the engine records.
+        """
         d = self.design
         k, N = d.Lambda.shape
         if n_devices != k or n_measurements != d.Cy.shape[0]:
@@ -552,7 +556,7 @@ class SMCController(SymbolicController):
         g = d.gains
         y = ca.SX.sym("y", n_measurements)
         c = ca.SX.sym("c", nz + g.size)
-        u, z_next, _, _ = law_p(y, c[:nz], c[nz:])
-        law = ca.Function("law_smc", [y, c], [u, ca.vertcat(z_next, c[nz:])], ["y", "c"],
-                          ["u", "c_next"])
+        u, z_next, f_des, S = law_p(y, c[:nz], c[nz:])
+        law = ca.Function("law_smc", [y, c], [u, ca.vertcat(z_next, c[nz:]), f_des, S],
+                          ["y", "c"], ["u", "c_next", "force", "sliding"])
         return law, np.concatenate([np.zeros(nz), g])

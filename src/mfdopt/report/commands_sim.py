@@ -8,7 +8,7 @@ only parses arguments, runs the engine and writes the outputs.
 ``--duration`` and ``--seed`` go to
 :func:`mfdopt.simulate.scenarios.hazard_scenario`; ``--scale design`` scales
 an earthquake record to the site's design spectrum. The semi-active
-controllers (``--control clipped-optimal``, ``smc:N``, ``mdc:FILE``, ...),
+controllers (``--control clipped-optimal``, ``smc:N``, ``mdc[:FILE]``, ...),
 their default sensors (``--sensors``) and ``--control-rate`` are in
 :mod:`mfdopt.report.semiactive_cases`; their history (MDC, VMDC, ISDC) goes
 to ``ctrl_*`` columns of the Parquet file, NaN between control times.
@@ -89,7 +89,7 @@ def _control_period(rate_hz: float | None) -> float | None:
 
 
 def _run(structure, excitation, controller, duration, label, progress, sensors=None,
-         dt_control=None):
+         dt_control=None, delay=0):
     from mfdopt.progress import Progress, stage
     from mfdopt.simulate.engine import Engine, EngineOptions
 
@@ -101,7 +101,8 @@ def _run(structure, excitation, controller, duration, label, progress, sensors=N
     bar = Progress("simulate", label, steps, enabled=progress)
     # the engine reports control periods done; the labelled bar counts sub-steps
     opts = EngineOptions(progress=lambda done, total: bar.update(done * n_sub),
-                         raise_on_failure=True, dt_control=dt_control)  # exit 2 on divergence
+                         raise_on_failure=True, dt_control=dt_control,  # exit 2 on divergence
+                         computation_delay=delay)
     with bar:
         r = Engine(structure, opts, sensors).run(excitation, controller, duration=duration)
     return replace(r, controller=label)
@@ -262,9 +263,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.control not in CONTROL_CASES and not semiactive:
         raise InputError(f"unknown control {args.control!r}; use "
                          f"{', '.join(CONTROL_CASES + SEMIACTIVE_KINDS)}")
-    if not semiactive and (args.sensors is not None or args.control_rate is not None):
-        raise InputError("--sensors and --control-rate apply to the semi-active controllers "
-                         f"only, not to --control {args.control}")
+    delay = getattr(args, "computation_delay", 0) or 0
+    if not semiactive and (args.sensors is not None or args.control_rate is not None or delay):
+        raise InputError("--sensors, --control-rate and --computation-delay apply to the "
+                         f"semi-active controllers only, not to --control {args.control}")
+    if delay < 0:
+        raise InputError(f"--computation-delay {delay}: give a whole number of control "
+                         "periods >= 0")
     dt_control = _control_period(args.control_rate)
     building, layout = load_building(args.building)
     viscous_c = None
@@ -307,7 +312,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         h, n_sub = Engine(structure, EngineOptions(dt_control=dt_control),
                           sensors).step_sizes()
         ctrl = semiactive_controller(args.control, structure, sensors, h * n_sub)
-        res = _run(structure, exc, ctrl, duration, args.control, progress, sensors, h * n_sub)
+        res = _run(structure, exc, ctrl, duration, args.control, progress, sensors, h * n_sub,
+                   delay)
     else:
         c_st, ctrl = passive_case(args.control, structure)
         res = _run(c_st, exc, ctrl, duration, args.control, progress)
@@ -320,6 +326,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         "control": args.control,
         "dt_s": res.dt,
         "dt_control_s": res.dt_control,
+        "computation_delay_periods": delay,
         "indices": ind.as_dict(),
         **{k: v for k, v in info.items() if k != "hazard"},
     }
@@ -425,12 +432,16 @@ def add_parsers(subparsers) -> None:
     sim.add_argument("--hazard", required=True, help="wind, blast or eq:NAME_OR_PATH")
     sim.add_argument("--control", required=True, metavar="CASE",
                      help="uncontrolled, passive-off, passive-on, viscous, clipped-optimal, "
-                          "smc:1..5, smc:FILE.toml, mdc:FILE, vmdc:FILE or isdc:FILE")
+                          "smc:1..5, smc:FILE.toml, mdc[:FILE], vmdc[:FILE] or isdc[:FILE] "
+                          "(bare: settings from the structure)")
     sim.add_argument("--sensors", default=None, metavar="LIST",
                      help="semi-active control: measured channels, e.g. accel:all,stroke:all,"
                           "force:all (default: what the controller needs)")
     sim.add_argument("--control-rate", type=float, default=None, metavar="HZ",
                      help="semi-active control: controller rate [Hz] (default: the engine's)")
+    sim.add_argument("--computation-delay", type=int, default=0, metavar="N",
+                     help="semi-active control: whole control periods between a measurement "
+                          "and its command acting (default 0)")
     sim.add_argument("--out", required=True, help="time histories (.parquet)")
     sim.add_argument("--layout", default=None, metavar="FILE",
                      help="damper layout or design TOML replacing the building's layout (a "

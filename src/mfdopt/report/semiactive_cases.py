@@ -11,7 +11,9 @@
 * ``mdc:FILE``, ``vmdc:FILE``, ``isdc:FILE``: the delay-feedback laws of
   :func:`mfdopt.control.isdc.controller_from_spec`, settings from the TOML
   file; a missing ``force_capacity`` is the largest device capacity
-  (:func:`mfdopt.report.commands_sim.device_capacity`).
+  (:func:`mfdopt.report.commands_sim.device_capacity`);
+* bare ``mdc``, ``vmdc``, ``isdc``: settings chosen from the structure
+  (:func:`default_delay_controller`), with a warning naming them.
 
 Each is designed from the :class:`~mfdopt.control.context.ControllerContext`
 of the run (structure, sensors, control period), built here in the report
@@ -31,12 +33,12 @@ import numpy as np
 
 from mfdopt.errors import InputError
 
-__all__ = ["SEMIACTIVE_KINDS", "default_sensors", "history_columns", "is_semiactive",
-           "semiactive_controller"]
+__all__ = ["SEMIACTIVE_KINDS", "default_delay_controller", "default_sensors", "history_columns",
+           "is_semiactive", "semiactive_controller"]
 
 #: the ``--control`` forms of the semi-active controllers
-SEMIACTIVE_KINDS = ("clipped-optimal", "smc:1..5", "smc:FILE.toml", "mdc:FILE", "vmdc:FILE",
-                    "isdc:FILE")
+SEMIACTIVE_KINDS = ("clipped-optimal", "smc:1..5", "smc:FILE.toml", "mdc[:FILE]",
+                    "vmdc[:FILE]", "isdc[:FILE]")
 
 _MODEL_SENSORS = ("accel:all", "stroke:all", "force:all")
 _DELAY_SENSORS = ("stroke:all",)
@@ -120,9 +122,12 @@ def semiactive_controller(spec: str, structure, sensors, dt_control: float):
         from mfdopt.report.commands_sim import device_capacity
 
         if not arg:
-            raise InputError(f"--control {spec}: write {kind}:FILE (TOML settings: tau, gains, "
-                             "channels, ...)")
-        ctrl = controller_from_spec(f"{kind}:{arg}", ctx)
+            if ":" in str(spec):
+                raise InputError(f"--control {spec}: write {kind} (settings from the structure) "
+                                 f"or {kind}:FILE (TOML settings: tau, gains, channels, ...)")
+            ctrl = default_delay_controller(kind, ctx, dt_control)
+        else:
+            ctrl = controller_from_spec(f"{kind}:{arg}", ctx)
         if ctrl.settings.force_capacity is None and ctrl._realise_arg is None:
             cap = max(device_capacity(ps) for ps in ctx.params)
             ctrl.settings = replace(ctrl.settings, force_capacity=cap)
@@ -132,12 +137,62 @@ def semiactive_controller(spec: str, structure, sensors, dt_control: float):
                      f"{', '.join(SEMIACTIVE_KINDS)}")
 
 
+def default_delay_controller(kind: str, ctx, dt_control: float):
+    """MDC, VMDC or ISDC with settings chosen from the structure, with one warning.
+
+    :func:`mfdopt.control.mdc.structure_defaults`: ``tau = T1/4``, ``d = 2``,
+    gains ``(0, c_eq omega_1)`` for 5% added damping of the first mode, the
+    device strokes as channels; VMDC and ISDC also ``window`` (2 T1),
+    ``recompute_every`` (T1/4), ``tau_min = T1/16``, ``tau_max = T1/2``; ISDC
+    ``target_force`` half the largest device capacity and ``gain_max``
+    ``10 c_eq`` [OURS]. The warning (:class:`~mfdopt.errors.InputWarning`)
+    names every value assumed.
+    """
+    import warnings
+
+    from mfdopt.control.isdc import ISDC, ISDCSettings
+    from mfdopt.control.mdc import MDC, VMDC, MDCSettings, VMDCSettings, structure_defaults
+    from mfdopt.errors import InputWarning
+    from mfdopt.report.commands_sim import device_capacity
+
+    d = structure_defaults(ctx)
+    cap = max(device_capacity(ps) for ps in ctx.params)
+    base = {"tau": d.tau, "gains": (0.0, d.gain), "channels": d.channels,
+            "force_capacity": cap}
+    said = (f"tau = {d.tau:.4g} s (T1/4, T1 = {d.T1:.4g} s), d = 2, gains = [0, {d.gain:.4g}] "
+            f"(c_eq = {d.c_eq:.4g} N s/m per device for {100 * d.damping_target:g}% added "
+            "damping of mode 1), channels = the device strokes, force_capacity = "
+            f"{cap:.4g} N")
+    if kind == "mdc":
+        ctrl = MDC(MDCSettings(**base), ctx)
+    else:
+        more = {"window": d.window, "recompute_every": d.recompute_every,
+                "tau_min": d.tau_min, "tau_max": d.tau_max}
+        said += (f", window = {d.window} samples (2 T1), recompute_every = "
+                 f"{d.recompute_every}, tau in [{d.tau_min:.4g}, {d.tau_max:.4g}] s")
+        if kind == "vmdc":
+            ctrl = VMDC(VMDCSettings(**base, **more), ctx)
+        else:
+            isdc = {"target_force": 0.5 * cap, "gain_max": 10 * d.c_eq}
+            said += (f", target_force = {0.5 * cap:.4g} N, gain_max = {10 * d.c_eq:.4g} "
+                     "N s/m")
+            ctrl = ISDC(ISDCSettings(**base, **more, **isdc), ctx)
+    warnings.warn(f"--control {kind}: no settings file, assumed {said}; give {kind}:FILE to "
+                  "choose", InputWarning, stacklevel=2)
+    return ctrl
+
+
 def history_columns(result) -> dict[str, np.ndarray]:
     """Controller history as extra columns of the time table, NaN between control times.
 
-    Names: ``ctrl_tau_s``, ``ctrl_d``, ``ctrl_force{j}_N``, ``ctrl_command{j}``,
-    ``ctrl_gain{i}`` (1-based), the value of period ``k`` on the sample at its
-    start time. Empty when the result has no ``controller_history``.
+    Names: ``ctrl_tau_s``, ``ctrl_d``, ``ctrl_force{j}_N`` (desired device
+    forces), ``ctrl_command{j}``, ``ctrl_gain{i}``, ``ctrl_sliding{j}_m_s``
+    (SMC's sliding variables) and ``ctrl_{name}{j}`` for any other internal
+    output of a symbolic law (1-based), the value of period ``k`` on the
+    sample at its start time. Every controller has ``force`` and ``command``
+    (clipped-optimal and SMC through their law's internal outputs, MDC, VMDC
+    and ISDC through their history). Empty when the result has no
+    ``controller_history``.
     """
     h = result.controller_history
     if not h or "t" not in h or np.asarray(h["t"]).size == 0:
@@ -155,10 +210,13 @@ def history_columns(result) -> dict[str, np.ndarray]:
     for key, name in (("tau", "ctrl_tau_s"), ("d", "ctrl_d")):
         if key in h:
             put(name, np.asarray(h[key], float))
-    for key, name in (("force", "ctrl_force{}_N"), ("command", "ctrl_command{}"),
-                      ("gains", "ctrl_gain{}")):
-        if key in h:
-            a = np.asarray(h[key], float).reshape(rows.size, -1)
-            for j in range(a.shape[1]):
-                put(name.format(j + 1), a[:, j])
+    named = {"force": "ctrl_force{}_N", "command": "ctrl_command{}", "gains": "ctrl_gain{}",
+             "sliding": "ctrl_sliding{}_m_s"}
+    for key in h:
+        if key in ("t", "tau", "d"):
+            continue
+        name = named.get(key, f"ctrl_{key}{{}}")
+        a = np.asarray(h[key], float).reshape(rows.size, -1)
+        for j in range(a.shape[1]):
+            put(name.format(j + 1), a[:, j])
     return out
