@@ -81,3 +81,46 @@ def test_smooth_switch_is_the_sharp_rule_outside_its_width():
 def test_inverse_refused_for_the_mr_damper():
     with pytest.raises(InputError, match="clipped"):
         numeric_command(MR, 1.0, 1.0, options=SemiActiveOptions(rule="inverse"))
+
+
+def test_smooth_variant_is_continuous_across_the_switch_where_the_sharp_rule_jumps():
+    """Across f_des v = 0 (here the stroke velocity reversing under a held desired force)
+    the continuous rule moves by small steps, the sharp one jumps to the full level
+    (v = 0 included: there the rule reads the steady levels' limit)."""
+    o = SemiActiveOptions(smooth=True)
+    w = switch_width("inverse", MFD, o)  # [W]
+    f = 0.5 * reference_force(MFD)
+    v = np.linspace(-3 * w / f, 3 * w / f, 601)
+    sharp = numeric_command(MFD, f, v)
+    smooth = numeric_command(MFD, f, v, options=o)
+    jump_sharp = float(np.abs(np.diff(sharp)).max())
+    jump_smooth = float(np.abs(np.diff(smooth)).max())
+    # (the steady level itself rises steeply below 1e-4 m/s: the model's low-velocity
+    # friction, so the smooth command changes by up to 8% of the maximum per 2e-5 m/s)
+    assert jump_sharp > 0.99 * MFD.actuation_max and 0 < jump_smooth < 0.15 * jump_sharp
+    np.testing.assert_allclose(smooth[[0, -1]], sharp[[0, -1]], atol=0.01 * MFD.actuation_max)
+    # the clipped rule's continuous variant too (MR damper, volts)
+    fm = 500.0
+    wf = np.sqrt(switch_width("clipped", MR, o))  # [N]
+    fd = fm + np.linspace(-3, 3, 601) * wf**2 / fm
+    s_sharp = numeric_command(MR, fd, 0.0, fm)
+    s_smooth = numeric_command(MR, fd, 0.0, fm, options=o)
+    assert np.abs(np.diff(s_sharp)).max() == MR.actuation_max
+    assert np.abs(np.diff(s_smooth)).max() < 0.05 * MR.actuation_max
+
+
+def test_semiactive_realiser_is_the_inverse_rule_for_delay_feedback():
+    from mfdopt.control.semiactive import SemiActiveRealiser
+
+    proto = load_parameter_set("mfd-prototype")
+    r = SemiActiveRealiser([MFD, proto])
+    f = np.array([8e4, -8e4])
+    v = np.array([0.05, 0.05])
+    u = r(f, v)
+    assert u[0] == pytest.approx(float(numeric_command(MFD, f[0], v[0])), rel=1e-12)
+    assert u[1] == 0.0  # pushing along the motion: minimum
+    assert 0 < u[0] < MFD.actuation_max
+    with pytest.raises(InputError, match="stroke"):
+        r(f, None)
+    with pytest.raises(InputError, match="friction"):
+        SemiActiveRealiser([MR])

@@ -52,6 +52,7 @@ from mfdopt.models.parameters import MODEL_PARAMS, ParameterSet
 __all__ = [
     "RULES",
     "SemiActiveOptions",
+    "SemiActiveRealiser",
     "device_rule",
     "dissipative_inverse",
     "numeric_command",
@@ -140,6 +141,10 @@ def steady_force_function(model_name: str) -> ca.Function:
     return _STEADY[model_name]
 
 
+#: [m/s] the inverse rule reads the steady levels at |v| >= this (their limit at v -> 0)
+_V_FLOOR = 1e-9
+
+
 def _heaviside(s, width, smooth: bool):
     return 0.5 * (1 + ca.tanh(s / width)) if smooth else ca.if_else(s > 0, 1, 0)
 
@@ -171,8 +176,11 @@ def dissipative_inverse(model_name: str, f_des, v, theta, u_min, u_max,
         Command in ``[u_min, u_max]``.
     """
     F = steady_force_function(model_name)
-    f0 = ca.fabs(F(v, theta, 0))
-    f1 = ca.fabs(F(v, theta, 1))
+    # the steady level at |v| (it is even in v up to the direction asymmetry of the
+    # levels, which the sign picks); at v = 0 its limit, not sgn(0) = 0
+    va = ca.if_else(v < 0, -1, 1) * ca.fmax(ca.fabs(v), _V_FLOOR)
+    f0 = ca.fabs(F(va, theta, 0))
+    f1 = ca.fabs(F(va, theta, 1))
     gain = f1 - f0
     u_lev = (ca.fabs(f_des) - f0) / ca.if_else(gain > 0, gain, 1)
     u_lev = ca.fmin(ca.fmax(u_lev, u_min), u_max)
@@ -254,3 +262,57 @@ def numeric_command(ps: ParameterSet, f_des, v, f_meas=0.0,
                                           np.asarray(f_meas, float))
     out = f.map(fd_a.size)(fd_a.ravel()[None, :], v_a.ravel()[None, :], fm_a.ravel()[None, :])
     return np.asarray(out).reshape(fd_a.shape)
+
+
+class SemiActiveRealiser:
+    """The semi-active rule as a realiser of the delay-feedback controllers.
+
+    :mod:`mfdopt.control.mdc` calls ``realise(desired_force, stroke_velocity)``
+    (arrays over devices); this maps each device's desired force through
+    :func:`semiactive_command` with the ``"inverse"`` rule (the inverse of the
+    model's steady friction level, minimum actuation when the force would
+    push), the same expressions the model-based laws use. Friction devices
+    only: the clipped rule needs the measured force, which a realiser does
+    not receive.
+
+    Parameters
+    ----------
+    params : sequence of ParameterSet
+        Parameter set of each model device.
+    options : SemiActiveOptions, optional
+        ``rule`` must be ``"auto"`` or ``"inverse"``; ``smooth`` selects the
+        continuous variant.
+
+    Raises
+    ------
+    InputError
+        A device that is not a friction model, or another rule.
+    """
+
+    def __init__(self, params, options: SemiActiveOptions | None = None) -> None:
+        o = options or SemiActiveOptions()
+        if o.rule not in ("auto", "inverse"):
+            raise InputError(f"semi-active realiser: rule {o.rule!r}; a realiser gets no "
+                             "measured force, use 'inverse'")
+        fd, vv = ca.SX.sym("fd"), ca.SX.sym("v")
+        self._f = []
+        for ps in params:
+            if ps.model not in MODEL_PARAMS:
+                raise InputError(f"semi-active realiser: {ps.name!r} is {ps.model}, not a "
+                                 "friction device; use mfdopt.control.mdc.ClippingRealiser")
+            w = switch_width("inverse", ps, o)
+            expr = dissipative_inverse(ps.model, fd, vv, ca.DM(ps.vector()), 0.0,
+                                       ps.actuation_max, o.smooth, w)
+            self._f.append(ca.Function(f"realise_{len(self._f)}", [fd, vv], [expr]))
+
+    def __call__(self, desired_force, stroke_velocity) -> np.ndarray:
+        """Commands (n_devices,) [Pa or N] from desired forces [N] and stroke velocities [m/s]."""
+        if stroke_velocity is None:
+            raise InputError("semi-active realiser needs the stroke velocities: set "
+                             "stroke_rate_channels (sensors stroke_rate:all)")
+        f = np.asarray(desired_force, dtype=float).ravel()
+        v = np.asarray(stroke_velocity, dtype=float).ravel()
+        if f.size != len(self._f) or v.size != f.size:
+            raise InputError(f"semi-active realiser: {f.size} forces and {v.size} velocities "
+                             f"for {len(self._f)} devices")
+        return np.array([float(fn(f[j], v[j])) for j, fn in enumerate(self._f)])

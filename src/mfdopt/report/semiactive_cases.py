@@ -22,7 +22,8 @@ layer: the engine (``simulate``) never imports ``control``; a controller with
 
 Default sensors (:func:`default_sensors`): the model-based laws measure
 ``accel:all``, ``stroke:all``, ``force:all`` (Kalman filter and measured
-forces); the delay-feedback laws ``stroke:all``.
+forces); the delay-feedback laws ``stroke:all`` (bare ``mdc``, ``vmdc``,
+``isdc`` also ``stroke_rate:all``, for the semi-active rule).
 """
 
 from __future__ import annotations
@@ -56,6 +57,8 @@ def is_semiactive(spec: str) -> bool:
 
 def default_sensors(spec: str) -> tuple[str, ...]:
     """Sensor channels a controller needs by default (module docstring)."""
+    if str(spec).strip().lower() in _DELAY:  # bare: the semi-active rule needs stroke rates
+        return (*_DELAY_SENSORS, "stroke_rate:all")
     return _DELAY_SENSORS if _kind(spec) in _DELAY else _MODEL_SENSORS
 
 
@@ -137,6 +140,21 @@ def semiactive_controller(spec: str, structure, sensors, dt_control: float):
                      f"{', '.join(SEMIACTIVE_KINDS)}")
 
 
+def _stroke_rate_channels(ctx) -> tuple[int, ...] | None:
+    """The measured stroke-velocity channel of each device, or None when one is missing."""
+    n = ctx.n_floors
+    out = []
+    for j in range(ctx.n_devices):
+        row = np.r_[np.zeros(n), ctx.S[j]]
+        hit = np.flatnonzero(np.all(np.isclose(ctx.Cy, row, rtol=0, atol=1e-12), axis=1)
+                             & np.all(ctx.DyF == 0, axis=1) & np.all(ctx.Dyp == 0, axis=1)
+                             & (ctx.Dyg == 0))
+        if hit.size == 0:
+            return None
+        out.append(int(hit[0]))
+    return tuple(out)
+
+
 def default_delay_controller(kind: str, ctx, dt_control: float):
     """MDC, VMDC or ISDC with settings chosen from the structure, with one warning.
 
@@ -145,38 +163,50 @@ def default_delay_controller(kind: str, ctx, dt_control: float):
     device strokes as channels; VMDC and ISDC also ``window`` (2 T1),
     ``recompute_every`` (T1/4), ``tau_min = T1/16``, ``tau_max = T1/2``; ISDC
     ``target_force`` half the largest device capacity and ``gain_max``
-    ``10 c_eq`` [OURS]. The warning (:class:`~mfdopt.errors.InputWarning`)
-    names every value assumed.
+    ``10 c_eq`` [OURS]. Commands: the semi-active inverse rule of the device
+    model (:class:`~mfdopt.control.semiactive.SemiActiveRealiser`) when every
+    device is a friction device and the stroke rates are measured (the
+    default sensors of a bare delay law), else the linear
+    :class:`~mfdopt.control.mdc.ClippingRealiser`. The warning
+    (:class:`~mfdopt.errors.InputWarning`) names every value assumed.
     """
     import warnings
 
     from mfdopt.control.isdc import ISDC, ISDCSettings
     from mfdopt.control.mdc import MDC, VMDC, MDCSettings, VMDCSettings, structure_defaults
+    from mfdopt.control.semiactive import SemiActiveRealiser
     from mfdopt.errors import InputWarning
+    from mfdopt.models.parameters import MODEL_PARAMS
     from mfdopt.report.commands_sim import device_capacity
 
     d = structure_defaults(ctx)
     cap = max(device_capacity(ps) for ps in ctx.params)
+    rates = _stroke_rate_channels(ctx)
+    realise = None
+    if rates is not None and all(ps.model in MODEL_PARAMS for ps in ctx.params):
+        realise = SemiActiveRealiser(ctx.params)
+        how = "the semi-active inverse rule of the device model"
+    else:
+        how = f"the linear clipping realiser, force_capacity = {cap:.4g} N"
     base = {"tau": d.tau, "gains": (0.0, d.gain), "channels": d.channels,
-            "force_capacity": cap}
+            "force_capacity": cap, "stroke_rate_channels": rates}
     said = (f"tau = {d.tau:.4g} s (T1/4, T1 = {d.T1:.4g} s), d = 2, gains = [0, {d.gain:.4g}] "
             f"(c_eq = {d.c_eq:.4g} N s/m per device for {100 * d.damping_target:g}% added "
-            "damping of mode 1), channels = the device strokes, force_capacity = "
-            f"{cap:.4g} N")
+            f"damping of mode 1), channels = the device strokes, commands by {how}")
     if kind == "mdc":
-        ctrl = MDC(MDCSettings(**base), ctx)
+        ctrl = MDC(MDCSettings(**base), ctx, realise)
     else:
         more = {"window": d.window, "recompute_every": d.recompute_every,
                 "tau_min": d.tau_min, "tau_max": d.tau_max}
         said += (f", window = {d.window} samples (2 T1), recompute_every = "
                  f"{d.recompute_every}, tau in [{d.tau_min:.4g}, {d.tau_max:.4g}] s")
         if kind == "vmdc":
-            ctrl = VMDC(VMDCSettings(**base, **more), ctx)
+            ctrl = VMDC(VMDCSettings(**base, **more), ctx, realise)
         else:
             isdc = {"target_force": 0.5 * cap, "gain_max": 10 * d.c_eq}
             said += (f", target_force = {0.5 * cap:.4g} N, gain_max = {10 * d.c_eq:.4g} "
                      "N s/m")
-            ctrl = ISDC(ISDCSettings(**base, **more, **isdc), ctx)
+            ctrl = ISDC(ISDCSettings(**base, **more, **isdc), ctx, realise)
     warnings.warn(f"--control {kind}: no settings file, assumed {said}; give {kind}:FILE to "
                   "choose", InputWarning, stacklevel=2)
     return ctrl

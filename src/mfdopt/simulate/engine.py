@@ -47,18 +47,28 @@ Time step ``h`` [s] (the *sub-step*); ``N`` sub-steps make one control period
    ``[0, actuation_max]`` and moves the applied actuation towards it by at
    most ``rate_limit * h`` [Pa/s * s]; the device step uses the actuation at
    the end of the sub-step over the whole sub-step (so without a rate limit
-   the actuation is piecewise constant over the control periods).
+   or lag the actuation is piecewise constant over the control periods).
+   Optional, in :mod:`mfdopt.simulate.loop_law`: a computation delay of whole
+   control periods (``EngineOptions.computation_delay``) and each device's
+   first-order actuator lag (``actuator_tau_s`` of its parameter set), exact
+   for the command held over a period; with a lag the period receives the
+   applied actuation of every sub-step.
 5. **Controller.** At the start of each control period the sensors
    (:mod:`mfdopt.simulate.sensors`) are read from the state, the device
    forces and the loads, with noise and dropout drawn up front; the
    controller returns one command per model device, held over the period
    (sample and hold). A *symbolic* controller (an object with
    ``build_law(n_devices, n_measurements, dt_control) -> (law, state0)`` where
-   ``law(y, c) -> (commands, c_next)`` is a CasADi Function) is compiled into
-   the loop: chunks of many control periods run as one ``mapaccum`` call. A
-   Python controller (``reset(n_devices, dt_control)``,
-   ``command(t, y) -> commands``) is called once per period between calls of
-   the compiled period Function. Controller state lives in the controller.
+   ``law(y, c[, g]) -> (commands, c_next[, internals])`` is a CasADi Function,
+   or a law whose inputs are named from ``y, c, g, t, u_applied``, see
+   :mod:`mfdopt.simulate.loop_law`) is compiled into the loop: chunks of many
+   control periods run as one ``mapaccum`` call, and its internal outputs
+   (desired forces, sliding variables) are recorded
+   (``SimulationResult.controller_history``). A Python controller
+   (``reset(n_devices, dt_control)``, ``command(t, y[, u_applied=])`` ->
+   commands) is called once per period between calls of the compiled period
+   Function; it receives the applied actuation when its ``command`` takes the
+   keyword ``u_applied``. Controller state lives in the controller.
 6. **Compilation.** Large configurations are compiled to C once and cached
    on disk (:func:`mfdopt.simulate.compile.cache_dir`) when a C compiler is
    found (``EngineOptions.jit``); otherwise CasADi's virtual machine runs the
