@@ -154,7 +154,7 @@ def test_lag_and_delay_against_the_reference_with_the_shifted_commands(lab_struc
     assert err(res.actuation[:, 0], ref_nolag["actuation"][:, 0]) > 0.1
 
 
-@pytest.mark.parametrize("delay", [0, 3])
+@pytest.mark.parametrize("delay", [0, 1, 3])
 def test_compiled_and_python_loops_agree_with_delay_and_lag(lab_structure, delay):
     """The symbolic law compiled into the loop and the same schedule from Python: same run."""
     st = _lagged(lab_structure)
@@ -206,3 +206,4 @@ def test_parameter_set_actuator_time_constant_round_trips_and_needs_a_source(lab
     d["actuation"]["tau_s"] = -1.0
     with pytest.raises(InputError, match="tau_s"):
         ParameterSet.from_dict(d, origin="x.json")
+

@@ -284,7 +284,7 @@ def loop_law(law: ca.Function, c0, *, n_devices: int, dt_control: float, h: floa
     if D:
         pend = ce[nt + nc :]
         now = pend[:mm]
-        pend1 = ca.vertcat(pend[mm:], cmd)
+        pend1 = ca.vertcat(pend[mm:], cmd) if D > 1 else cmd  # (an empty slice is 1 x 0)
     else:
         now, pend1 = cmd, ca.MX(0, 1)
     if lagged:
