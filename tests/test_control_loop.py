@@ -207,3 +207,26 @@ def test_parameter_set_actuator_time_constant_round_trips_and_needs_a_source(lab
     with pytest.raises(InputError, match="tau_s"):
         ParameterSet.from_dict(d, origin="x.json")
 
+
+
+def test_delay_feedback_history_records_the_applied_actuation(lab_structure):
+    """MDC (a Python controller) is given the actuation the device has, lag and delay included."""
+    from mfdopt.control.context import controller_context
+    from mfdopt.control.mdc import MDC, MDCSettings, structure_defaults
+    from mfdopt.simulate.sensors import Sensors
+
+    st = _lagged(lab_structure)
+    sensors = Sensors(("stroke:all",))
+    ctx = controller_context(st, sensors, DTC)
+    d = structure_defaults(ctx)
+    ctrl = MDC(MDCSettings(tau=d.tau, gains=(0.0, d.gain), channels=d.channels,
+                           force_capacity=300.0), ctx)
+    exc, _, _ = _sine(T=0.5, h=1e-3)
+    res = Engine(st, EngineOptions(jit=False, dt_control=DTC, computation_delay=1),
+                 sensors).run(exc, ctrl)
+    h = res.controller_history
+    n_sub = int(round(DTC / res.dt))
+    np.testing.assert_allclose(h["applied"][:, 0], res.actuation[::n_sub][: len(h["t"]), 0],
+                               rtol=0, atol=1e-9)
+    # lagged and delayed: what the device had differs from what was asked
+    assert np.abs(h["applied"][1:, 0] - h["command"][1:, 0]).max() > 0.1 * st.actuation_max[0]

@@ -352,7 +352,8 @@ class DelayFeedbackController:
             )
         self._reset_state()
         self._hist = MeasurementHistory(self._history_depth())
-        self.history = {k: [] for k in ("t", "force", "command", "tau", "d", "gains")}
+        self.history = {k: [] for k in ("t", "force", "command", "applied", "tau", "d",
+                                        "gains")}
 
     def _reset_state(self) -> None:
         self.tau = float(self.settings.tau)
@@ -363,8 +364,14 @@ class DelayFeedbackController:
     def _update(self, t: float) -> None:
         """Online adaptation hook, called before the law each period."""
 
-    def command(self, t: float, measurements: np.ndarray) -> np.ndarray:
-        """Commands (n_devices,) from this period's measurements."""
+    def command(self, t: float, measurements: np.ndarray,
+                u_applied: np.ndarray | None = None) -> np.ndarray:
+        """Commands (n_devices,) from this period's measurements.
+
+        ``u_applied`` (n_devices,) [Pa, N or V], given by the engine: the
+        actuation the devices have at ``t`` (after clipping, rate limit, delay
+        and lag), recorded in the history as ``applied`` (NaN when not given).
+        """
         y = np.asarray(measurements, dtype=float).ravel()
         r = self._run
         self._hist.push(y[r.idx])
@@ -376,6 +383,8 @@ class DelayFeedbackController:
         h["t"].append(float(t))
         h["force"].append(force)
         h["command"].append(cmd)
+        h["applied"].append(np.full(r.n_devices, np.nan) if u_applied is None
+                            else np.asarray(u_applied, dtype=float).ravel().copy())
         h["tau"].append(self.lag * r.dt)
         h["d"].append(int(self.gains.size))
         h["gains"].append(self.gains.copy())
@@ -383,11 +392,12 @@ class DelayFeedbackController:
         return cmd
 
     def history_arrays(self) -> dict[str, np.ndarray]:
-        """The history as arrays: ``t`` (K,), ``force``/``command`` (K, n_devices),
-        ``tau`` (K,) [s], ``d`` (K,), ``gains`` (K, d_max) padded with NaN."""
+        """The history as arrays: ``t`` (K,), ``force``/``command``/``applied``
+        (K, n_devices), ``tau`` (K,) [s], ``d`` (K,), ``gains`` (K, d_max) padded
+        with NaN."""
         h = self.history
         out = {k: np.asarray(h[k], dtype=float) for k in ("t", "tau", "d")}
-        for k in ("force", "command"):
+        for k in ("force", "command", "applied"):
             out[k] = np.asarray(h[k], dtype=float).reshape(len(h[k]), -1)
         dm = max((g.size for g in h["gains"]), default=0)
         gains = np.full((len(h["gains"]), dm), np.nan)

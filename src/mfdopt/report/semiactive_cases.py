@@ -217,7 +217,8 @@ def history_columns(result) -> dict[str, np.ndarray]:
 
     Names: ``ctrl_tau_s``, ``ctrl_d``, ``ctrl_force{j}_N`` (desired device
     forces), ``ctrl_command{j}``, ``ctrl_gain{i}``, ``ctrl_sliding{j}_m_s``
-    (SMC's sliding variables) and ``ctrl_{name}{j}`` for any other internal
+    (SMC's sliding variables), ``ctrl_applied{j}`` (the actuation the device
+    had when the delay-feedback law ran) and ``ctrl_{name}{j}`` for any other internal
     output of a symbolic law (1-based), the value of period ``k`` on the
     sample at its start time. Every controller has ``force`` and ``command``
     (clipped-optimal and SMC through their law's internal outputs, MDC, VMDC
@@ -241,7 +242,7 @@ def history_columns(result) -> dict[str, np.ndarray]:
         if key in h:
             put(name, np.asarray(h[key], float))
     named = {"force": "ctrl_force{}_N", "command": "ctrl_command{}", "gains": "ctrl_gain{}",
-             "sliding": "ctrl_sliding{}_m_s"}
+             "sliding": "ctrl_sliding{}_m_s", "applied": "ctrl_applied{}"}
     for key in h:
         if key in ("t", "tau", "d"):
             continue
