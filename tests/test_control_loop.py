@@ -230,3 +230,42 @@ def test_delay_feedback_history_records_the_applied_actuation(lab_structure):
                                rtol=0, atol=1e-9)
     # lagged and delayed: what the device had differs from what was asked
     assert np.abs(h["applied"][1:, 0] - h["command"][1:, 0]).max() > 0.1 * st.actuation_max[0]
+
+
+def test_gradients_through_the_actuator_lag_and_delay(lab_structure):
+    """The adjoint of a loop with lag and delay (sequence period, SX sub-step) against
+    central differences: a passive command and a device parameter."""
+    from mfdopt.control.passive import PassiveController
+
+    st = _lagged(lab_structure)
+    eng = Engine(st, EngineOptions(jit=False, dt=0.001, computation_delay=2))
+    rng = np.random.default_rng(3)
+    t = np.arange(0, 0.6, 0.001)
+    a = sum(np.sin(2 * np.pi * f * t + rng.uniform(0, 2 * np.pi))
+            for f in rng.uniform(2.0, 25.0, 12))
+    exc = Excitation(t, ground_accel=4.0 * a / 3 * np.minimum(t / 0.1, 1), name="broadband")
+    ctrl = PassiveController(3e5)
+    measures = ["ks_drift_ratio[0]", "ks_device_force[0]", "energy[0]"]
+    wrt = ["gains[0]", "theta[0].Cc_fwd"]
+    g = eng.gradient(exc, ctrl, measures=measures, wrt=wrt, mode="reverse")
+    assert g.success
+    p0 = eng.parameters(ctrl)
+    fd = np.zeros((len(measures), len(wrt)))
+    for q, w in enumerate(wrt):
+        v = p0.value(w, st)
+        d = 1e-6 * abs(v)
+        m = [eng.run(exc, ctrl, params=p0.with_value(w, v + s * d, st)).measures
+             for s in (1.0, -1.0)]
+        fd[:, q] = [(getattr(m[0], nm.split("[")[0])[0] - getattr(m[1], nm.split("[")[0])[0])
+                    / (2 * d) for nm in measures]
+
+    def _rel(a, b):
+        return np.abs(a - b) / np.maximum(np.abs(b), 1e-12 * np.abs(b).max(axis=0,
+                                                                         keepdims=True))
+
+    assert _rel(g.jacobian, fd).max() < 1e-4
+    # the lag matters to the gradient: without it the derivative differs
+    g0 = Engine(st, EngineOptions(jit=False, dt=0.001, computation_delay=2,
+                                  actuator_lag=False)).gradient(
+        exc, ctrl, measures=measures, wrt=wrt, mode="reverse")
+    assert _rel(g0.jacobian, g.jacobian).max() > 1e-2

@@ -45,12 +45,14 @@ class SimulationResult:
     stroke, stroke_rate : ndarray (K+1, m) [m], [m/s]
     actuation : ndarray (K+1, m) [Pa or N]
         Actuation the devices saw over the step ending at each sample (after
-        saturation and rate limit); 0 for dashpots.
+        saturation, rate limit, computation delay and actuator lag); 0 for
+        dashpots.
     command_time : ndarray (J,) [s]
         Times of the controller calls.
     commands : ndarray (J, n_model_devices) [Pa or N]
-        Commands as the controller returned them (before the limits), one
-        column per model device (``structure.nonlinear`` order).
+        Commands as the controller returned them at each call (before the
+        limits and the computation delay), one column per model device
+        (``structure.nonlinear`` order).
     measurements : ndarray (J, n_channels)
         What the controller received at each call (units of the sensor channels).
     ground_accel : ndarray (K+1,) [m/s^2]
@@ -84,9 +86,12 @@ class SimulationResult:
     parameters : EngineParameters or None
         The engine inputs of the run (:mod:`mfdopt.simulate.inputs`).
     controller_history : dict of str to ndarray, or None
-        What the controller recorded per control period, when it has
+        What the controller recorded per control period: its own
         ``history_arrays()`` (MDC, VMDC, ISDC: ``t`` [s], ``force`` [N],
-        ``command``, ``tau`` [s], ``d``, ``gains``); None otherwise.
+        ``command``, ``applied``, ``tau`` [s], ``d``, ``gains``), or a symbolic
+        law's internal outputs by name with ``t`` and ``command``
+        (clipped-optimal: ``force`` [N]; SMC: ``force`` [N], ``sliding``
+        [m/s]; see :mod:`mfdopt.simulate.loop_law`); None otherwise.
     """
 
     time: np.ndarray
