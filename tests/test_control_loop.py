@@ -112,8 +112,9 @@ def test_lag_and_delay_against_the_reference_with_the_shifted_commands(lab_struc
     """Engine (Python controller) with a 2-period delay and a 15 ms lag against Radau.
 
     The reference integrates the lag as an ODE from the issued commands shifted
-    by the delay. Measured (max error / peak, 0.6 s, step 0.42 ms): actuation
-    4.2e-11 (the exponential step is exact), drift 0.049%, force 0.34%.
+    by the delay. Measured (max error / peak, 0.6 s, step 0.42 ms, reference
+    rtol 1e-8): actuation 2.4e-9 (the exponential step is exact: 4.2e-11 with
+    rtol 1e-9 and a step limit), drift 0.049%, force 0.34%.
     """
     st = _lagged(lab_structure)
     umax = float(st.actuation_max[0])
@@ -129,8 +130,12 @@ def test_lag_and_delay_against_the_reference_with_the_shifted_commands(lab_struc
     tk = res.command_time
     applied = np.r_[np.zeros(D), issued[:-D]]  # what acts over each period
     Mi = st.building.M @ np.ones(st.n)
-    ref = reference_response(st, lambda tt: -Mi * np.interp(tt, t, ag), res.time,
-                             (tk, applied[:, None]), max_step=h)
+
+    def ag_of(tt):
+        return 2.0 * np.sin(2 * np.pi * 4.0 * tt) * min(tt / 0.3, 1.0)
+
+    ref = reference_response(st, lambda tt: -Mi * ag_of(tt), res.time, (tk, applied[:, None]),
+                             rtol=1e-8)
 
     def err(a, b):
         return float(np.abs(a - b).max() / np.abs(b).max())
@@ -138,20 +143,16 @@ def test_lag_and_delay_against_the_reference_with_the_shifted_commands(lab_struc
     e_u = err(res.actuation[:, 0], ref["actuation"][:, 0])
     e_d = err(res.drift, ref["x"] @ st.drift_matrix.T)
     e_f = err(res.device_force[:, 0], ref["f_nl"][:, 0])
-    assert e_u < 1e-8 and e_d < 1.5e-3 and e_f < 1e-2, (e_u, e_d, e_f)
+    assert e_u < 1e-6 and e_d < 1.5e-3 and e_f < 1e-2, (e_u, e_d, e_f)
     # the controller saw the applied actuation at each period start (0 while waiting)
     seen = np.array(ctrl.seen)[:, 0]
     n_sub = int(round(DTC / h))
     np.testing.assert_allclose(seen, res.actuation[::n_sub][: seen.size, 0], rtol=0, atol=1e-9)
     assert np.all(seen[: D + 1] == 0.0)
-    # without the delay or without the lag the reference is far off
-    ref_nodelay = reference_response(st, lambda tt: -Mi * np.interp(tt, t, ag), res.time,
-                                     (tk, issued[:, None]), max_step=h)
-    assert err(res.actuation[:, 0], ref_nodelay["actuation"][:, 0]) > 0.1
-    ref_nolag = reference_response(st, lambda tt: -Mi * np.interp(tt, t, ag), res.time,
-                                   (tk, np.clip(applied, 0, umax)[:, None]), max_step=h,
-                                   actuator_tau=None)
-    assert err(res.actuation[:, 0], ref_nolag["actuation"][:, 0]) > 0.1
+    # the lag and the delay matter: the held (delayed or not) commands are far off
+    held = np.repeat(np.clip(applied, 0, umax), n_sub)[: res.time.size - 1]
+    held_now = np.repeat(np.clip(issued, 0, umax), n_sub)[: res.time.size - 1]
+    assert err(res.actuation[1:, 0], held) > 0.1 and err(res.actuation[1:, 0], held_now) > 0.1
 
 
 @pytest.mark.parametrize("delay", [0, 1, 3])
@@ -269,3 +270,22 @@ def test_gradients_through_the_actuator_lag_and_delay(lab_structure):
                                   actuator_lag=False)).gradient(
         exc, ctrl, measures=measures, wrt=wrt, mode="reverse")
     assert _rel(g0.jacobian, g.jacobian).max() > 1e-2
+
+
+def test_batch_runs_with_lag_and_delay_give_the_single_runs_measures(lab_structure):
+    from mfdopt.control.passive import PassiveController
+
+    st = _lagged(lab_structure)
+    exc, _, _ = _sine(T=0.3, h=1e-3)
+    eng = Engine(st, EngineOptions(jit=False, dt_control=DTC, computation_delay=2))
+    ctrl = PassiveController(3e5)
+    b = eng.run_batch([exc, exc], ctrl)
+    r = eng.run(exc, ctrl)
+    assert b.success
+    np.testing.assert_allclose(b.measures[1].max_drift_ratio, r.measures.max_drift_ratio,
+                               rtol=1e-12)
+    # the delay and the lag are in the batch too: without them the run differs (a
+    # constant command: only the first periods change, dissipated energy by 8e-5)
+    b0 = Engine(st, EngineOptions(jit=False, dt_control=DTC, actuator_lag=False)).run_batch(
+        [exc], ctrl)
+    assert abs(b0.measures[0].energy[0] / b.measures[0].energy[0] - 1) > 1e-5
