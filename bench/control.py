@@ -1,38 +1,61 @@
-"""Benchmark: cost of one MDC / VMDC / ISDC control period against a 200 Hz period (5 ms).
+"""Benchmark: worst cost of one MDC / VMDC / ISDC control period against a 200 Hz period (5 ms).
 
-Each controller is driven, outside any simulation, by the same recorded
-signal (a 1 Hz SDOF's response to a harmonic load plus 5 % noise, 200 Hz);
-every ``command`` call is timed, in ``--runs`` identical runs, and each
-period's time is the median over the runs (this keeps preemptions of the
-process on a shared machine out of the figures; ``update_max`` still
-contains what is left of them). Reported per controller and observation
-window (200 and 1000 samples):
+Every controller is driven, outside any simulation, by the same recorded
+signal (a 1 Hz SDOF's response to a harmonic load plus 5 % noise, 200 Hz,
+``--periods`` periods) and every ``command`` call is timed, wall clock
+(``perf_counter``) and CPU time of the thread (``thread_time``), in
+``--runs`` identical runs. Only periods with a full observation window count
+(200 or 1000 samples). Per controller and window:
 
-* ``period``: median time of a period without an online update (the law only);
-* ``update``: median time of the periods that run an online update (VMDC: MI;
-  ISDC: one of MI, FNN or the gain law, each followed by the delay-stability
-  check on the SDOF check plant); ``update_max`` the slowest of them;
-* ``amortised``: mean time over all periods (updates every ``--every`` periods).
+* ``worst_ms``: the slowest period of a run (wall clock), median over the runs:
+  **this is the figure of the goal**; ``worst_cpu_ms`` the same in CPU time
+  (no preemption by other processes); ``worst_runs_ms`` each run's slowest
+  period;
+* ``worst_period_median_ms``: each period's median over the runs, then the
+  slowest period (a preemption must then hit the same period in most runs);
+* ``period_ms``: median period without update work (the law only);
+  ``update_ms``: median of the periods that do update work; ``amortised_ms``:
+  mean over all periods.
 
-Also the parts alone (median and minimum of ``--repeat`` calls): the MI curve, the FNN
-fractions (lag 50, d_max 5, or 3 on the 200-sample window) and one stability
-check. Ratios are to the 5 ms period.
-Goal: ``worst_update_fraction`` (the largest ``update`` median over
-controllers and windows, divided by 5 ms) <= 0.1. One JSON object on the last
-line with ``--json``.
+ISDC runs its anytime schedule (:mod:`mfdopt.control.isdc`): every
+``--every`` periods one sequential update starts, and each following period
+runs one bounded slice of it (the MI curve or the gain law; one FNN tree or
+``fnn_chunk`` FNN queries; the eigenvalues of the stability check; its Newton
+refinement and the verdict). ``isdc_oneshot`` is the same controller with
+``anytime = false`` (the whole update in its due period, the previous
+behaviour) as the baseline of the same run.
+
+Also the parts alone (median and minimum of ``--repeat`` calls, wall clock):
+the MI curve, the FNN fractions (lag 50, d_max 5, or 3 on the 200-sample
+window) and one stability check of the ISDC check plant, now
+(``stability_check``: history-only generator, refinement from the right) and
+as before this change (``stability_check_baseline``: full ``(N + 1) n``
+generator, 4 eigenvalues refined).
+
+Goal: ``worst_update_fraction`` = the largest ``worst_ms`` over the controllers
+except the one-shot baseline, divided by 5 ms, <= 0.1. The machine load
+(``uptime``) is printed before and after. One JSON object on the last line
+with ``--json``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
+import subprocess
 import time
 
 import numpy as np
 from scipy.linalg import expm
 
-from mfdopt.control.delay_stability import delay_stability, sdof_delay_system
+from mfdopt.control.delay_stability import (
+    _generator,
+    delay_stability,
+    refine_root,
+    sdof_delay_system,
+)
 from mfdopt.control.embedding import false_nearest_neighbours, mutual_information
 from mfdopt.control.isdc import ISDC, ISDCSettings
 from mfdopt.control.mdc import MDC, VMDC, MDCSettings, VMDCSettings
@@ -55,6 +78,13 @@ def _signal(n: int) -> np.ndarray:
     return out + 0.05 * out.std(axis=0) * rng.standard_normal(out.shape)
 
 
+def _load() -> str:
+    try:
+        return subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+    except OSError:
+        return "load average: " + ", ".join(f"{v:.2f}" for v in os.getloadavg())
+
+
 def _median_time(f, repeat: int) -> tuple[float, float]:
     """Median and minimum time of ``repeat`` calls after a warm-up [s]."""
     f()
@@ -67,25 +97,32 @@ def _median_time(f, repeat: int) -> tuple[float, float]:
 
 
 def _drive(ctrl, y: np.ndarray, every: int, window: int, runs: int) -> dict:
-    # the same run `runs` times; per period the median over runs, so that a
-    # preemption of the process (a shared machine) does not count as the update
-    all_ts = np.empty((runs, len(y)))
+    wall = np.empty((runs, len(y)))
+    cpu = np.empty((runs, len(y)))
     for r in range(runs):
         ctrl.reset(1, DT)
         for i, yy in enumerate(y):
+            c0 = time.thread_time()
             t0 = time.perf_counter()
             ctrl.command(i * DT, yy)
-            all_ts[r, i] = time.perf_counter() - t0
-    ts = np.median(all_ts, axis=0)
+            wall[r, i] = time.perf_counter() - t0
+            cpu[r, i] = time.thread_time() - c0
     k = np.arange(len(y))
-    due = (k % every == 0) & (k >= window)  # updates start once the window is full
-    steady = k >= window
-    upd = ts[due] if due.any() else ts[steady]
+    steady = k >= window  # updates start once the window is full
+    due = steady & (k % every == 0)
+    med = np.median(wall, axis=0)
+    # periods with update work: those whose median time is well above the law alone
+    law = float(np.median(med[steady & ~due]))
+    work = steady & (med > 3.0 * law)
+    worst_runs = wall[:, steady].max(axis=1)
     return {
-        "period_ms": 1e3 * float(np.median(ts[steady & ~due])),
-        "update_ms": 1e3 * float(np.median(upd)),
-        "update_max_ms": 1e3 * float(np.max(upd)),
-        "amortised_ms": 1e3 * float(np.mean(ts[steady])),
+        "worst_ms": 1e3 * float(np.median(worst_runs)),
+        "worst_cpu_ms": 1e3 * float(np.median(cpu[:, steady].max(axis=1))),
+        "worst_runs_ms": [1e3 * float(v) for v in worst_runs],
+        "worst_period_median_ms": 1e3 * float(np.max(med[steady])),
+        "period_ms": 1e3 * law,
+        "update_ms": 1e3 * float(np.median(med[work])) if work.any() else 1e3 * law,
+        "amortised_ms": 1e3 * float(np.mean(med[steady])),
     }
 
 
@@ -94,19 +131,28 @@ def _ms(f, repeat: int) -> dict:
     return {"median": 1e3 * med, "min": 1e3 * low}
 
 
+def _baseline_check(system, n_nodes: int = 24, n_roots: int = 4) -> float:
+    """The check as before: full ``(N + 1) n`` generator, ``n_roots`` eigenvalues refined."""
+    ev = np.linalg.eigvals(_generator(system, n_nodes))
+    ev = ev[np.argsort(-ev.real)][:n_roots]
+    return max(refine_root(system, e)[0].real for e in ev if e.imag >= 0)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--periods", type=int, default=3000, help="control periods per run")
     ap.add_argument("--every", type=int, default=20, help="periods between online updates")
     ap.add_argument("--repeat", type=int, default=21)
-    ap.add_argument("--runs", type=int, default=3, help="runs per controller (median per period)")
+    ap.add_argument("--runs", type=int, default=5, help="runs of the same signal per controller")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
 
+    load_before = _load()
+    print(f"machine load before: {load_before}")
     y = _signal(args.periods)
     budget = 1e3 * DT
     rows: dict[str, dict] = {}
-    parts: dict[str, float] = {}
+    parts: dict[str, dict] = {}
     for window in (200, 1000):
         x = y[:window, 0]
         parts[f"mi_{window}_ms"] = _ms(
@@ -114,65 +160,78 @@ def main() -> None:
         )
         d_fnn = min(5, (window - 2) // 50)
         parts[f"fnn_{window}_ms"] = _ms(
-            lambda x=x, d=d_fnn: false_nearest_neighbours(x, 50, d),
-            args.repeat,
+            lambda x=x, d=d_fnn: false_nearest_neighbours(x, 50, d), args.repeat
         )
         common = dict(tau=0.25, gains=(0.0, 0.5), window=window, recompute_every=args.every)
+        isdc = dict(
+            **common,
+            tau_max=0.6,
+            target_force=0.05,
+            stability="sdof",
+            sdof_mass=M,
+            sdof_stiffness=K,
+            sdof_damping=C,
+        )
         ctrls = {
             "mdc": MDC(MDCSettings(tau=0.25, gains=(0.0, 0.5)), realise=lambda f, v: f),
             "vmdc": VMDC(VMDCSettings(**common, tau_max=0.6), realise=lambda f, v: f),
-            "isdc": ISDC(
-                ISDCSettings(
-                    **common,
-                    tau_max=0.6,
-                    target_force=0.05,
-                    stability="sdof",
-                    sdof_mass=M,
-                    sdof_stiffness=K,
-                    sdof_damping=C,
-                ),
-                realise=lambda f, v: f,
-            ),
+            "isdc": ISDC(ISDCSettings(**isdc), realise=lambda f, v: f),
+            "isdc_oneshot": ISDC(ISDCSettings(**isdc, anytime=False), realise=lambda f, v: f),
         }
         for name, c in ctrls.items():
             rows[f"{name}_{window}"] = _drive(c, y, args.every, window, args.runs)
-    sys_ = sdof_delay_system(M, C, K, 0.25, [0.0, 0.5])
-    parts["stability_check_ms"] = _ms(
-        lambda: delay_stability(sys_, n_nodes=24, n_roots=4), args.repeat
-    )
+    for d, gains in ((2, [0.0, 0.5]), (5, [0.1, 0.5, -0.2, 0.3, 0.1])):
+        sys_ = sdof_delay_system(M, C, K, 0.25, gains)
+        parts[f"stability_check_d{d}_ms"] = _ms(
+            lambda s=sys_: delay_stability(s, n_nodes=24, n_roots=4, rightmost_only=True),
+            args.repeat,
+        )
+        parts[f"stability_check_baseline_d{d}_ms"] = _ms(
+            lambda s=sys_: _baseline_check(s), args.repeat
+        )
+    load_after = _load()
 
     print(f"budget: one control period = {budget:.1f} ms (200 Hz); updates every {args.every}")
     print(
-        f"{'controller':<12}{'period':>10}{'update':>10}{'upd max':>10}{'amortised':>11}"
-        f"{'update/5ms':>12}{'amort/5ms':>11}"
+        f"{'controller':<19}{'worst':>9}{'worst cpu':>11}{'worst med':>11}{'period':>9}"
+        f"{'update':>9}{'amortised':>11}{'worst/5ms':>11}"
     )
     for k, r in rows.items():
         print(
-            f"{k:<12}{r['period_ms']:>9.3f}m{r['update_ms']:>9.3f}m{r['update_max_ms']:>9.3f}m"
-            f"{r['amortised_ms']:>10.3f}m{r['update_ms'] / budget:>12.3f}"
-            f"{r['amortised_ms'] / budget:>11.3f}"
+            f"{k:<19}{r['worst_ms']:>8.3f}m{r['worst_cpu_ms']:>10.3f}m"
+            f"{r['worst_period_median_ms']:>10.3f}m{r['period_ms']:>8.3f}m{r['update_ms']:>8.3f}m"
+            f"{r['amortised_ms']:>10.3f}m{r['worst_ms'] / budget:>11.3f}"
         )
     for k, v in parts.items():
         print(
-            f"{k:<22}{v['median']:>9.3f} ms median ({v['median'] / budget:.3f} of the period), "
+            f"{k:<30}{v['median']:>8.3f} ms median ({v['median'] / budget:.3f} of the period), "
             f"min {v['min']:.3f} ms"
         )
-    worst = max(r["update_ms"] for r in rows.values()) / budget
-    worst_amort = max(r["amortised_ms"] for r in rows.values()) / budget
+    goal_rows = {k: r for k, r in rows.items() if not k.startswith("isdc_oneshot")}
+    worst = max(r["worst_ms"] for r in goal_rows.values()) / budget
+    worst_cpu = max(r["worst_cpu_ms"] for r in goal_rows.values()) / budget
+    base = max(r["worst_ms"] for k, r in rows.items() if k.startswith("isdc_oneshot")) / budget
+    worst_amort = max(r["amortised_ms"] for r in goal_rows.values()) / budget
     print(
-        f"worst update fraction {worst:.3f}, worst amortised fraction {worst_amort:.3f} "
-        f"(goal <= 0.1)"
+        f"worst update fraction {worst:.3f} (CPU time {worst_cpu:.3f}; one-shot ISDC baseline "
+        f"{base:.3f}), worst amortised fraction {worst_amort:.3f} (goal <= 0.1)"
     )
+    print(f"machine load after: {load_after}")
     if args.json:
         print(
             json.dumps(
                 {
                     "periods": args.periods,
                     "every": args.every,
+                    "runs": args.runs,
                     "budget_ms": budget,
+                    "load_before": load_before,
+                    "load_after": load_after,
                     "controllers": rows,
                     "parts": parts,
                     "worst_update_fraction": worst,
+                    "worst_update_fraction_cpu": worst_cpu,
+                    "worst_update_fraction_oneshot_baseline": base,
                     "worst_amortised_fraction": worst_amort,
                 }
             )

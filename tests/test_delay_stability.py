@@ -7,8 +7,13 @@ import pytest
 
 from mfdopt.control.delay_stability import (
     DelaySystem,
+    _generator,
     delay_stability,
+    generator_matrix,
+    history_basis,
     modal_truncation,
+    refine_eigenvalues,
+    rightmost_eigenvalues,
     sdof_delay_system,
     state_feedback_delay_system,
 )
@@ -182,3 +187,77 @@ def test_modal_truncation_keeps_the_lowest_modes_and_their_delay_roots():
     full = delay_stability(state_feedback_delay_system(A, B, Cm, K, tau), n_nodes=24, n_roots=12)
     red = delay_stability(state_feedback_delay_system(Ar, Br, Cr, K, tau), n_roots=12)
     assert abs(full.abscissa - red.abscissa) < 0.02 * abs(full.abscissa)
+
+
+def test_history_only_generator_gives_the_roots_of_the_full_generator():
+    # the delayed terms of displacement feedback read x only: history of rank 1 of 2
+    tau, gains = 0.12, [0.1 * K, -0.4 * K, 0.3 * K]
+    sys_ = sdof_delay_system(M, C, K, tau, gains)
+    Q = history_basis(sys_)
+    assert Q.shape == (1, 2)
+    N = 24
+    full = _generator(sys_, N)  # Q = I: the (N + 1) n matrix of Breda et al.
+    small = generator_matrix(sys_, N)
+    assert full.shape == (2 * (N + 1),) * 2 and small.shape == (2 + N,) * 2
+    ev_full = rightmost_eigenvalues(full, 6)
+    ev_small = rightmost_eigenvalues(small, 6)
+    r_full = refine_eigenvalues(sys_, ev_full)
+    r_small = refine_eigenvalues(sys_, ev_small)
+    np.testing.assert_allclose(r_small.roots[:4], r_full.roots[:4], rtol=0, atol=1e-9)
+    # the discretisations themselves agree on the rightmost (well resolved) pair
+    np.testing.assert_allclose(ev_small[:2], ev_full[:2], rtol=1e-6)
+    # one delayed term reads one combination g x + h x'; two different ones need x and x'
+    vel = sdof_delay_system(M, C, K, tau, [0.0, 0.2 * K], velocity_gains=[0.0, 0.3])
+    assert history_basis(vel).shape == (1, 2)
+    vel2 = sdof_delay_system(M, C, K, tau, [0.0, 0.2 * K, 0.1 * K], velocity_gains=[0.0, 0.3, -0.2])
+    assert history_basis(vel2).shape == (2, 2)
+    a1 = delay_stability(vel, n_nodes=24)
+    b1 = refine_eigenvalues(vel, rightmost_eigenvalues(_generator(vel, 24), 12))
+    assert abs(a1.abscissa - b1.abscissa) < 1e-10
+    # two devices on a modal plant: rank 2 of 8
+    A = np.zeros((8, 8))
+    A[:4, 4:] = np.eye(4)
+    A[4:, :4] = -np.diag([1.0, 4.0, 9.0, 16.0]) * K / M
+    A[4:, 4:] = -np.eye(4) * C / M
+    B = np.vstack([np.zeros((4, 2)), np.eye(4)[:, :2] / M])
+    Cm = np.eye(8)[[0, 1]]
+    two = state_feedback_delay_system(A, B, Cm, [np.zeros((2, 2)), 0.3 * K * np.eye(2)], tau)
+    assert history_basis(two).shape == (2, 8)
+    a_small = delay_stability(two, n_nodes=24, n_roots=8)
+    G = _generator(two, 24)
+    a_full = refine_eigenvalues(two, rightmost_eigenvalues(G, 8))
+    assert abs(a_small.abscissa - a_full.abscissa) < 1e-10
+
+
+@pytest.mark.parametrize(
+    "tau,gains",
+    [
+        (0.12, [0.0, 0.5 * K]),
+        (0.05, [0.1 * K, -0.2 * K, 0.3 * K]),
+        (0.3, [0.0, 0.05 * K, 0.02 * K]),
+    ],
+)
+def test_rightmost_only_refinement_gives_the_same_abscissa_and_verdict(tau, gains):
+    sys_ = sdof_delay_system(M, C, K, tau, gains)
+    every = delay_stability(sys_, n_nodes=24, n_roots=12)
+    cheap = delay_stability(sys_, n_nodes=24, n_roots=4, rightmost_only=True)
+    assert abs(cheap.abscissa - every.abscissa) < 1e-10
+    assert cheap.stable == every.stable and cheap.success
+
+
+def test_cheap_check_keeps_the_closed_form_stability_boundary():
+    g = 0.3 * K
+    w, tau_c = min(_crossings(g), key=lambda p: p[1])
+    for f, stable in ((0.97, True), (1.03, False)):
+        res = delay_stability(
+            sdof_delay_system(M, C, K, tau_c * f, [0.0, g]),
+            n_nodes=24,
+            n_roots=4,
+            rightmost_only=True,
+        )
+        assert res.stable is stable
+    at = delay_stability(
+        sdof_delay_system(M, C, K, tau_c, [0.0, g]), n_nodes=24, n_roots=4, rightmost_only=True
+    )
+    assert abs(at.abscissa) < 1e-8
+    assert abs(abs(at.roots[0].imag) - w) < 1e-7 * w

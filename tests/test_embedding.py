@@ -11,6 +11,7 @@ from mfdopt.control.embedding import (
     delay_from_mutual_information,
     embedding_dimension,
     false_nearest_neighbours,
+    false_nearest_neighbours_steps,
     first_minimum,
     mutual_information,
 )
@@ -84,6 +85,26 @@ def test_fnn_gives_two_for_a_linear_oscillator(zeta):
     frac = false_nearest_neighbours(x, lag, d_max=4)
     assert frac[0] > 0.2
     assert embedding_dimension(frac) == 2
+
+
+@pytest.mark.parametrize("chunk", [1, 64, 100])
+def test_fnn_in_bounded_steps_equals_the_one_shot_fractions(chunk):
+    # the pieces of the anytime schedule partition the same computation: equal bit for bit
+    x = _lorenz_x(1000)
+    want = false_nearest_neighbours(x, lag=10, d_max=4, dims=(2, 3))
+    steps = false_nearest_neighbours_steps(x, lag=10, d_max=4, dims=(2, 3), chunk=chunk)
+    pieces = 0
+    while True:
+        try:
+            next(steps)
+            pieces += 1
+        except StopIteration as done:
+            got = done.value
+            break
+    np.testing.assert_array_equal(got, want)
+    assert got[1] > 0.01 > got[2]  # d = 3 on the Lorenz attractor, as in one shot
+    # one tree build plus ceil(256 / chunk) queries per dimension
+    assert pieces == 2 * (1 + -(-256 // chunk))
 
 
 def test_bad_windows_raise_one_line_errors():

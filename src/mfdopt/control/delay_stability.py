@@ -10,8 +10,13 @@ Rightmost roots are computed by the spectral discretisation of the
 infinitesimal generator (Breda, Maset and Vermiglio, SIAM J. Sci. Comput. 27,
 2005; the method of their TRACE-DDE / eigTMNpw codes): the state (the solution
 segment on ``[-tau_max, 0]``) is collocated at ``N + 1`` Chebyshev extremal
-points, the generator becomes a matrix of size ``(N + 1) n`` whose rightmost
-eigenvalues converge spectrally to the rightmost characteristic roots. Each
+points, the generator becomes a matrix whose rightmost eigenvalues converge
+spectrally to the rightmost characteristic roots. The delayed terms read the
+past only through ``w = Q z`` (``Q`` spans the rows of the delayed matrices,
+:func:`history_basis`; for feedback of ``q`` measured channels, rank ``q``),
+so only the history of ``w`` is collocated: the matrix has size ``n + N q``
+instead of ``(N + 1) n`` (26 instead of 50 for displacement feedback on an
+SDOF at ``N = 24``; 32 instead of 200 for one device on a 4-mode plant). Each
 eigenvalue is then refined by Newton's method on ``det Delta(s)`` (step
 ``1 / trace(Delta^{-1} Delta')``), so the returned roots solve the exact
 characteristic equation to ``|det|`` round-off. Only retarded systems (no delayed
@@ -22,9 +27,9 @@ feedback on a mass.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
-from scipy.linalg import eigvals
 
 from mfdopt.errors import InputError
 
@@ -33,8 +38,13 @@ __all__ = [
     "StabilityResult",
     "characteristic_matrix",
     "delay_stability",
+    "generator_eigenvalues",
+    "generator_matrix",
+    "history_basis",
+    "refine_eigenvalues",
     "modal_truncation",
     "refine_root",
+    "rightmost_eigenvalues",
     "sdof_delay_system",
     "state_feedback_delay_system",
 ]
@@ -126,6 +136,7 @@ def refine_root(system: DelaySystem, s0: complex, tol: float = 1e-12, max_iter: 
     return s, False
 
 
+@lru_cache(maxsize=16)
 def _cheb(N: int) -> tuple[np.ndarray, np.ndarray]:
     # Chebyshev extremal points on [-1, 1] (x_0 = 1) and differentiation matrix (Trefethen)
     x = np.cos(np.pi * np.arange(N + 1) / N)
@@ -136,36 +147,82 @@ def _cheb(N: int) -> tuple[np.ndarray, np.ndarray]:
     dX = X - X.T
     D = np.outer(c, 1.0 / c) / (dX + np.eye(N + 1))
     D -= np.diag(D.sum(axis=1))
+    x.flags.writeable = False
+    D.flags.writeable = False
     return x, D
 
 
-def _lagrange_row(nodes: np.ndarray, t: float) -> np.ndarray:
-    """Barycentric weights interpolating at ``t`` from values at ``nodes`` (Chebyshev extremal)."""
-    N = nodes.size - 1
+@lru_cache(maxsize=256)
+def _lagrange_weights(N: int, u: float) -> np.ndarray:
+    """Barycentric weights interpolating at ``theta = -u r`` from the nodes of :func:`_cheb`.
+
+    ``u = tau_k / tau_max`` in ``[0, 1]``: the weights depend on the ratio only
+    (cached; ISDC's delays ``i tau`` give ``u = i / (d - 1)``).
+    """
+    x, _ = _cheb(N)
+    nodes = 0.5 * (x - 1.0)
     w = (-1.0) ** np.arange(N + 1)
     w[0] *= 0.5
     w[-1] *= 0.5
-    diff = t - nodes
-    hit = np.isclose(diff, 0.0, atol=1e-14)
+    diff = -u - nodes
+    hit = np.abs(diff) <= 1e-14
     if hit.any():
         row = np.zeros(N + 1)
         row[np.argmax(hit)] = 1.0
-        return row
-    r = w / diff
-    return r / r.sum()
+    else:
+        r = w / diff
+        row = r / r.sum()
+    row.flags.writeable = False
+    return row
 
 
-def _generator(system: DelaySystem, N: int) -> np.ndarray:
+def history_basis(system: DelaySystem) -> np.ndarray:
+    """Orthonormal rows ``Q`` (q, n) spanning the rows of every delayed matrix.
+
+    The delayed terms read the past state only through ``w = Q z``
+    (``A_k = A_k Q^T Q``), so the generator needs the history of ``w`` alone.
+    For displacement feedback of an SDOF, ``q = 1`` of ``n = 2``; for ``p``
+    devices on a modal plant, ``q <= p``. Rank by the singular values of the
+    stacked delayed matrices (relative tolerance ``max(shape) eps``).
+    """
+    n = system.n
+    if not system.A:
+        return np.eye(n)
+    stacked = np.vstack(system.A)
+    _, sv, vt = np.linalg.svd(stacked, full_matrices=False)
+    q = int(np.sum(sv > max(stacked.shape) * np.finfo(float).eps * max(sv[0], 1e-300)))
+    return np.eye(n) if q >= n else vt[: max(q, 1)]
+
+
+def _generator(system: DelaySystem, N: int, basis: np.ndarray | None = None) -> np.ndarray:
+    """Collocated generator on ``(z, w(theta_1), .., w(theta_N))``, ``w = Q z``.
+
+    Unknowns: the present state ``z`` (n) and the history of ``w = Q z`` at the
+    Chebyshev nodes ``theta_1 .. theta_N`` of ``[-tau_max, 0]`` (``w(theta_0 = 0) = Q z``);
+    size ``n + N q``. With ``Q = I`` it is the matrix of Breda, Maset and
+    Vermiglio (size ``(N + 1) n``); a smaller ``q`` gives the same discretisation
+    of the same characteristic equation on fewer unknowns.
+    """
     n, r = system.n, system.tau_max
-    x, D = _cheb(N)
-    theta = 0.5 * r * (x - 1.0)  # nodes on [-r, 0], theta_0 = 0
-    G = np.zeros(((N + 1) * n, (N + 1) * n))
-    G[n:, :] = np.kron(D[1:, :] * (2.0 / r), np.eye(n))
-    top = np.zeros((n, (N + 1) * n))
-    top[:, :n] += system.A0
+    Q = np.eye(n) if basis is None else np.asarray(basis, dtype=float)
+    q = Q.shape[0]
+    _, D = _cheb(N)
+    D = D * (2.0 / r)  # nodes theta = r (x - 1) / 2 on [-r, 0], theta_0 = 0
+    G = np.empty((n + N * q, n + N * q))
+    top_z = system.A0.copy()
+    top_w = np.zeros((n, N * q))
     for m, t in zip(system.A, system.delays, strict=True):
-        top += np.kron(_lagrange_row(theta, -t), m)
-    G[:n, :] = top
+        ell = _lagrange_weights(N, float(t / r))
+        top_z += ell[0] * m
+        # block j of the top row: ell[j] (A_k Q^T)
+        top_w += (ell[1:, None, None] * (m @ Q.T)[None]).transpose(1, 0, 2).reshape(n, N * q)
+    G[:n, :n] = top_z
+    G[:n, n:] = top_w
+    G[n:, :n] = (D[1:, :1, None] * Q[None]).reshape(N * q, n)
+    if q == 1:
+        G[n:, n:] = D[1:, 1:]
+    else:
+        G[n:, n:] = np.kron(D[1:, 1:], np.eye(q))
     return G
 
 
@@ -201,6 +258,7 @@ def delay_stability(
     n_nodes: int = 40,
     n_roots: int = 12,
     margin: float = 0.0,
+    rightmost_only: bool = False,
 ) -> StabilityResult:
     """Spectral abscissa of a delay system and its stability verdict.
 
@@ -209,28 +267,94 @@ def delay_stability(
     system : DelaySystem
     n_nodes : int
         Chebyshev degree ``N`` of the generator discretisation (matrix size
-        ``(N + 1) n``); 40 resolves the rightmost roots of the cases tested to
-        the Newton tolerance.
+        ``n + N q``, ``q`` the rank of the delayed terms, :func:`history_basis`);
+        40 resolves the rightmost roots of the cases tested to the Newton tolerance.
     n_roots : int
         Rightmost eigenvalues of the discretised generator refined (those
         with ``Im >= 0``; their conjugates are added) and returned.
     margin : float [1/s]
         Required decay rate: stable when the abscissa is below ``-margin``.
+    rightmost_only : bool
+        Refine the eigenvalues (rightmost first, at most ``n_roots``) only
+        until every eigenvalue not yet refined lies left of the rightmost
+        refined root; ``roots`` then holds the refined ones only. The
+        abscissa is the same as with the full refinement whenever the
+        discretisation orders the roots correctly (the cheap check of ISDC;
+        tests/test_delay_stability.py compares both).
 
     Returns
     -------
     StabilityResult
     """
+    ev = generator_eigenvalues(system, n_nodes, n_roots)
+    return refine_eigenvalues(system, ev, margin, rightmost_only)
+
+
+def generator_eigenvalues(system: DelaySystem, n_nodes: int = 40, n_roots: int = 12) -> np.ndarray:
+    """First half of :func:`delay_stability`: rightmost eigenvalues of the discretised generator.
+
+    Parameters
+    ----------
+    system : DelaySystem
+    n_nodes, n_roots : int
+        As :func:`delay_stability`.
+
+    Returns
+    -------
+    ndarray of complex [1/s]
+        At most ``n_roots`` eigenvalues, rightmost first (those of ``A0`` when
+        the system has no delay).
+    """
+    return rightmost_eigenvalues(generator_matrix(system, n_nodes), n_roots)
+
+
+def generator_matrix(system: DelaySystem, n_nodes: int = 40) -> np.ndarray:
+    """Discretised generator of ``system`` (``A0`` itself without delays).
+
+    Size ``n + N q`` with ``N = n_nodes`` and ``q`` the rank of the delayed
+    terms (:func:`history_basis`); see the module docstring.
+    """
     if int(n_nodes) < 4:
         raise InputError(f"n_nodes = {n_nodes!r}: use at least 4 Chebyshev nodes")
     if system.tau_max == 0.0:
-        ev = eigvals(system.A0)
-        roots, ok = ev, True
+        return np.array(system.A0, dtype=float)
+    return _generator(system, int(n_nodes), history_basis(system))
+
+
+def rightmost_eigenvalues(G: np.ndarray, n_roots: int = 12) -> np.ndarray:
+    """The ``n_roots`` eigenvalues of ``G`` with the largest real parts, rightmost first."""
+    ev = np.linalg.eigvals(G)
+    return ev[np.argsort(-ev.real)][: max(int(n_roots), 1)]
+
+
+def refine_eigenvalues(
+    system: DelaySystem, ev: np.ndarray, margin: float = 0.0, rightmost_only: bool = False
+) -> StabilityResult:
+    """Second half of :func:`delay_stability`: Newton refinement of ``ev`` and the verdict.
+
+    Parameters
+    ----------
+    system : DelaySystem
+    ev : array of complex [1/s]
+        Output of :func:`generator_eigenvalues` (rightmost first).
+    margin : float [1/s]
+    rightmost_only : bool
+        As :func:`delay_stability`.
+
+    Returns
+    -------
+    StabilityResult
+    """
+    if system.tau_max == 0.0:
+        roots, ok = np.asarray(ev, dtype=complex), True
     else:
-        ev = eigvals(_generator(system, int(n_nodes)))
-        ev = ev[np.argsort(-ev.real)][: max(int(n_roots), 1)]
         # real system: roots come in conjugate pairs; refine the upper half only
-        ref = [refine_root(system, e) for e in ev if e.imag >= -1e-9 * max(1.0, abs(e))]
+        up = [e for e in ev if e.imag >= -1e-9 * max(1.0, abs(e))]
+        ref = []
+        for e in up:
+            if rightmost_only and ref and e.real < max(r.real for r, _ in ref):
+                break
+            ref.append(refine_root(system, e))
         ok = all(c for _, c in ref)
         # several eigenvalues may refine to the same root: keep distinct ones
         roots = []

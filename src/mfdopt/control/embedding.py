@@ -34,13 +34,17 @@ observation window by the two classical rules of delay embedding:
   The dimension is the first ``d`` whose FNN fraction is below
   ``threshold`` (default 0.01).
 
-The cost of one update on a 200- and a 1000-sample window is measured by
-``bench/control.py``.
+:func:`false_nearest_neighbours_steps` splits the FNN computation into bounded
+pieces (one tree build, or one query of ``chunk`` points) with the same
+result, so that ISDC can spread it over control periods. The cost of the MI
+curve, of the FNN fractions and of ISDC's update pieces on a 200- and a
+1000-sample window is measured by ``bench/control.py``.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Generator
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,6 +59,7 @@ __all__ = [
     "delay_from_mutual_information",
     "embedding_dimension",
     "false_nearest_neighbours",
+    "false_nearest_neighbours_steps",
     "first_minimum",
     "mutual_information",
 ]
@@ -285,6 +290,43 @@ def false_nearest_neighbours(
     ndarray (d_max,) [-]
         Fraction of false neighbours going from ``d`` to ``d + 1``, entry ``d - 1``.
     """
+    steps = false_nearest_neighbours_steps(
+        x, lag, d_max, rtol, atol, theiler, n_neighbours, n_query, dims, chunk=None
+    )
+    while True:
+        try:
+            next(steps)
+        except StopIteration as done:
+            return done.value
+
+
+def false_nearest_neighbours_steps(
+    x,
+    lag: int,
+    d_max: int,
+    rtol: float = RTOL,
+    atol: float = ATOL,
+    theiler: int | None = None,
+    n_neighbours: int = 8,
+    n_query: int | None = 256,
+    dims=None,
+    chunk: int | None = 64,
+) -> Generator[None, None, np.ndarray]:
+    """:func:`false_nearest_neighbours` as a generator of bounded pieces of work.
+
+    It yields after building each dimension's :class:`~scipy.spatial.cKDTree`
+    and after each query of ``chunk`` points, and returns the fractions
+    (``StopIteration.value``). The pieces partition the same computation, so
+    the result equals :func:`false_nearest_neighbours` exactly (which runs
+    this generator with ``chunk=None``). ISDC runs one piece per control
+    period (its anytime schedule). Parameters as
+    :func:`false_nearest_neighbours`; the input is checked at the first step.
+
+    Parameters
+    ----------
+    chunk : int, optional
+        Query points per piece; None: all points of a dimension in one piece.
+    """
     a = _signal(x)
     lag, d_max = int(lag), int(d_max)
     if lag < 1 or d_max < 1:
@@ -297,6 +339,8 @@ def false_nearest_neighbours(
         )
     if rtol <= 0 or atol <= 0:
         raise InputError(f"FNN: rtol = {rtol}, atol = {atol} must be > 0")
+    if chunk is not None and int(chunk) < 1:
+        raise InputError(f"FNN: chunk = {chunk!r} must be >= 1 query points")
     w = lag if theiler is None else int(theiler)
     ra = float(np.std(a))
     if ra == 0.0:
@@ -310,23 +354,34 @@ def false_nearest_neighbours(
         emb = np.stack([a[j * lag : j * lag + npts] for j in range(d)], axis=1)
         k = min(n_neighbours + 1, npts)
         if n_query is None or n_query >= npts:
-            rows = np.arange(npts)
+            rows_all = np.arange(npts)
         else:
-            rows = np.unique(np.linspace(0, npts - 1, int(n_query)).round().astype(int))
-        dist, idx = cKDTree(emb).query(emb[rows], k=k)
-        rows = rows[:, None]
-        ok = np.abs(idx - rows) > w
-        has = ok.any(axis=1)
-        first = np.argmax(ok, axis=1)
-        q = np.nonzero(has)[0]
-        i = rows[q, 0]
-        j = idx[q, first[q]]
-        rd = dist[q, first[q]]
-        extra = np.abs(a[i + d * lag] - a[j + d * lag])
-        # exact repeats (a strictly periodic window) have rd = 0; compare at round-off scale
-        crit1 = extra > rtol * np.maximum(rd, 1e-9 * ra)
-        crit2 = np.sqrt(rd**2 + extra**2) > atol * ra
-        out[d - 1] = float(np.mean(crit1 | crit2)) if i.size else 0.0
+            rows_all = np.unique(np.linspace(0, npts - 1, int(n_query)).round().astype(int))
+        tree = cKDTree(emb)
+        yield
+        step = rows_all.size if chunk is None else int(chunk)
+        flags = []
+        for lo in range(0, rows_all.size, step):
+            rows = rows_all[lo : lo + step]
+            dist, idx = tree.query(emb[rows], k=k)
+            dist, idx = dist.reshape(rows.size, -1), idx.reshape(rows.size, -1)
+            rows = rows[:, None]
+            ok = np.abs(idx - rows) > w
+            has = ok.any(axis=1)
+            first = np.argmax(ok, axis=1)
+            q = np.nonzero(has)[0]
+            i = rows[q, 0]
+            j = idx[q, first[q]]
+            rd = dist[q, first[q]]
+            extra = np.abs(a[i + d * lag] - a[j + d * lag])
+            # exact repeats (a strictly periodic window) have rd = 0; compare at round-off scale
+            crit1 = extra > rtol * np.maximum(rd, 1e-9 * ra)
+            crit2 = np.sqrt(rd**2 + extra**2) > atol * ra
+            flags.append(crit1 | crit2)
+            if chunk is not None:
+                yield
+        allf = np.concatenate(flags) if flags else np.zeros(0, bool)
+        out[d - 1] = float(np.mean(allf)) if allf.size else 0.0
     return out
 
 

@@ -33,8 +33,26 @@ abscissa below ``-stability_margin``) on the check plant:
 * ``"sdof"``: ``sdof_mass x'' + sdof_damping x' + sdof_stiffness x = u``;
 * ``"off"``: no check (every candidate accepted).
 
-Every event is recorded in ``updates`` (time, quantity, candidate, accepted,
-spectral abscissa).
+**Anytime schedule** (``anytime = true``, the default): an update is not run
+in one control period but as a sequence of bounded slices, one per period,
+starting in its due period: (1) the candidate (the MI curve for ``tau``; the
+gain law for the gains; for ``d`` one FNN tree build, then one query of at most
+``fnn_chunk`` points per slice, for each of the two dimensions), (2) the
+generator matrix of the stability check, (3) its eigenvalues, (4) the Newton
+refinement from the right
+(:func:`~mfdopt.control.delay_stability.refine_eigenvalues` with
+``rightmost_only``) and the verdict. The candidate is computed from the window
+of the due period and the controller state is unchanged until the verdict,
+so the sequence of candidates and verdicts is that of the one-shot update
+(``anytime = false``); an accepted candidate takes effect 3 periods (``tau``,
+gains) or at most ``2 (1 + ceil(256 / fnn_chunk)) + 3`` periods (``d``; 13 at the
+default 64) after its window instead of at once
+(tests/test_isdc_anytime.py). An update due while one is still running
+waits for the next due period, so keep ``recompute_every`` above the longest
+update. The per-period cost is measured by ``bench/control.py``.
+
+Every event is recorded in ``updates`` (time of the verdict, time of the
+window, quantity, candidate, accepted, spectral abscissa).
 """
 
 from __future__ import annotations
@@ -46,12 +64,14 @@ from pathlib import Path
 import numpy as np
 
 from mfdopt.control.delay_stability import (
-    delay_stability,
+    generator_matrix,
     modal_truncation,
+    refine_eigenvalues,
+    rightmost_eigenvalues,
     sdof_delay_system,
     state_feedback_delay_system,
 )
-from mfdopt.control.embedding import false_nearest_neighbours
+from mfdopt.control.embedding import false_nearest_neighbours_steps
 from mfdopt.control.mdc import (
     MDC,
     VMDC,
@@ -59,7 +79,6 @@ from mfdopt.control.mdc import (
     Realiser,
     VMDCSettings,
     _check_positive,
-    multi_delay_force,
     settings_from_mapping,
 )
 from mfdopt.errors import InputError
@@ -137,6 +156,11 @@ class ISDCSettings(VMDCSettings):
         (:func:`~mfdopt.control.delay_stability.modal_truncation`); None: all.
     sequence : tuple of str
         Order of the sequential updates, from ``"tau"``, ``"d"``, ``"gains"``.
+    anytime : bool
+        Spread each update over control periods, one bounded slice per period
+        (module docstring); False: the whole update in its due period.
+    fnn_chunk : int
+        FNN query points per slice of the anytime schedule.
     """
 
     d_min: int = 2
@@ -156,6 +180,8 @@ class ISDCSettings(VMDCSettings):
     stability_nodes: int = 24
     stability_modes: int | None = 4
     sequence: tuple = _QUANTITIES
+    anytime: bool = True
+    fnn_chunk: int = 64
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -195,6 +221,9 @@ class ISDCSettings(VMDCSettings):
         _check_positive("stability_nodes", self.stability_nodes, integer=True)
         if self.stability_modes is not None:
             _check_positive("stability_modes", self.stability_modes, integer=True)
+        if not isinstance(self.anytime, bool):
+            raise InputError(f"anytime = {self.anytime!r}: must be true or false")
+        _check_positive("fnn_chunk", self.fnn_chunk, integer=True)
         seq = tuple(self.sequence)
         if not seq or any(q not in _QUANTITIES for q in seq):
             raise InputError(
@@ -209,12 +238,16 @@ class UpdateEvent:
     Attributes
     ----------
     t : float [s]
+        Time of the verdict (when an accepted candidate takes effect).
     quantity : {"tau", "d", "gains"}
     candidate_tau : float [s]
     candidate_gains : tuple of float
     accepted : bool
     abscissa : float [1/s]
         Spectral abscissa of the checked loop (NaN when not checked).
+    t_window : float [s]
+        Time of the due period whose observation window gave the candidate
+        (equal to ``t`` without the anytime schedule).
     """
 
     t: float
@@ -223,6 +256,7 @@ class UpdateEvent:
     candidate_gains: tuple
     accepted: bool
     abscissa: float
+    t_window: float = math.nan
 
 
 class ISDC(VMDC):
@@ -260,6 +294,8 @@ class ISDC(VMDC):
         super()._reset_state()
         self.updates = []
         self._step = 0
+        self._task = None
+        self._now = 0.0
         self._plant = None
         if self.settings.stability == "context":
             self._plant = self._context_plant()
@@ -291,30 +327,45 @@ class ISDC(VMDC):
         return A, BF, Cy
 
     # -- stability ----------------------------------------------------------
-    def check(self, lag: int, gains: np.ndarray) -> float:
-        """Spectral abscissa [1/s] of the loop with ``(gains, tau = lag dt)`` on the check plant."""
+    def _check_system(self, lag: int, gains: np.ndarray):
         s = self.settings
         tau = lag * self._run.dt
-        if s.stability == "off":
-            return math.nan
         if s.stability == "sdof":
-            sys_ = sdof_delay_system(s.sdof_mass, s.sdof_damping, s.sdof_stiffness, tau, gains)
-        else:
-            A, BF, Cy = self._plant
-            nd = BF.shape[1]
-            # F = -u: device j feeds back its own channel (row j of Cy)
-            K = [-g * np.eye(nd) for g in gains]
-            sys_ = state_feedback_delay_system(A, BF, Cy, K, tau)
-        # the verdict needs only the rightmost pair: refine 4 eigenvalues
-        return delay_stability(sys_, n_nodes=int(s.stability_nodes), n_roots=4).abscissa
+            return sdof_delay_system(s.sdof_mass, s.sdof_damping, s.sdof_stiffness, tau, gains)
+        A, BF, Cy = self._plant
+        nd = BF.shape[1]
+        # F = -u: device j feeds back its own channel (row j of Cy)
+        K = [-g * np.eye(nd) for g in gains]
+        return state_feedback_delay_system(A, BF, Cy, K, tau)
 
-    def _accept(self, t: float, quantity: str, lag: int, gains: np.ndarray) -> bool:
+    def _check_steps(self, lag: int, gains: np.ndarray):
+        """The check in three slices (generator; its eigenvalues; Newton); returns the abscissa."""
+        if self.settings.stability == "off":
+            return math.nan
+        sys_ = self._check_system(lag, gains)
+        G = generator_matrix(sys_, n_nodes=int(self.settings.stability_nodes))
+        yield
+        ev = rightmost_eigenvalues(G, n_roots=4)
+        yield
+        # the verdict needs only the rightmost roots: refine from the right until certain
+        return refine_eigenvalues(sys_, ev, rightmost_only=True).abscissa
+
+    def check(self, lag: int, gains: np.ndarray) -> float:
+        """Spectral abscissa [1/s] of the loop with ``(gains, tau = lag dt)`` on the check plant."""
+        return _run_all(self._check_steps(lag, gains))
+
+    def _accept(self, t_window: float, quantity: str, lag: int, gains: np.ndarray, a: float):
         s = self.settings
-        a = self.check(lag, gains)
         ok = s.stability == "off" or (math.isfinite(a) and a < -s.stability_margin)
         self.updates.append(
             UpdateEvent(
-                float(t), quantity, lag * self._run.dt, tuple(map(float, gains)), bool(ok), a
+                float(self._now),
+                quantity,
+                lag * self._run.dt,
+                tuple(map(float, gains)),
+                bool(ok),
+                a,
+                float(t_window),
             )
         )
         if ok:
@@ -330,8 +381,8 @@ class ISDC(VMDC):
         i = np.arange(g.size)
         return float(np.sum(g * np.sin(i * w * tau)) / w)
 
-    def _candidate_dimension(self, x: np.ndarray) -> int:
-        """One step towards the FNN dimension: ``d - 1``, ``d`` or ``d + 1``.
+    def _dimension_steps(self, x: np.ndarray):
+        """One step towards the FNN dimension: ``d - 1``, ``d`` or ``d + 1`` (a generator).
 
         Only the fractions at ``d - 1`` and ``d`` are computed: below half the
         threshold at ``d - 1`` -> step down (the half is a hysteresis, so that
@@ -346,8 +397,14 @@ class ISDC(VMDC):
         if d_fit < 1:
             return d
         lo, hi = max(d - 1, 1), min(d, d_fit)
-        frac = false_nearest_neighbours(
-            x, self.lag, hi, rtol=s.fnn_rtol, atol=s.fnn_atol, dims=(lo, hi)
+        frac = yield from false_nearest_neighbours_steps(
+            x,
+            self.lag,
+            hi,
+            rtol=s.fnn_rtol,
+            atol=s.fnn_atol,
+            dims=(lo, hi),
+            chunk=int(s.fnn_chunk),
         )
         if lo < d and frac[lo - 1] < 0.5 * s.fnn_threshold:
             new = d - 1
@@ -357,16 +414,20 @@ class ISDC(VMDC):
             new = d + 1
         return int(np.clip(new, s.d_min, s.d_max))
 
+    def _candidate_dimension(self, x: np.ndarray) -> int:
+        """The dimension step of :meth:`_dimension_steps` in one call."""
+        return _run_all(self._dimension_steps(x))
+
     def _candidate_gains(self, window: np.ndarray, lag: int, d: int) -> np.ndarray:
         s = self.settings
         shape = damping_gain_shape(d, lag, self._run.dt)
-        # RMS over the window of the force the unit-magnitude shape would demand
+        # RMS over the window of the force the unit-magnitude shape would demand,
+        # at (up to) 64 evenly spaced instants
         n = window.shape[0] - (d - 1) * lag
         if n < 8:
             return self._magnitude() * shape
-        u = np.stack(
-            [multi_delay_force(window[k:], lag, shape) for k in range(0, n, max(1, n // 64))]
-        )
+        k = np.arange(0, n, max(1, n // 64))
+        u = np.einsum("kic,i->kc", window[k[:, None] + lag * np.arange(d)], shape)
         rms = float(np.sqrt(np.mean(u**2)))
         cur = self._magnitude()
         want = s.target_force / rms if rms > 0 else cur
@@ -374,7 +435,44 @@ class ISDC(VMDC):
             want = min(max(want, cur / s.max_gain_step), cur * s.max_gain_step)
         return float(np.clip(want, s.gain_min, s.gain_max)) * shape
 
+    # -- the sequential update, as slices -------------------------------------------
+    def _update_steps(self, q: str, x: np.ndarray, t0: float):
+        """One sequential update as a generator: each ``yield`` ends a slice.
+
+        Slices: the candidate (MI curve, or the gain law; the FNN fractions
+        take one slice per tree build and per ``fnn_chunk`` query points), then
+        the generator eigenvalues of the check, then the Newton refinement and
+        the verdict. The candidate is computed from the window of the due
+        period ``t0``; the controller state is not changed before the verdict.
+        """
+        s = self.settings
+        mag = self._magnitude()
+        d = int(self.gains.size)
+        if q == "tau":
+            lag = self._mi_lag(x)
+            if lag == self.lag:
+                return
+            gains = mag * damping_gain_shape(d, lag, self._run.dt)
+        elif q == "d":
+            d_new = yield from self._dimension_steps(x)
+            if d_new == d:
+                return
+            lag, gains = self.lag, mag * damping_gain_shape(d_new, self.lag, self._run.dt)
+        else:
+            win = self._hist.window()[: s.window, int(s.reference_channel)][:, None]
+            lag, gains = self.lag, self._candidate_gains(win, self.lag, d)
+            if np.allclose(gains, self.gains, rtol=1e-12, atol=0):
+                return
+        if s.stability != "off":
+            yield
+        a = yield from self._check_steps(lag, gains)
+        self._accept(t0, q, lag, gains, a)
+
     def _update(self, t: float) -> None:
+        self._now = t
+        if self._task is not None:  # an update in progress: its next slice
+            self._advance()
+            return
         if not self._due():
             return
         x = self._window_signal()
@@ -383,25 +481,25 @@ class ISDC(VMDC):
         s = self.settings
         q = s.sequence[self._step % len(s.sequence)]
         self._step += 1
-        mag = self._magnitude()
-        d = int(self.gains.size)
-        if q == "tau":
-            lag = self._mi_lag(x)
-            if lag == self.lag:
-                return
-            shape = damping_gain_shape(d, lag, self._run.dt)
-            self._accept(t, q, lag, mag * shape)
-        elif q == "d":
-            d_new = self._candidate_dimension(x)
-            if d_new == d:
-                return
-            self._accept(t, q, self.lag, mag * damping_gain_shape(d_new, self.lag, self._run.dt))
-        else:
-            win = self._hist.window()[: s.window, int(s.reference_channel)][:, None]
-            g = self._candidate_gains(win, self.lag, d)
-            if np.allclose(g, self.gains, rtol=1e-12, atol=0):
-                return
-            self._accept(t, q, self.lag, g)
+        self._task = self._update_steps(q, x, t)
+        self._advance()
+        while not s.anytime and self._task is not None:
+            self._advance()
+
+    def _advance(self) -> None:
+        try:
+            next(self._task)
+        except StopIteration:
+            self._task = None
+
+
+def _run_all(steps):
+    """Run a generator of slices to its end; its return value."""
+    while True:
+        try:
+            next(steps)
+        except StopIteration as done:
+            return done.value
 
 
 _KINDS = {"mdc": (MDC, MDCSettings), "vmdc": (VMDC, VMDCSettings), "isdc": (ISDC, ISDCSettings)}
