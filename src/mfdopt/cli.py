@@ -91,6 +91,10 @@ def build_parser() -> argparse.ArgumentParser:
     from mfdopt.report import commands_list
 
     commands_list.add_parsers(sub)
+
+    from mfdopt.report import commands_control
+
+    commands_control.add_parsers(sub)
     return p
 
 
