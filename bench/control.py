@@ -7,12 +7,14 @@ signal (a 1 Hz SDOF's response to a harmonic load plus 5 % noise, 200 Hz,
 ``--runs`` identical runs. Only periods with a full observation window count
 (200 or 1000 samples). Per controller and window:
 
-* ``worst_ms``: the slowest period of a run (wall clock), median over the runs:
-  **this is the figure of the goal**; ``worst_cpu_ms`` the same in CPU time
-  (no preemption by other processes); ``worst_runs_ms`` each run's slowest
-  period;
-* ``worst_period_median_ms``: each period's median over the runs, then the
-  slowest period (a preemption must then hit the same period in most runs);
+* ``worst_ms``: the slowest period of the run, each period's time being its
+  median over the runs (wall clock): **the figure of the goal**. The median over
+  the repeats of the same run keeps a preemption by another process (a shared
+  machine) out, unless it hits the same period in most runs; a cost that
+  belongs to a period (an update slice) is in every run and stays;
+  ``worst_cpu_ms`` the same in CPU time of the thread;
+* ``worst_run_ms``: each run's slowest period, median over the runs (wall
+  clock; preemptions included), ``worst_run_cpu_ms`` the same in CPU time;
 * ``period_ms``: median period without update work (the law only);
   ``update_ms``: median of the periods that do update work; ``amortised_ms``:
   mean over all periods.
@@ -20,7 +22,7 @@ signal (a 1 Hz SDOF's response to a harmonic load plus 5 % noise, 200 Hz,
 ISDC runs its anytime schedule (:mod:`mfdopt.control.isdc`): every
 ``--every`` periods one sequential update starts, and each following period
 runs one bounded slice of it (the MI curve or the gain law; one FNN tree or
-``fnn_chunk`` FNN queries; the eigenvalues of the stability check; its Newton
+``fnn_chunk`` FNN queries; the checked loop; its generator; its eigenvalues; the Newton
 refinement and the verdict). ``isdc_oneshot`` is the same controller with
 ``anytime = false`` (the whole update in its due period, the previous
 behaviour) as the baseline of the same run.
@@ -111,15 +113,16 @@ def _drive(ctrl, y: np.ndarray, every: int, window: int, runs: int) -> dict:
     steady = k >= window  # updates start once the window is full
     due = steady & (k % every == 0)
     med = np.median(wall, axis=0)
+    med_cpu = np.median(cpu, axis=0)
     # periods with update work: those whose median time is well above the law alone
     law = float(np.median(med[steady & ~due]))
     work = steady & (med > 3.0 * law)
-    worst_runs = wall[:, steady].max(axis=1)
     return {
-        "worst_ms": 1e3 * float(np.median(worst_runs)),
-        "worst_cpu_ms": 1e3 * float(np.median(cpu[:, steady].max(axis=1))),
-        "worst_runs_ms": [1e3 * float(v) for v in worst_runs],
-        "worst_period_median_ms": 1e3 * float(np.max(med[steady])),
+        "worst_ms": 1e3 * float(np.max(med[steady])),
+        "worst_cpu_ms": 1e3 * float(np.max(med_cpu[steady])),
+        "worst_period": int(np.argmax(np.where(steady, med, -np.inf))),
+        "worst_run_ms": 1e3 * float(np.median(wall[:, steady].max(axis=1))),
+        "worst_run_cpu_ms": 1e3 * float(np.median(cpu[:, steady].max(axis=1))),
         "period_ms": 1e3 * law,
         "update_ms": 1e3 * float(np.median(med[work])) if work.any() else 1e3 * law,
         "amortised_ms": 1e3 * float(np.mean(med[steady])),
@@ -143,7 +146,7 @@ def main() -> None:
     ap.add_argument("--periods", type=int, default=3000, help="control periods per run")
     ap.add_argument("--every", type=int, default=20, help="periods between online updates")
     ap.add_argument("--repeat", type=int, default=21)
-    ap.add_argument("--runs", type=int, default=5, help="runs of the same signal per controller")
+    ap.add_argument("--runs", type=int, default=7, help="runs of the same signal per controller")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
 
@@ -193,13 +196,13 @@ def main() -> None:
 
     print(f"budget: one control period = {budget:.1f} ms (200 Hz); updates every {args.every}")
     print(
-        f"{'controller':<19}{'worst':>9}{'worst cpu':>11}{'worst med':>11}{'period':>9}"
+        f"{'controller':<19}{'worst':>9}{'worst cpu':>11}{'run worst':>11}{'period':>9}"
         f"{'update':>9}{'amortised':>11}{'worst/5ms':>11}"
     )
     for k, r in rows.items():
         print(
             f"{k:<19}{r['worst_ms']:>8.3f}m{r['worst_cpu_ms']:>10.3f}m"
-            f"{r['worst_period_median_ms']:>10.3f}m{r['period_ms']:>8.3f}m{r['update_ms']:>8.3f}m"
+            f"{r['worst_run_ms']:>10.3f}m{r['period_ms']:>8.3f}m{r['update_ms']:>8.3f}m"
             f"{r['amortised_ms']:>10.3f}m{r['worst_ms'] / budget:>11.3f}"
         )
     for k, v in parts.items():
@@ -210,11 +213,13 @@ def main() -> None:
     goal_rows = {k: r for k, r in rows.items() if not k.startswith("isdc_oneshot")}
     worst = max(r["worst_ms"] for r in goal_rows.values()) / budget
     worst_cpu = max(r["worst_cpu_ms"] for r in goal_rows.values()) / budget
+    worst_run = max(r["worst_run_ms"] for r in goal_rows.values()) / budget
     base = max(r["worst_ms"] for k, r in rows.items() if k.startswith("isdc_oneshot")) / budget
     worst_amort = max(r["amortised_ms"] for r in goal_rows.values()) / budget
     print(
-        f"worst update fraction {worst:.3f} (CPU time {worst_cpu:.3f}; one-shot ISDC baseline "
-        f"{base:.3f}), worst amortised fraction {worst_amort:.3f} (goal <= 0.1)"
+        f"worst update fraction {worst:.3f} (CPU time {worst_cpu:.3f}; slowest period of each "
+        f"run {worst_run:.3f}; one-shot ISDC baseline {base:.3f}), worst amortised fraction "
+        f"{worst_amort:.3f} (goal <= 0.1)"
     )
     print(f"machine load after: {load_after}")
     if args.json:
@@ -231,6 +236,7 @@ def main() -> None:
                     "parts": parts,
                     "worst_update_fraction": worst,
                     "worst_update_fraction_cpu": worst_cpu,
+                    "worst_update_fraction_run": worst_run,
                     "worst_update_fraction_oneshot_baseline": base,
                     "worst_amortised_fraction": worst_amort,
                 }

@@ -80,7 +80,8 @@ def test_anytime_updates_equal_the_one_shot_updates_a_few_periods_later(window):
         # same window; the verdict a bounded number of periods later, before the next update
         assert b.t_window == a.t_window == a.t
         lag_periods = round((b.t - b.t_window) / DT)
-        assert 1 <= lag_periods < every
+        # tau, gains: loop, generator, eigenvalues, Newton; d: up to 2 x (1 tree + 4 queries) more
+        assert lag_periods == 4 if a.quantity != "d" else 4 < lag_periods <= 14 < every
     # the cheap check (history-only generator, refinement from the right) against the full one
     for u in any_.updates:
         full = delay_stability(sdof_delay_system(M, C, K, u.candidate_tau, u.candidate_gains))

@@ -38,14 +38,14 @@ in one control period but as a sequence of bounded slices, one per period,
 starting in its due period: (1) the candidate (the MI curve for ``tau``; the
 gain law for the gains; for ``d`` one FNN tree build, then one query of at most
 ``fnn_chunk`` points per slice, for each of the two dimensions), (2) the
-generator matrix of the stability check, (3) its eigenvalues, (4) the Newton
-refinement from the right
+delay system of the checked loop, (3) its generator matrix, (4) its
+eigenvalues, (5) the Newton refinement from the right
 (:func:`~mfdopt.control.delay_stability.refine_eigenvalues` with
 ``rightmost_only``) and the verdict. The candidate is computed from the window
 of the due period and the controller state is unchanged until the verdict,
 so the sequence of candidates and verdicts is that of the one-shot update
-(``anytime = false``); an accepted candidate takes effect 3 periods (``tau``,
-gains) or at most ``2 (1 + ceil(256 / fnn_chunk)) + 3`` periods (``d``; 13 at the
+(``anytime = false``); an accepted candidate takes effect 4 periods (``tau``,
+gains) or at most ``2 (1 + ceil(256 / fnn_chunk)) + 4`` periods (``d``; 14 at the
 default 64) after its window instead of at once
 (tests/test_isdc_anytime.py). An update due while one is still running
 waits for the next due period, so keep ``recompute_every`` above the longest
@@ -339,10 +339,11 @@ class ISDC(VMDC):
         return state_feedback_delay_system(A, BF, Cy, K, tau)
 
     def _check_steps(self, lag: int, gains: np.ndarray):
-        """The check in three slices (generator; its eigenvalues; Newton); returns the abscissa."""
+        """The check in four slices (loop; generator; eigenvalues; Newton); returns the abscissa."""
         if self.settings.stability == "off":
             return math.nan
         sys_ = self._check_system(lag, gains)
+        yield
         G = generator_matrix(sys_, n_nodes=int(self.settings.stability_nodes))
         yield
         ev = rightmost_eigenvalues(G, n_roots=4)
@@ -441,8 +442,8 @@ class ISDC(VMDC):
 
         Slices: the candidate (MI curve, or the gain law; the FNN fractions
         take one slice per tree build and per ``fnn_chunk`` query points), then
-        the generator eigenvalues of the check, then the Newton refinement and
-        the verdict. The candidate is computed from the window of the due
+        the checked loop, its generator matrix, its eigenvalues, and the Newton
+        refinement with the verdict. The candidate is computed from the window of the due
         period ``t0``; the controller state is not changed before the verdict.
         """
         s = self.settings
