@@ -32,7 +32,9 @@ the MI curve, the FNN fractions (lag 50, d_max 5, or 3 on the 200-sample
 window) and one stability check of the ISDC check plant, now
 (``stability_check``: history-only generator, refinement from the right) and
 as before this change (``stability_check_baseline``: full ``(N + 1) n``
-generator, 4 eigenvalues refined).
+generator, 4 eigenvalues refined); and, outside the goal, one check on the
+``"context"`` plant of a CLI run (short building, 7 devices, 4 modes, 24
+nodes: a generator of size 8 + 24 x 7), which no slicing splits.
 
 Goal: ``worst_update_fraction`` = the largest ``worst_ms`` over the controllers
 except the one-shot baseline, divided by 5 ms, <= 0.1. The machine load
@@ -141,6 +143,29 @@ def _baseline_check(system, n_nodes: int = 24, n_roots: int = 4) -> float:
     return max(refine_root(system, e)[0].real for e in ev if e.imag >= 0)
 
 
+def _context_isdc():
+    """ISDC with the ``"context"`` check on the short building (stroke channels), reset."""
+    from mfdopt.control.context import controller_context
+    from mfdopt.models.building_io import load_building
+    from mfdopt.simulate.sensors import Sensors
+    from mfdopt.simulate.structure import build_structure
+
+    b, lay = load_building("short")
+    st = build_structure(b, lay)
+    ctx = controller_context(st, Sensors(("stroke:all",)), DT)
+    m = ctx.n_devices
+    s = ISDCSettings(
+        tau=0.25,
+        gains=(0.0, 1e6),
+        channels=tuple(f"stroke_{j + 1}" for j in range(m)),
+        force_capacity=2e5,
+        stability="context",
+    )
+    c = ISDC(s, ctx)
+    c.reset(m, DT)
+    return c, int(round(0.25 / DT))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--periods", type=int, default=3000, help="control periods per run")
@@ -192,6 +217,11 @@ def main() -> None:
         parts[f"stability_check_baseline_d{d}_ms"] = _ms(
             lambda s=sys_: _baseline_check(s), args.repeat
         )
+    # the "context" check plant of a CLI run: short building, 7 devices, 4 modes (not in the goal)
+    ctx_ctrl, lag = _context_isdc()
+    parts["stability_check_context_short_ms"] = _ms(
+        lambda: ctx_ctrl.check(lag, np.array([0.0, 1e6])), max(3, args.repeat // 4)
+    )
     load_after = _load()
 
     print(f"budget: one control period = {budget:.1f} ms (200 Hz); updates every {args.every}")
