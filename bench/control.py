@@ -171,7 +171,7 @@ def main() -> None:
     ap.add_argument("--periods", type=int, default=3000, help="control periods per run")
     ap.add_argument("--every", type=int, default=20, help="periods between online updates")
     ap.add_argument("--repeat", type=int, default=21)
-    ap.add_argument("--runs", type=int, default=7, help="runs of the same signal per controller")
+    ap.add_argument("--runs", type=int, default=11, help="runs of the same signal per controller")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
 

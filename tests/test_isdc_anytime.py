@@ -80,8 +80,10 @@ def test_anytime_updates_equal_the_one_shot_updates_a_few_periods_later(window):
         # same window; the verdict a bounded number of periods later, before the next update
         assert b.t_window == a.t_window == a.t
         lag_periods = round((b.t - b.t_window) / DT)
-        # tau, gains: loop, generator, eigenvalues, Newton; d: up to 2 x (1 tree + 4 queries) more
-        assert lag_periods == 4 if a.quantity != "d" else 4 < lag_periods <= 14 < every
+        # gains: loop, generator, eigenvalues, Newton; tau: 1 more (the MI minimum);
+        # d: up to 2 x (1 tree + 4 queries) more
+        want = {"gains": (4, 4), "tau": (5, 5), "d": (5, 14)}[a.quantity]
+        assert want[0] <= lag_periods <= want[1] < every
     # the cheap check (history-only generator, refinement from the right) against the full one
     for u in any_.updates:
         full = delay_stability(sdof_delay_system(M, C, K, u.candidate_tau, u.candidate_gains))
@@ -93,6 +95,18 @@ def test_anytime_updates_equal_the_one_shot_updates_a_few_periods_later(window):
     assert not np.array_equal(h1["tau"], h2["tau"]) or not np.array_equal(h1["d"], h2["d"])
     first = round(any_.updates[0].t_window / DT)
     np.testing.assert_array_equal(h1["force"][:first], h2["force"][:first])
+
+
+def test_sliced_mi_delay_is_the_vmdc_delay():
+    y = _recorded(3000)[:, 0]
+    c = _drive_settings(600, 20, y)
+    for start in range(0, 2400, 150):
+        x = y[start : start + 600]
+        steps = c._mi_lag_steps(x)
+        next(steps)
+        with pytest.raises(StopIteration) as done:
+            next(steps)
+        assert done.value.value == c._mi_lag(x)  # VMDC's one-shot delay
 
 
 def test_anytime_update_work_is_one_slice_per_period(monkeypatch):

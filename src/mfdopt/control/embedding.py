@@ -48,6 +48,7 @@ from collections.abc import Generator
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.fft import next_fast_len
 from scipy.spatial import cKDTree
 from scipy.special import ndtri
 
@@ -99,13 +100,16 @@ def _normal_scores(x: np.ndarray) -> np.ndarray:
 def _lagged_correlation(z: np.ndarray, max_lag: int) -> np.ndarray:
     """Pearson correlation of ``z[:n-l]`` and ``z[l:]`` for ``l = 0 .. max_lag`` (one FFT)."""
     n = z.size
-    nfft = 1 << int(math.ceil(math.log2(2 * n)))
+    # zero padding to n + max_lag: no circular wrap-around at lags 0 .. max_lag
+    nfft = next_fast_len(n + max_lag, real=True)
     f = np.fft.rfft(z, nfft)
-    sxy = np.fft.irfft(f * np.conj(f), nfft)[: max_lag + 1]
+    sxy = np.fft.irfft(f.real * f.real + f.imag * f.imag, nfft)[: max_lag + 1]
     lags = np.arange(max_lag + 1)
     m = n - lags
-    c1 = np.concatenate([[0.0], np.cumsum(z)])
-    c2 = np.concatenate([[0.0], np.cumsum(z * z)])
+    c1 = np.zeros(n + 1)
+    c2 = np.zeros(n + 1)
+    np.cumsum(z, out=c1[1:])
+    np.cumsum(z * z, out=c2[1:])
     sa, sa2 = c1[m], c2[m]  # head z[:m]
     sb, sb2 = c1[n] - c1[lags], c2[n] - c2[lags]  # tail z[l:]
     cov = sxy - sa * sb / m

@@ -35,18 +35,19 @@ abscissa below ``-stability_margin``) on the check plant:
 
 **Anytime schedule** (``anytime = true``, the default): an update is not run
 in one control period but as a sequence of bounded slices, one per period,
-starting in its due period: (1) the candidate (the MI curve for ``tau``; the
-gain law for the gains; for ``d`` one FNN tree build, then one query of at most
-``fnn_chunk`` points per slice, for each of the two dimensions), (2) the
+starting in its due period: (1) the candidate (for ``tau`` the MI curve, then
+its first minimum; the gain law for the gains; for ``d`` one FNN tree build,
+then one query of at most ``fnn_chunk`` points per slice, for each of the two
+dimensions), (2) the
 delay system of the checked loop, (3) its generator matrix, (4) its
 eigenvalues, (5) the Newton refinement from the right
 (:func:`~mfdopt.control.delay_stability.refine_eigenvalues` with
 ``rightmost_only``) and the verdict. The candidate is computed from the window
 of the due period and the controller state is unchanged until the verdict,
 so the sequence of candidates and verdicts is that of the one-shot update
-(``anytime = false``); an accepted candidate takes effect 4 periods (``tau``,
-gains) or at most ``2 (1 + ceil(256 / fnn_chunk)) + 4`` periods (``d``; 14 at the
-default 64) after its window instead of at once
+(``anytime = false``); an accepted candidate takes effect 4 periods (gains),
+5 (``tau``) or at most ``2 (1 + ceil(256 / fnn_chunk)) + 4`` periods (``d``; 14
+at the default 64) after its window instead of at once
 (tests/test_isdc_anytime.py). An update due while one is still running
 waits for the next due period, so keep ``recompute_every`` above the longest
 update. The per-period cost is measured by ``bench/control.py``.
@@ -71,7 +72,11 @@ from mfdopt.control.delay_stability import (
     sdof_delay_system,
     state_feedback_delay_system,
 )
-from mfdopt.control.embedding import false_nearest_neighbours_steps
+from mfdopt.control.embedding import (
+    false_nearest_neighbours_steps,
+    first_minimum,
+    mutual_information,
+)
 from mfdopt.control.mdc import (
     MDC,
     VMDC,
@@ -419,6 +424,15 @@ class ISDC(VMDC):
         """The dimension step of :meth:`_dimension_steps` in one call."""
         return _run_all(self._dimension_steps(x))
 
+    def _mi_lag_steps(self, x: np.ndarray):
+        """:meth:`VMDC._mi_lag` in two slices (the MI curve; its first minimum); returns the lag."""
+        s = self.settings
+        lo, hi = self._lag_bounds()
+        mi = mutual_information(x, hi, s.mi_bins, s.mi_estimator)
+        yield
+        k, _ = first_minimum(mi, s.mi_smooth)
+        return int(np.clip(max(int(k), 1), lo, hi))
+
     def _candidate_gains(self, window: np.ndarray, lag: int, d: int) -> np.ndarray:
         s = self.settings
         shape = damping_gain_shape(d, lag, self._run.dt)
@@ -440,7 +454,7 @@ class ISDC(VMDC):
     def _update_steps(self, q: str, x: np.ndarray, t0: float):
         """One sequential update as a generator: each ``yield`` ends a slice.
 
-        Slices: the candidate (MI curve, or the gain law; the FNN fractions
+        Slices: the candidate (MI curve and its minimum, or the gain law; the FNN fractions
         take one slice per tree build and per ``fnn_chunk`` query points), then
         the checked loop, its generator matrix, its eigenvalues, and the Newton
         refinement with the verdict. The candidate is computed from the window of the due
@@ -450,7 +464,7 @@ class ISDC(VMDC):
         mag = self._magnitude()
         d = int(self.gains.size)
         if q == "tau":
-            lag = self._mi_lag(x)
+            lag = yield from self._mi_lag_steps(x)
             if lag == self.lag:
                 return
             gains = mag * damping_gain_shape(d, lag, self._run.dt)
