@@ -38,9 +38,8 @@ in one control period but as a sequence of bounded slices, one per period,
 starting in its due period: (1) the candidate (for ``tau`` the MI curve, then
 its first minimum; the gain law for the gains; for ``d`` one FNN tree build,
 then one query of at most ``fnn_chunk`` points per slice, for each of the two
-dimensions), (2) the
-delay system of the checked loop, (3) its generator matrix, (4) its
-eigenvalues, (5) the Newton refinement from the right
+dimensions), (2) the delay system of the checked loop, (3) its generator
+matrix, (4) its eigenvalues, (5) the Newton refinement from the right
 (:func:`~mfdopt.control.delay_stability.refine_eigenvalues` with
 ``rightmost_only``) and the verdict. The candidate is computed from the window
 of the due period and the controller state is unchanged until the verdict,
