@@ -82,7 +82,7 @@ def _export(ctrl, ctx, out):
     units = tuple(KINDS[lab.rpartition("_")[0]] for lab in labels)
     law, c0 = symbolic_law(ctrl, ctx.n_devices, len(labels), DT)
     loc = gain_location(law, c0, ctrl)
-    inputs = describe_inputs(law, c0, ctrl.gains(), loc, labels, units, ctx.n_devices)
+    inputs = describe_inputs(law, c0, ctrl.gains(), loc, labels, units)
     exp = export_law(law, inputs, out, gain_loc=loc, meta={"control": ctrl.name})
     return law, inputs, loc, exp
 

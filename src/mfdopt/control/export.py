@@ -165,6 +165,8 @@ class LawExport:
     status : str
     message : str
     success : bool
+    meta : dict
+        The content of ``law.json``.
     """
 
     directory: Path
@@ -266,8 +268,8 @@ def evaluate_law(
     rows : ndarray (K, n_row)
         The ``row`` inputs of each period, concatenated in input order.
     gains : array, optional
-        Replace the gains (as ``harness --gains``); needs a :class:`GainLocation`
-        in ``inputs`` (the ``gains`` attribute set by :func:`describe_inputs`).
+        Replace the gains (as ``harness --gains``): the entries labelled
+        ``gain_1 ..`` by :func:`describe_inputs`.
 
     Returns
     -------
@@ -316,10 +318,28 @@ def describe_inputs(
     gain_loc: GainLocation | None,
     sensor_labels,
     sensor_units,
-    n_devices: int,
     actuation_unit: str = "Pa",
 ) -> list[LawInput]:
-    """:class:`LawInput` of every input of ``law`` (roles, initial values, labels, units)."""
+    """:class:`LawInput` of every input of ``law`` (roles, initial values, labels, units).
+
+    Parameters
+    ----------
+    law : casadi.Function
+    c0 : ndarray
+        Initial value of the state input (from ``build_law``).
+    gains : array
+        Values of a ``g`` input (the controller's ``gains()``; may be empty).
+    gain_loc : GainLocation or None
+        From :func:`gain_location`; its entries are labelled ``gain_1 ..``.
+    sensor_labels, sensor_units : sequence of str
+        One per measured channel, in channel order (the ``y`` input).
+    actuation_unit : str
+        Unit of ``u_applied`` and of the commands.
+
+    Returns
+    -------
+    list of LawInput
+    """
     out = []
     roles = input_roles(law)
     for i, (role, nxt) in enumerate(roles):

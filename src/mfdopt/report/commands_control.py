@@ -93,7 +93,7 @@ def cmd_control_export(args: argparse.Namespace) -> int:
     law, c0 = symbolic_law(ctrl, ctx.n_devices, len(labels), dt)
     gains = ctrl.gains() if callable(getattr(ctrl, "gains", None)) else []
     loc = gain_location(law, c0, ctrl)
-    inputs = describe_inputs(law, c0, gains, loc, labels, units, ctx.n_devices)
+    inputs = describe_inputs(law, c0, gains, loc, labels, units)
     meta = {
         "control": spec,
         "building": building.name,
