@@ -73,8 +73,8 @@ _WHY = {
     "mdc": "its delay-vector history and realiser are NumPy code",
     "vmdc": "its delay tau is re-chosen online from the mutual information of a sliding window",
     "isdc": (
-        "its delay, dimension and gains adapt online (mutual information, false nearest "
-        "neighbours by k-d tree, an eigenvalue stability check)"
+        "its delay, dimension and gains adapt online by mutual information, false nearest "
+        "neighbours on a k-d tree and an eigenvalue stability check"
     ),
 }
 
