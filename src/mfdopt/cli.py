@@ -95,6 +95,10 @@ def build_parser() -> argparse.ArgumentParser:
     from mfdopt.report import commands_report
 
     commands_report.add_parsers(sub)
+
+    from mfdopt.report import commands_control
+
+    commands_control.add_parsers(sub)
     return p
 
 
