@@ -32,6 +32,7 @@ outlasts its record.
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import warnings
@@ -220,6 +221,57 @@ def warn_if_shorter(record: GroundMotion, duration: float) -> bool:
         )
         return True
     return False
+
+
+def time_scaled(record: GroundMotion, factor: float) -> GroundMotion:
+    """The same record with its time axis multiplied by ``factor``.
+
+    Time-compressed tests of scaled laboratory models play a record faster:
+    a model at length scale ``1/lambda`` under similitude of acceleration
+    takes the prototype record with time scaled by ``1/sqrt(lambda)``;
+    "El Centro played 5 times faster" is ``factor = 0.2``. Accelerations are
+    kept sample by sample; only the time step and the sample times change, so
+    every frequency of the record is multiplied by ``1 / factor``.
+
+    Parameters
+    ----------
+    record : GroundMotion
+    factor : float [-]
+        Time-axis factor, > 0 (< 1 compresses, > 1 stretches).
+
+    Returns
+    -------
+    GroundMotion
+        ``time = time[0] + factor (time - time[0])``, ``dt = factor dt``; the
+        name and the source say the factor.
+
+    Raises
+    ------
+    InputError
+        ``factor`` not a finite number > 0, or a scaled time step outside
+        :data:`DT_RANGE`.
+    """
+    try:
+        s = float(factor)
+    except (TypeError, ValueError):
+        s = math.nan
+    if not (math.isfinite(s) and s > 0):
+        raise InputError(f"--time-scale {factor!r}: give a finite factor > 0 for the record's "
+                         "time axis, e.g. 0.2 (played 5x faster)")
+    dt = record.dt * s
+    if not DT_RANGE[0] <= dt <= DT_RANGE[1]:
+        raise InputError(
+            f"--time-scale {s:g}: the time step of {record.name} would be {dt:.6g} s, outside "
+            f"{DT_RANGE[0]:g}..{DT_RANGE[1]:g} s; use a factor between "
+            f"{DT_RANGE[0] / record.dt:.3g} and {DT_RANGE[1] / record.dt:.3g}")
+    t0 = float(record.time[0])
+    return GroundMotion(
+        name=f"{record.name} t x{s:.4g}",
+        time=t0 + (np.asarray(record.time, float) - t0) * s,
+        accel=np.asarray(record.accel, float),
+        dt=dt,
+        source=f"{record.source}; time axis scaled by {s:.6g}",
+    )
 
 
 def _read_at2(lines: list[str], path: Path, dt: float | None, units: str | None) -> GroundMotion:

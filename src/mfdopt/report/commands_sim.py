@@ -211,6 +211,39 @@ def report_scaling(info: dict) -> None:
               file=sys.stderr, flush=True)
 
 
+def time_scaled_scenario(scenario, factor: float, duration: float | None, scale=None):
+    """An earthquake scenario whose record plays with its time axis x ``factor`` (--time-scale).
+
+    :func:`mfdopt.hazards.ground_motion.time_scaled` of the scenario's record;
+    the run lasts ``duration`` [s] or the scaled record. The factor used, the
+    new time step and length are said on stderr. Earthquakes only, and not
+    with ``--scale design`` (the design spectrum belongs to the full-scale
+    site, not to a time-compressed model).
+    """
+    from mfdopt.hazards.ground_motion import time_scaled, warn_if_shorter
+    from mfdopt.simulate.loads import Excitation
+    from mfdopt.simulate.scenarios import HazardScenario
+
+    if scenario.info.get("hazard") != "earthquake":
+        raise InputError(f"--time-scale {factor:g}: applies to earthquake records "
+                         f"(--hazard eq:NAME), not to {scenario.info.get('hazard')}")
+    if scale is not None:
+        raise InputError(f"--time-scale {factor:g} with --scale {scale}: the design spectrum is "
+                         "the full-scale site's; drop one of them")
+    rec = time_scaled(scenario.load, factor)
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise InputError(f"--duration {duration!r}: give a positive number of seconds")
+    T = float(duration) if duration is not None else rec.duration
+    warn_if_shorter(rec, T)
+    exc = Excitation(rec.time - rec.time[0], ground_accel=rec.accel, name=rec.name)
+    info = {**scenario.info, "record": rec.name, "time_scale": float(factor),
+            "record_dt_s": rec.dt}
+    print(f"mfdopt: {info['record_name']} time axis scaled by {factor:g} (dt {rec.dt:.4g} s, "
+          f"{rec.duration:.4g} s long; frequencies x {1.0 / factor:.4g})",
+          file=sys.stderr, flush=True)
+    return HazardScenario(exc, T, info, rec)
+
+
 def add_hazard_options(p: argparse.ArgumentParser) -> None:
     """``--wind-speed``, ``--exposure``, ``--charge-kg``, ``--standoff-m``, ``--Ss``, ..."""
     g = p.add_argument_group("hazard settings (default: the building's site and presets)")
@@ -275,10 +308,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             f"building {building.name!r} has no damper layout; add [[damper]] tables or use "
             "--control uncontrolled"
         )
+    time_scale = getattr(args, "time_scale", None)
     scenario = hazard_scenario(
-        args.hazard, building, duration=args.duration, seed=args.seed, scale=args.scale,
-        settings=hazard_settings(args),
+        args.hazard, building, duration=args.duration if time_scale is None else None,
+        seed=args.seed, scale=args.scale, settings=hazard_settings(args),
     )
+    if time_scale is not None:  # --time-scale: the record's time axis x S, before the runs
+        scenario = time_scaled_scenario(scenario, time_scale, args.duration, args.scale)
     exc, duration, info = scenario.excitation, scenario.duration, scenario.info
     report_scaling(info)
     out = Path(args.out)
@@ -438,6 +474,9 @@ def add_parsers(subparsers) -> None:
     sim.add_argument("--scale", choices=("design",), default=None,
                      help="scale an earthquake to the site's ASCE 7 design spectrum")
     sim.add_argument("--duration", type=float, default=None, help="length of the run [s]")
+    sim.add_argument("--time-scale", type=float, default=None, metavar="S",
+                     help="earthquake: multiply the record's time axis by S (0.2: played 5x "
+                          "faster, time-compressed tests of scaled models)")
     sim.add_argument("--seed", type=int, default=0, help="seed of the wind phases")
     sim.add_argument("--json", action="store_true", help="print the indices as one JSON line")
     sim.add_argument("--plot", default=None, metavar="DIR", help="write PNG figures to DIR")
