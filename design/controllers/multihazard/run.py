@@ -390,18 +390,21 @@ def main(argv=None) -> int:
     else:
         out = HERE
     out.mkdir(parents=True, exist_ok=True)
-    os.chdir(HERE)  # layout files name the LuGre set relative to this folder
     register_cases()
     t0 = time.perf_counter()
-    write_lugre_set(HERE)
     if args.tiny:
         import tempfile
 
         spec_path = tiny_spec(Path(tempfile.mkdtemp(prefix="mh_spec_")))
-        store = Path(args.store or tempfile.mkdtemp(prefix="mh_store_"))
+        store = Path(args.store or tempfile.mkdtemp(prefix="mh_store_")).resolve()
     else:
         spec_path = HERE / "spec.toml"
         store = Path(args.store).resolve() if args.store else HERE / "store"
+    # the LuGre layouts name the set by a path relative to the working folder (the reader's
+    # rule): the spec's folder, which also holds the generated phase-2 spec and layouts
+    work = spec_path.parent
+    write_lugre_set(work)
+    os.chdir(work)
     spec = load_spec(spec_path)
     r1 = run_campaign(spec, store, processes=args.processes, progress=True)
     summary = summarize(store)
@@ -419,8 +422,7 @@ def main(argv=None) -> int:
     lugre_rows = []
     r2 = None
     if best:
-        lspec_path = lugre_spec(out if not args.tiny else spec_path.parent, best, hazards,
-                                spec.name, durations)
+        lspec_path = lugre_spec(work, best, hazards, spec.name, durations)
         lstore = store.parent / (store.name + "_lugre")
         r2 = run_campaign(load_spec(lspec_path), lstore, processes=args.processes,
                           progress=True)

@@ -209,7 +209,8 @@ def main(argv=None) -> int:
     runs, upd = run_cases(st, cfg, exc, T, ("uncontrolled", *DYKE_CASES, *ISDC_CASES))
     unc = runs["uncontrolled"]
     res["elcentro"] = {
-        "record": rec.name, "source": rec.source.split(";", 1)[-1].strip(), "dt_s": rec.dt, "duration_s": T,
+        "record": rec.name, "source": rec.source.split(";", 1)[-1].strip(), "dt_s": rec.dt,
+        "duration_s": T,
         "pga_m_s2": rec.pga,
         "cases": {k: peaks_row(v, None if k == "uncontrolled" else unc, heights)
                   for k, v in runs.items()},
