@@ -374,6 +374,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=None, help="folder of results.json, report.md, figures")
     ap.add_argument("--processes", type=int, default=2)
     ap.add_argument("--tiny", action="store_true", help="reduced grid (tests)")
+    ap.add_argument("--report-only", action="store_true",
+                    help="regenerate report.md and the figures from results.json")
     args = ap.parse_args(argv)
 
     from mfdopt.campaign.runner import run_campaign
@@ -390,6 +392,8 @@ def main(argv=None) -> int:
     else:
         out = HERE
     out.mkdir(parents=True, exist_ok=True)
+    if args.report_only:
+        return write_report(out)
     register_cases()
     t0 = time.perf_counter()
     if args.tiny:
@@ -451,6 +455,17 @@ def main(argv=None) -> int:
     write_text_atomic(report_markdown(res), out / "report.md")
     print(f"wrote {out / 'results.json'}, report.md, {', '.join(res['figures'])} "
           f"({res['wall_s']:.0f} s)", file=sys.stderr)
+    return 0
+
+
+def write_report(out: Path) -> int:
+    """report.md and the figures from an existing results.json in ``out``."""
+    from mfdopt.fileio import write_text_atomic
+
+    res = json.loads((out / "results.json").read_text())
+    res["figures"] = figures(res, out)
+    write_text_atomic(report_markdown(res), out / "report.md")
+    print(f"wrote {out / 'report.md'} and {', '.join(res['figures'])}", file=sys.stderr)
     return 0
 
 

@@ -28,6 +28,7 @@ Reduction = ``1 - X_ctrl / X_unc`` with ``X`` the largest ``|x|`` over the last
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 import time
@@ -385,10 +386,17 @@ def report_markdown(res: dict) -> str:
     for q in res["quarter_period"]["rows"]:
         L.append(f"| {q['ratio']:g} | {q['T_s']:.4g} | {q['tau_mi_over_T']:.3f} | "
                  f"{q['tau_tf_over_T']:.3f} | {q['tau_sim_over_T']:.3f} |")
-    L += ["", "At resonance the transfer-function optimum is T/4 exactly (the delayed term is "
-          "then a pure damper, -(g/omega) x'); off resonance it moves, because the delayed "
-          "term also adds stiffness (-g cos(Omega tau)) that can detune the structure from "
-          "the load.", "", "## Figures", "",
+    dt = cfg["control_period_s"]
+    for q in res["quarter_period"]["rows"]:
+        off = abs(q["tau_tf_s"] - 0.25 * q["T_s"])
+        L.append("")
+        L.append(f"* Omega/omega_n = {q['ratio']:g}: the transfer-function optimum is "
+                 f"{off / dt:.1f} control periods from T/4"
+                 + (" (within one period: T/4 on the grid)." if off <= dt + 1e-12 else
+                    "; the delayed term -g cos(Omega tau) x adds stiffness there, so the "
+                    "optimum trades damping for detuning."))
+    L += ["", "At T/4 the delayed term is a pure damper, g x(t - T/4) = -(g/Omega) x' for a "
+          "harmonic x.", "", "## Figures", "",
           "* `reduction_vs_ratio.png`: reduction against Omega/omega_n.",
           "* `window.png`: reduction and time per period against the window size.",
           "* `noise.png`: reduction against the noise level.",
@@ -469,6 +477,8 @@ def main(argv=None) -> int:
     ap.add_argument("--config", default=str(HERE / "config.toml"))
     ap.add_argument("--out", default=None, help="output folder (default: here; --tiny: temp)")
     ap.add_argument("--tiny", action="store_true", help="reduced sizes (tests)")
+    ap.add_argument("--report-only", action="store_true",
+                    help="regenerate report.md and the figures from results.json")
     args = ap.parse_args(argv)
 
     from mfdopt.fileio import write_json_atomic, write_text_atomic
@@ -487,6 +497,8 @@ def main(argv=None) -> int:
     else:
         out = HERE
     out.mkdir(parents=True, exist_ok=True)
+    if args.report_only:
+        return write_report(out)
     t0 = time.perf_counter()
     plant = make_plant(cfg)
     cp = 2 * cfg["added_damping_ratio"] * plant.m * plant.wn
@@ -509,6 +521,17 @@ def main(argv=None) -> int:
     write_text_atomic(report_markdown(res), out / "report.md")
     print(f"wrote {out / 'results.json'}, report.md, figures ({res['wall_s']:.0f} s)",
           file=sys.stderr)
+    return 0
+
+
+def write_report(out: Path) -> int:
+    """report.md and the figures from an existing results.json in ``out``."""
+    from mfdopt.fileio import write_text_atomic
+
+    res = json.loads((out / "results.json").read_text())
+    res["figures"] = figures(res, out)
+    write_text_atomic(report_markdown(res), out / "report.md")
+    print(f"wrote {out / 'report.md'} and {', '.join(res['figures'])}", file=sys.stderr)
     return 0
 
 

@@ -27,6 +27,7 @@ measured). Peak story drifts, absolute accelerations and the peak device force i
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 import time
@@ -158,6 +159,8 @@ def main(argv=None) -> int:
     ap.add_argument("--config", default=str(HERE / "config.toml"))
     ap.add_argument("--out", default=None, help="output folder (default: here; --tiny: temp)")
     ap.add_argument("--tiny", action="store_true", help="reduced sizes (tests)")
+    ap.add_argument("--report-only", action="store_true",
+                    help="regenerate report.md and the figures from results.json")
     args = ap.parse_args(argv)
 
     from mfdopt.fileio import write_json_atomic, write_text_atomic
@@ -177,6 +180,8 @@ def main(argv=None) -> int:
     else:
         out = HERE
     out.mkdir(parents=True, exist_ok=True)
+    if args.report_only:
+        return write_report(out)
     t0 = time.perf_counter()
     b, st = structure()
     heights = np.asarray(b.heights, float)
@@ -364,6 +369,17 @@ def figures(res: dict, out: Path) -> list[str]:
     a1.legend(fontsize=8)
     names.append(save(fig, "dyke_cases.png"))
     return names
+
+
+def write_report(out: Path) -> int:
+    """report.md and the figures from an existing results.json in ``out``."""
+    from mfdopt.fileio import write_text_atomic
+
+    res = json.loads((out / "results.json").read_text())
+    res["figures"] = figures(res, out)
+    write_text_atomic(report_markdown(res), out / "report.md")
+    print(f"wrote {out / 'report.md'} and {', '.join(res['figures'])}", file=sys.stderr)
+    return 0
 
 
 if __name__ == "__main__":
