@@ -345,6 +345,11 @@ def report_markdown(res: dict) -> str:
     for row in res["sweep"]:
         L.append(f"| {row['ratio']:g} | {1e3 * row['X_unc_m']:.3f} | " + " | ".join(
             f"{100 * row[n]['reduction']:.1f}" for n in NAMES) + " |")
+    L += ["", "Peak control force after stabilisation, over F0 (the force each law spends):", "",
+          "| Omega/omega_n | " + " | ".join(NAMES) + " |", "|---|" + "---|" * len(NAMES)]
+    for row in res["sweep"]:
+        L.append(f"| {row['ratio']:g} | " + " | ".join(
+            f"{row[n]['peak_force_N'] / p['F0_N']:.2f}" for n in NAMES) + " |")
     L += ["", "Final delay of VMDC / ISDC and ISDC's final d, with T_load/4 for comparison:", "",
           "| Omega/omega_n | T_load/4 [s] | VMDC tau [s] | ISDC tau [s] | ISDC d |",
           "|---|---|---|---|---|"]

@@ -7,7 +7,8 @@ control cases are defined in :mod:`mfdopt.simulate.scenarios`; this module
 only parses arguments, runs the engine and writes the outputs.
 ``--duration`` and ``--seed`` go to
 :func:`mfdopt.simulate.scenarios.hazard_scenario`; ``--scale design`` scales
-an earthquake record to the site's design spectrum. The semi-active
+an earthquake record to the site's design spectrum; ``--time-scale S``
+multiplies the record's time axis by S (:func:`time_scaled_scenario`). The semi-active
 controllers (``--control clipped-optimal``, ``smc:N``, ``mdc:FILE``, ...),
 their default sensors (``--sensors``) and ``--control-rate`` are in
 :mod:`mfdopt.report.semiactive_cases`; their history (MDC, VMDC, ISDC) goes
