@@ -116,6 +116,10 @@ def run_cases(st, cfg, exc, T, which):
             ctrl, sens = isdc_controller(st, cfg, int(name[-1]))
             out[name] = engine(st, cfg, sens).run(exc, ctrl, duration=T)
             updates[name] = list(ctrl.updates)
+            # the stability check of the initial (tau, gains), which the run starts from
+            s0 = ctrl.settings
+            updates[name + ":initial_abscissa"] = ctrl.check(
+                max(1, round(s0.tau / cfg["control_period_s"])), np.asarray(s0.gains, float))
         else:
             raise ValueError(name)
         if not out[name].success:
@@ -226,7 +230,12 @@ def main(argv=None) -> int:
                                                      if u.quantity == q),
                                                  sum(1 for u in upd[k]
                                                      if u.quantity == q and u.accepted)]
-                                             for q in ("tau", "d", "gains")}}
+                                             for q in ("tau", "d", "gains")},
+                             "initial_abscissa_1_s": float(upd[k + ":initial_abscissa"]),
+                             "abscissa_min_1_s": min((u.abscissa for u in upd[k]),
+                                                     default=None),
+                             "abscissa_max_1_s": max((u.abscissa for u in upd[k]),
+                                                     default=None)}
                          for k in ISDC_CASES},
         "commands_distinct": {k: sorted({float(c) for c in np.unique(runs[k].commands)})[:4]
                               for k in ("clipped-optimal",)},
@@ -294,7 +303,18 @@ def report_markdown(res: dict) -> str:
         q = u["by_quantity"]
         L.append(f"* {k}: {u['n']} candidates, {u['accepted']} accepted (tau {q['tau'][0]}/"
                  f"{q['tau'][1]}, d {q['d'][0]}/{q['d'][1]}, gains {q['gains'][0]}/"
-                 f"{q['gains'][1]}).")
+                 f"{q['gains'][1]}); spectral abscissa of the checked loop: initial setting "
+                 f"{u['initial_abscissa_1_s']:.3g} 1/s, candidates "
+                 f"{_f(u['abscissa_min_1_s'], 3)} to {_f(u['abscissa_max_1_s'], 3)} 1/s.")
+    L += ["", "The check is made on the linear structure driven by the desired force itself "
+          "(an ideal actuator, the controller context's plant); a positive abscissa means that "
+          "loop is unstable, and the candidate is rejected. The run itself stays bounded "
+          "because the MR damper can only dissipate. The initial setting is not checked by "
+          "the controller (it is the user's).", ""]
+    L += ["Harmonic runs start from rest and last "
+          f"{cfg['harmonic_duration_s']:g} s; with the model's 0.3-0.6% modal damping the "
+          "uncontrolled response near resonance is still growing at the end, so J1 and J2 "
+          "there compare peaks of a build-up, not of steady states."]
     L += ["", "## Dyke et al. (1996) cases: peak responses under El Centro NS x0.2", "",
           "| case | drift 1 [mm] | drift 2 [mm] | drift 3 [mm] | accel 1 [m/s^2] | "
           "accel 2 [m/s^2] | accel 3 [m/s^2] | device force [N] |",
