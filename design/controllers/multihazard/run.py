@@ -295,6 +295,16 @@ def report_markdown(res: dict) -> str:
                 L.append(f"| {row['building']} | {row['hazard']} | {row['control']} | {dev} | "
                          f"{_fmt(v['J1'])} | {_fmt(v['J2'])} | {_fmt(v['J3'])} | "
                          f"{v['J4']:.4g} |")
+    # observations computed from the tables above
+    fric = [c for c in ctrls if c not in ("viscous",)]
+    L += ["", "## Observations (computed from the tables)", ""]
+    for r in s["rows"]:
+        j2 = [r["controls"][c]["J2"] for c in fric if c in r["controls"]]
+        j4v = r["controls"].get("viscous", {}).get("J4")
+        j4on = r["controls"].get("passive-on", {}).get("J4")
+        ratio = f"{j4v / j4on:.2f}" if j4v and j4on else "-"
+        L.append(f"* {r['building']}, {_hz_label(r)}: J2 of the friction-device cases "
+                 f"{min(j2):.3f} to {max(j2):.3f}; viscous J4 / passive-on J4 = {ratio}.")
     if res.get("failed"):
         L += ["", "## Runs that did not finish", ""]
         L += [f"* {f['label']}: {f['status']}: {f['message'][:300]}" for f in res["failed"]]
