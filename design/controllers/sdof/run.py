@@ -267,7 +267,11 @@ def noise_study(plant, cfg):
 
 def quarter_period_check(plant, cfg):
     """Optimal fixed delay of the d = 2 MDC: by MI, by the transfer function, by simulation."""
-    from mfdopt.control.delay_stability import characteristic_matrix, sdof_delay_system
+    from mfdopt.control.delay_stability import (
+        characteristic_matrix,
+        delay_stability,
+        sdof_delay_system,
+    )
     from mfdopt.control.embedding import delay_from_mutual_information
     from mfdopt.control.mdc import MDC, MDCSettings
 
@@ -286,10 +290,14 @@ def quarter_period_check(plant, cfg):
         tau_mi = est.lag * dt
         # (2) transfer function |X/F| = 1 / (m |det Delta(i omega)|) of the MDC loop, tau grid
         taus = np.arange(1, int(round(T / dt))) * dt
-        amp = np.array([1.0 / (plant.m * abs(np.linalg.det(characteristic_matrix(
-            sdof_delay_system(plant.m, plant.c, plant.k, tau, [0.0, g]), 1j * w)[0])))
-            for tau in taus])
-        tau_tf = float(taus[int(np.argmin(amp))])
+        systems = [sdof_delay_system(plant.m, plant.c, plant.k, tau, [0.0, g]) for tau in taus]
+        amp = np.array([1.0 / (plant.m * abs(np.linalg.det(characteristic_matrix(sy, 1j * w)[0])))
+                        for sy in systems])
+        # a steady amplitude exists only where the delay loop is stable (spectral abscissa < 0)
+        absc = np.array([delay_stability(sy, n_nodes=int(cfg["t4_stability_nodes"]),
+                                         n_roots=4).abscissa for sy in systems])
+        stable = absc < 0
+        tau_tf = float(taus[stable][int(np.argmin(amp[stable]))]) if stable.any() else math.nan
         # (3) simulation: MDC with each delay of a coarse grid (every 2 control periods)
         sim_taus = taus[::int(cfg["t4_sim_stride"])]
         peaks = []
@@ -304,7 +312,9 @@ def quarter_period_check(plant, cfg):
                             "tau_sim_s": tau_sim, "tau_mi_over_T": tau_mi / T,
                             "tau_tf_over_T": tau_tf / T, "tau_sim_over_T": tau_sim / T,
                             "mi_clear": bool(est.clear),
-                            "tf_curve": {"tau_s": taus.tolist(), "X_per_F_m_N": amp.tolist()},
+                            "tf_curve": {"tau_s": taus.tolist(), "X_per_F_m_N": amp.tolist(),
+                                         "abscissa_1_s": absc.tolist()},
+                            "tf_unstable_fraction": float(np.mean(~stable)),
                             "sim_curve": {"tau_s": sim_taus.tolist(), "X_m": peaks}})
     return out
 
@@ -385,12 +395,16 @@ def report_markdown(res: dict) -> str:
           "information (Gaussian-copula estimator of `mfdopt.control.embedding`) of the "
           "uncontrolled steady response. Transfer function: tau minimising |X/F| = "
           "1/(m |Delta(i Omega)|) of the delay loop (`characteristic_matrix` of "
-          "`mfdopt.control.delay_stability`), tau on the control-period grid. Simulation: tau "
+          "`mfdopt.control.delay_stability`), tau on the control-period grid, among the delays "
+          "whose loop is stable (spectral abscissa < 0, `delay_stability`; elsewhere no "
+          "steady amplitude exists). Simulation: tau "
           f"minimising X over a grid of every {cfg['t4_sim_stride']} control periods.", "",
-          "| Omega/omega_n | T [s] | tau_MI/T | tau_TF/T | tau_sim/T |", "|---|---|---|---|---|"]
+          "| Omega/omega_n | T [s] | tau_MI/T | tau_TF/T | tau_sim/T | unstable delays |",
+          "|---|---|---|---|---|---|"]
     for q in res["quarter_period"]["rows"]:
         L.append(f"| {q['ratio']:g} | {q['T_s']:.4g} | {q['tau_mi_over_T']:.3f} | "
-                 f"{q['tau_tf_over_T']:.3f} | {q['tau_sim_over_T']:.3f} |")
+                 f"{q['tau_tf_over_T']:.3f} | {q['tau_sim_over_T']:.3f} | "
+                 f"{100 * q.get('tf_unstable_fraction', math.nan):.0f}% |")
     dt = cfg["control_period_s"]
     for q in res["quarter_period"]["rows"]:
         off = abs(q["tau_tf_s"] - 0.25 * q["T_s"])
@@ -463,8 +477,11 @@ def figures(res: dict, out: Path) -> list[str]:
     fig, axes = plt.subplots(1, len(rows), figsize=(4.5 * len(rows), 3.6), squeeze=False)
     for ax, q in zip(axes[0], rows, strict=True):
         tc = np.array(q["tf_curve"]["tau_s"]) / q["T_s"]
-        ax.plot(tc, np.array(q["tf_curve"]["X_per_F_m_N"]) * res["plant"]["F0_N"], "-",
-                label="|X/F| F0 (transfer function)")
+        amp = np.array(q["tf_curve"]["X_per_F_m_N"]) * res["plant"]["F0_N"]
+        unst = np.array(q["tf_curve"].get("abscissa_1_s", np.full(amp.size, -1.0))) >= 0
+        ax.plot(tc, np.where(unst, np.nan, amp), "-", label="|X/F| F0 (transfer function)")
+        if unst.any():
+            ax.plot(tc[unst], amp[unst], "x", color="0.6", ms=3, label="loop unstable")
         ax.plot(np.array(q["sim_curve"]["tau_s"]) / q["T_s"], q["sim_curve"]["X_m"], "o",
                 ms=3, label="X (simulation)")
         ax.axvline(0.25, color="k", lw=0.8, ls="--")
@@ -482,6 +499,8 @@ def main(argv=None) -> int:
     ap.add_argument("--config", default=str(HERE / "config.toml"))
     ap.add_argument("--out", default=None, help="output folder (default: here; --tiny: temp)")
     ap.add_argument("--tiny", action="store_true", help="reduced sizes (tests)")
+    ap.add_argument("--only", choices=("sweep", "window", "noise", "quarter_period"),
+                    default=None, help="recompute one section into the existing results.json")
     ap.add_argument("--report-only", action="store_true",
                     help="regenerate report.md and the figures from results.json")
     args = ap.parse_args(argv)
@@ -515,11 +534,24 @@ def main(argv=None) -> int:
         * plant.k * cfg["static_deflection_m"],
         "lqr_target_zeta": plant.c / (2 * plant.m * plant.wn) + cfg["added_damping_ratio"],
         "lqr_K": [float(v) for v in lqr_gain(plant, cfg, cp)]}}
-    res["sweep"] = frequency_sweep(plant, cfg)
-    res["window"] = window_study(plant, cfg)
-    res["noise"] = noise_study(plant, cfg)
-    res["quarter_period"] = quarter_period_check(plant, cfg)
-    res["wall_s"] = time.perf_counter() - t0
+    sections = {"sweep": frequency_sweep, "window": window_study, "noise": noise_study,
+                "quarter_period": quarter_period_check}
+    if args.only:
+        old = json.loads((out / "results.json").read_text())
+        own = {"quarter_period": "t4_", "window": "window", "noise": "noise_"}.get(args.only)
+        diff = {k for k in set(old["config"]) | set(cfg) if old["config"].get(k) != cfg.get(k)}
+        if own is None or any(not k.startswith(own) for k in diff):
+            raise SystemExit(f"--only {args.only}: results.json was made with another config "
+                             f"({', '.join(sorted(diff)) or 'sweep needs a full run'})")
+        res = {**old, "plant": res["plant"], "config": cfg}
+        res[args.only] = sections[args.only](plant, cfg)
+        res.setdefault("section_wall_s", {})[args.only] = time.perf_counter() - t0
+    else:
+        for name, fn in sections.items():
+            c0 = time.perf_counter()
+            res[name] = fn(plant, cfg)
+            res.setdefault("section_wall_s", {})[name] = time.perf_counter() - c0
+        res["wall_s"] = time.perf_counter() - t0
     res["plant"]["lqr_K"] = [round(v, 6) for v in res["plant"]["lqr_K"]]
     write_json_atomic(res, out / "results.json")
     res["figures"] = figures(res, out)
