@@ -487,6 +487,7 @@ def figures(res: dict, out: Path) -> list[str]:
         ax.axvline(0.25, color="k", lw=0.8, ls="--")
         ax.axvline(q["tau_mi_over_T"], color="r", lw=0.8, ls=":", label="MI first minimum")
         ax.set_xlabel("tau / T")
+        ax.set_yscale("log")  # simulated amplitudes of unstable loops grow by decades
         ax.set_ylabel("steady amplitude [m]")
         ax.set_title(f"Omega/omega_n = {q['ratio']:g}")
         ax.legend(fontsize=7)
