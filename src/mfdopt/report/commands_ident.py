@@ -118,24 +118,9 @@ def cmd_fit(args: argparse.Namespace) -> int:
                                   + res.message).strip()))
     save_parameter_set(ps, args.out)
     if args.json:
-        out = {
-            "tests": [{**t, "file": str(f)} for t, f in zip(res.tests_json(), args.files,
-                                                              strict=True)],
-            "parameters": ps.values,
-            "status": res.status,
-            "success": res.success,
-            "message": res.message,
-            "flags": res.flags,
-            "wall_s": res.wall_s,
-            "cost": res.cost,
-            "n_iterations": res.n_iterations,
-            "n_evaluations": res.n_evaluations,
-            "n_jacobians": res.n_jacobians,
-            "uncertainty": {n: {"stderr": e.stderr, "ci95": list(e.ci95),
-                                "identifiable": e.identifiable}
-                            for n, e in res.estimates.items() if e.free},
-            "warnings": res.warnings,
-        }
+        from mfdopt.report.fit_data import fit_results_json
+
+        out = fit_results_json(res, args.files)  # the account the fit report reads back
         print(jsonout.dumps(out))
     else:
         print(f"model {res.model}: {res.status} ({res.message}) in {res.wall_s:.1f} s, "
