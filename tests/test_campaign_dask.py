@@ -25,7 +25,7 @@ duration_s = 1.0
 buildings = ["short"]
 hazards = [{spec = "eq:elcentro1940_ns", scale = "design"}, "eq:kobe1995_jma_ns"]
 controls = ["passive-off", "passive-on"]
-seeds = [0]
+seeds = [0, 1, 2, 3]
 """
 
 
@@ -69,11 +69,11 @@ def test_killed_dask_worker_loses_nothing(tmp_path):
     assert out.returncode == 0, out.stderr
     assert killed, "no busy worker was killed"
     res = json.loads(out.stdout.strip().splitlines()[-1])
-    assert res["failed"] == 0 and res["done"] == res["runs"] == len(ids) == 6
+    assert res["failed"] == 0 and res["done"] == res["runs"] == len(ids) == 24
     names = [p.name for p in (store / "runs").iterdir() if not p.name.startswith(".")]
     assert sorted(names) == sorted(f"{i}.parquet" for i in ids)
     df = pd.read_parquet(store / "runs")
-    assert len(df) == 6 and df["run_id"].is_unique and (df["status"] == "ok").all()
+    assert len(df) == 24 and df["run_id"].is_unique and (df["status"] == "ok").all()
     # the runs the killed worker held were made again on the other worker
     lost_ids = {k.removeprefix("mfdopt-run-") for k in killed[0][1]}
     assert lost_ids and lost_ids <= set(df["run_id"])
@@ -84,7 +84,8 @@ def test_dask_local_cluster_rows_equal_the_local_pool_rows(tmp_path):
 
     spec = tmp_path / "spec.toml"
     spec.write_text(GRID8.replace('"eq:kobe1995_jma_ns"', "").replace(", ]", "]")
-                    .replace('["passive-off", "passive-on"]', '["passive-on"]'),
+                    .replace('["passive-off", "passive-on"]', '["passive-on"]')
+                    .replace("seeds = [0, 1, 2, 3]", "seeds = [0]"),
                     encoding="utf-8")
     a = run_campaign(spec, tmp_path / "local", processes=1, progress=False)
     # --workers 2: a LocalCluster of its own; then a resume on it skips everything

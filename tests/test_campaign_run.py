@@ -38,7 +38,7 @@ GRID8 = """
 buildings = ["short"]
 hazards = [{spec = "eq:elcentro1940_ns", scale = "design"}, "eq:kobe1995_jma_ns"]
 controls = ["passive-off", "passive-on"]
-seeds = [0, 1]
+seeds = [0, 1, 2, 3]
 """
 
 
@@ -180,7 +180,7 @@ def test_killed_worker_loses_nothing_local_pool(tmp_path):
     th.join(5)
     assert killed, "no worker was killed"
     assert res.worker_restarts >= 1 and res.success
-    assert res.done == res.runs == 12
+    assert res.done == res.runs == 24  # the issue's 'at least 24 runs'
     _check_complete(store, spec)
 
 
@@ -196,17 +196,17 @@ def test_killed_command_resumes_without_loss_or_duplicates(tmp_path):
     th.join(5)
     assert proc.returncode == -signal.SIGKILL
     k = len(Store(store).finished_ids())
-    assert 3 <= k < 12
+    assert 3 <= k < 24
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     last = json.loads(out.stdout.strip().splitlines()[-1])
-    assert last["runs"] == 12 and last["skipped"] == k and last["done"] == 12 - k
+    assert last["runs"] == 24 and last["skipped"] == k and last["done"] == 24 - k
     assert last["failed"] == 0
     _check_complete(store, spec)
     # plain progress lines on a non-terminal stderr: one per finished run, no carriage returns
     lines = out.stderr.strip().splitlines()
     assert "\r" not in out.stderr
-    assert len([ln for ln in lines if ln.startswith("mfdopt campaign: [")]) == 12 - k
+    assert len([ln for ln in lines if ln.startswith("mfdopt campaign: [")]) == 24 - k
 
 
 def test_histories_match_their_row_and_a_temporary_file_is_no_row(tmp_path):
