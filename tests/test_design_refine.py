@@ -244,3 +244,40 @@ def test_a_friction_design_refined_and_rounded_is_verified(frame):
                    if c > 0)
     ver = verify_design(b, replace(lay, placements=placed), {HZ: exc}, lim)
     assert ver.feasible and ver.binding.ratio <= 1.0
+
+
+@pytest.mark.parametrize("kind", ["viscous", "friction"])
+def test_aggregated_constraints_and_their_seeded_adjoint_gradients(frame, kind):
+    b, exc = frame
+    lim = [Limits("*", drift_ratio=LIMIT, accel_m_s2=5.0, force_ratio=0.1)]
+    if kind == "viscous":
+        st, x = _viscous(b, [1.2e6, 0.9e6]), np.array([1.1, 0.7])
+    else:
+        lay = uniform_layout([1, 2], count=2, brace="chevron", params="mfd-200kN")
+        st, x = build_structure(b, lay), np.array([1.0, 0.8])
+    a = 50.0  # smooth enough that both channels weigh in the aggregate
+    prob = RefineProblem(st, {HZ: exc}, lim, aggregate=True, aggregate_sharpness=a)
+    assert prob.n_g == 3 and len(prob.rows) == 6 and prob.modes == {HZ: "reverse"}
+    r, g = prob.ratios(x), prob.constraints(x)
+    for q, (_, _, idx) in enumerate(prob.groups):
+        assert r[idx].max() <= g[q] <= r[idx].max() + np.log(idx.size) / a
+        assert np.isclose(g[q], np.log(np.sum(np.exp(a * r[idx]))) / a)
+    J, F = prob.jacobian(x), _central_differences(prob, x)
+    assert J.shape == (3, 2) and _compare(J, F) < 1e-4
+    # the same aggregate Jacobian from the full per-channel one
+    rows = RefineProblem(st, {HZ: exc}, lim, gradient_mode="reverse").jacobian(x)
+    for q, (_, _, idx) in enumerate(prob.groups):
+        p = np.exp(a * (r[idx] - r[idx].max()))
+        assert np.allclose(J[q], (p / p.sum()) @ rows[idx], rtol=1e-8, atol=1e-12)
+    assert prob.gradients == 1  # one seeded sweep for the three aggregates
+
+
+def test_an_aggregated_refinement_meets_every_channel(frame):
+    b, exc = frame
+    o = RefineOptions(aggregate=True, gradient_mode="reverse")
+    res = refine_sizes(_viscous(b, [2.0e6, 2.0e6]), {HZ: exc}, [Limits("*", drift_ratio=LIMIT)],
+                       options=o)
+    assert res.status == "optimal" and res.feasible and res.ratios.size == 2
+    assert res.ratios.max() <= 1 + o.constr_viol_tol and res.total < 0.95 * res.total_start
+    # the true peaks (scipy lsim) meet the limit too
+    assert _true_peaks(b, res.sizes, exc).max() <= LIMIT * 1.002

@@ -18,6 +18,7 @@ The NLP, in the scaled variables ``x`` (1 at the start)::
 
     minimise    sum_j w_j x_j / sum_j w_j             (total capacity / start)
     subject to  KS_h,k,i(x) / L_h,k <= 1              every hazard h, limit k, channel i
+                (or, with ``aggregate``, one row per h, k: see below)
                 min_scale <= x_j <= max_scale
                 sum_j count_j x_j <= budget           (friction, when a budget is given)
 
@@ -35,6 +36,21 @@ sharpness, as needed: when the solve at :attr:`RefineOptions.sharpness`
 does not end optimal, smoother problems
 (:attr:`RefineOptions.continuation`) are solved first, each from the
 previous solution, and then the sharp one again.
+
+With :attr:`RefineOptions.aggregate` the channels of each hazard and limit
+are folded into one smooth constraint, the KS aggregate of their ratios
+``r_i = KS_h,k,i / L_h,k``::
+
+    G_h,k = r_max + log(sum_i exp(a (r_i - r_max))) / a  <= 1,
+    r_max <= G_h,k <= r_max + log(n_channels) / a,
+
+``a`` = :attr:`RefineOptions.aggregate_sharpness`. ``G >= max_i r_i``, so a
+point that meets it meets every channel's limit (conservatively: the
+solution can carry up to ``log(n_channels) / a`` of margin on the binding
+channels). Its gradient is ``sum_i p_i dr_i/dx`` with ``p = softmax(a r)``:
+one seeded adjoint sweep (:func:`mfdopt.simulate.gradients.gradient`,
+``seeds``) per hazard gives every aggregate's gradient with respect to every
+size, instead of one sweep per channel.
 
 Simulations
 -----------
@@ -126,6 +142,14 @@ class RefineOptions:
         exact (tests/test_design_refine.py compares them).
     print_level : int
         IPOPT ``print_level`` (0 silent; its output goes to stdout).
+    aggregate : bool
+        One constraint per hazard and limit (the KS aggregate of its
+        channels' ratios, module docstring) instead of one per channel; its
+        gradient is one seeded adjoint sweep per hazard (reverse mode unless
+        ``gradient_mode`` is ``"forward"``).
+    aggregate_sharpness : float [-]
+        ``a`` of the aggregate (on ratios to the limit): the aggregate exceeds
+        the largest ratio by at most ``log(n_channels) / a``.
     ipopt : dict
         Further IPOPT options, over the ones above.
     """
@@ -141,6 +165,8 @@ class RefineOptions:
     max_wall_s: float = 1800.0
     gradient_mode: str = "auto"
     print_level: int = 0
+    aggregate: bool = False
+    aggregate_sharpness: float = 500.0
     ipopt: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -157,6 +183,9 @@ class RefineOptions:
         if self.gradient_mode not in ("auto", "reverse", "forward"):
             raise InputError(f"refine gradient_mode {self.gradient_mode!r}: use 'auto', "
                              "'reverse' or 'forward'")
+        if not (math.isfinite(self.aggregate_sharpness) and self.aggregate_sharpness > 0):
+            raise InputError(f"refine aggregate_sharpness {self.aggregate_sharpness!r}: give "
+                             "a positive number")
 
     def solver_options(self) -> dict:
         """The options given to ``casadi.nlpsol(..., "ipopt", options)``."""
@@ -202,7 +231,7 @@ class RefineResult:
     total, total_start : float
         ``sum count_j size_j`` at the end and at the start [N s/m or devices].
     ratios : ndarray
-        ``KS / limit`` of every constraint at ``x`` (last sharpness).
+        ``KS / limit`` of every row (channel) at ``x`` (last sharpness; not the aggregates).
     binding : Binding or None
         Largest of ``ratios``.
     feasible : bool
@@ -259,6 +288,9 @@ class RefineProblem:
         Base engine options (its measure sharpness is replaced by :meth:`set_sharpness`).
     gradient_mode : {"auto", "reverse", "forward"}
         See :class:`RefineOptions`.
+    aggregate : bool
+        One constraint per hazard and limit (:class:`RefineOptions`).
+    aggregate_sharpness : float [-]
     cache_size : int
         Points whose values and Jacobians are kept.
     """
@@ -266,6 +298,7 @@ class RefineProblem:
     def __init__(self, structure: Structure, excitations: Mapping[str, Excitation],
                  limits: Sequence[Limits], *, durations: Mapping[str, float] | None = None,
                  options: EngineOptions | None = None, gradient_mode: str = "auto",
+                 aggregate: bool = False, aggregate_sharpness: float = 500.0,
                  cache_size: int = 16) -> None:
         st = structure
         if st.m == 0:
@@ -313,7 +346,14 @@ class RefineProblem:
         for hz in per_hazard:
             k = sum(1 for r in rows if r[0] == hz)
             self.modes[hz] = gradient_mode if gradient_mode != "auto" else (
-                "forward" if st.m < k else "reverse")
+                "forward" if st.m < k and not aggregate else "reverse")
+        # the aggregates: one per (hazard, limit), the rows it folds
+        self.aggregate = bool(aggregate)
+        self.aggregate_sharpness = float(aggregate_sharpness)
+        groups: OrderedDict[tuple[str, str], list[int]] = OrderedDict()
+        for r, (hz, key, *_) in enumerate(rows):
+            groups.setdefault((hz, key), []).append(r)
+        self.groups = [(hz, key, np.array(idx)) for (hz, key), idx in groups.items()]
         self.cache_size = int(cache_size)
         self._cache: OrderedDict[bytes, dict] = OrderedDict()
         self.simulations = 0
@@ -337,6 +377,11 @@ class RefineProblem:
     def n(self) -> int:
         """Number of sizes."""
         return self.structure.m
+
+    @property
+    def n_g(self) -> int:
+        """Number of constraints (rows, or aggregates with ``aggregate``)."""
+        return len(self.groups) if self.aggregate else len(self.rows)
 
     def sizes(self, x: np.ndarray) -> np.ndarray:
         """One device's size per block at ``x`` [N s/m or -]."""
@@ -417,16 +462,32 @@ class RefineProblem:
             e["jac"] = np.array([blocks[hz][f"{meas}[{i}]"] for hz, _, meas, i, _ in self.rows])
         return e["jac"]
 
-    def constraints(self, x: np.ndarray) -> np.ndarray:
-        """``KS / limit`` of every row at ``x`` [-] (the NLP's ``g``)."""
+    def ratios(self, x: np.ndarray) -> np.ndarray:
+        """``KS / limit`` of every row (channel) at ``x`` [-]."""
         x = np.asarray(x, dtype=float).ravel()
         return self._raw(x) / self._divisor(x)
 
-    def jacobian(self, x: np.ndarray) -> np.ndarray:
-        """``d constraints / d x`` (rows, sizes)."""
-        x = np.asarray(x, dtype=float).ravel()
-        d = self._divisor(x)
-        J = self._raw_jacobian(x) / d[:, None]
+    def _softmax(self, r: np.ndarray) -> list[tuple[float, np.ndarray]]:
+        """Per aggregate: its value and the weights ``softmax(a r)`` of its rows."""
+        a, out = self.aggregate_sharpness, []
+        for _, _, idx in self.groups:
+            v = r[idx]
+            if not np.all(np.isfinite(v)):
+                out.append((math.nan, np.full(v.size, math.nan)))
+                continue
+            top = float(np.max(v))
+            e = np.exp(a * (v - top))
+            out.append((top + math.log(float(np.sum(e))) / a, e / np.sum(e)))
+        return out
+
+    def constraints(self, x: np.ndarray) -> np.ndarray:
+        """The NLP's ``g`` at ``x`` [-]: :meth:`ratios`, or their aggregates."""
+        r = self.ratios(x)
+        if not self.aggregate:
+            return r
+        return np.array([v for v, _ in self._softmax(r)])
+
+    def _row_jacobian_correction(self, x, d, J):
         if not self.viscous:  # the force rows divide by their block's scale
             v = self._raw(x)
             for r, (_, key, _, i, _) in enumerate(self.rows):
@@ -434,9 +495,59 @@ class RefineProblem:
                     J[r, i] -= v[r] / (d[r] * float(x[i]))
         return J
 
+    def jacobian(self, x: np.ndarray) -> np.ndarray:
+        """``d constraints / d x`` (constraints, sizes)."""
+        x = np.asarray(x, dtype=float).ravel()
+        d = self._divisor(x)
+        if self.aggregate:
+            return self._aggregate_jacobian(x, d)
+        J = self._raw_jacobian(x) / d[:, None]
+        return self._row_jacobian_correction(x, d, J)
+
+    def _aggregate_jacobian(self, x: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """Gradients of the aggregates: one seeded adjoint sweep per hazard (cached)."""
+        from mfdopt.simulate.gradients import gradient
+
+        e = self._entry(x)
+        if "agg_jac" in e:
+            return e["agg_jac"]
+        r = self._raw(x) / d
+        soft = self._softmax(r)
+        # seeds on the raw measures: d G / d raw_i = p_i / d_i
+        W = np.zeros((len(self.rows), len(self.groups)))
+        for q, ((_, _, idx), (_, p)) in enumerate(zip(self.groups, soft, strict=True)):
+            W[idx, q] = p / d[idx]
+        G = np.zeros((len(self.groups), self.n))
+        p = self._params(x)
+        for hz, sel in self.per_hazard.items():
+            rows = np.array([k for k, row in enumerate(self.rows) if row[0] == hz])
+            cols = np.array([q for q, g in enumerate(self.groups) if g[0] == hz])
+            if self.modes[hz] == "forward":
+                gr = self.engine.gradient(self.excitations[hz], self.controller, measures=sel,
+                                          wrt=self.wrt, mode="forward", params=p,
+                                          duration=self.durations.get(hz))
+                jac = W[np.ix_(rows, cols)].T @ gr.jacobian
+            else:
+                # the selection's row order is the rows' order of this hazard
+                gr = gradient(self.engine, self.excitations[hz], self.controller,
+                              measures=sel, wrt=self.wrt, mode="reverse", params=p,
+                              duration=self.durations.get(hz), seeds=W[np.ix_(rows, cols)])
+                jac = gr.jacobian
+            self.gradients += 1
+            G[cols] = jac * self.start[None, :] if gr.success else np.nan
+        if not self.viscous:  # force rows: their divisor moves with the block's scale
+            v = self._raw(x)
+            for r_, (_, key, _, i, _) in enumerate(self.rows):
+                if key == "force_ratio":
+                    q = int(np.flatnonzero(W[r_])[0]) if np.any(W[r_]) else None
+                    if q is not None:
+                        G[q, i] -= W[r_, q] * v[r_] / float(x[i])
+        e["agg_jac"] = G
+        return G
+
     def binding(self, x: np.ndarray, g: np.ndarray | None = None) -> Binding | None:
-        """The row with the largest ratio at ``x``."""
-        g = self.constraints(x) if g is None else g
+        """The row with the largest ratio at ``x`` (``g``: row ratios, default :meth:`ratios`)."""
+        g = self.ratios(x) if g is None else g
         if g.size == 0:
             return None
         gg = np.where(np.isfinite(g), g, np.inf)
@@ -463,10 +574,10 @@ class _ResponsesJacobian(ca.Callback):
 
     def get_sparsity_in(self, i: int) -> ca.Sparsity:
         p = self.problem
-        return ca.Sparsity.dense(p.n, 1) if i == 0 else ca.Sparsity.dense(len(p.rows), 1)
+        return ca.Sparsity.dense(p.n, 1) if i == 0 else ca.Sparsity.dense(p.n_g, 1)
 
     def get_sparsity_out(self, i: int) -> ca.Sparsity:
-        return ca.Sparsity.dense(len(self.problem.rows), self.problem.n)
+        return ca.Sparsity.dense(self.problem.n_g, self.problem.n)
 
     def eval(self, arg):
         return [ca.DM(self.problem.jacobian(np.asarray(arg[0]).ravel()))]
@@ -491,7 +602,7 @@ class _Responses(ca.Callback):
         return ca.Sparsity.dense(self.problem.n, 1)
 
     def get_sparsity_out(self, i: int) -> ca.Sparsity:
-        return ca.Sparsity.dense(len(self.problem.rows), 1)
+        return ca.Sparsity.dense(self.problem.n_g, 1)
 
     def eval(self, arg):
         return [ca.DM(self.problem.constraints(np.asarray(arg[0]).ravel()))]
@@ -553,7 +664,8 @@ def refine_sizes(
     o = options or RefineOptions()
     t0 = time.perf_counter()
     prob = RefineProblem(structure, excitations, limits, durations=durations, options=engine,
-                         gradient_mode=o.gradient_mode)
+                         gradient_mode=o.gradient_mode, aggregate=o.aggregate,
+                         aggregate_sharpness=o.aggregate_sharpness)
     n = prob.n
     lbx, ubx = np.full(n, o.min_scale), np.full(n, o.max_scale)
     x = np.ones(n)
@@ -573,7 +685,7 @@ def refine_sizes(
     # devices grow) is taken as out of reach; accelerations and forces may rise with the
     # sizes, so their limits are left to IPOPT
     prob.set_sharpness(o.sharpness[-1])
-    g_hi = prob.constraints(ubx)
+    g_hi = prob.ratios(ubx)
     if not np.all(np.isfinite(g_hi)):
         return result(ubx, g_hi, "failed", "",
                       "stage 3: the simulation at the largest allowed sizes failed")
@@ -595,7 +707,7 @@ def refine_sizes(
         prob.set_sharpness(s)
         cb = _Responses(f"mfdopt_refine_g_{len(stages)}", prob)
         gx = cb(X)
-        lbg, ubg = [-np.inf] * len(prob.rows), [1.0] * len(prob.rows)
+        lbg, ubg = [-np.inf] * prob.n_g, [1.0] * prob.n_g
         if budget is not None and not prob.viscous:
             gx = ca.vertcat(gx, ca.dot(ca.DM(prob.counts), X) / float(budget))
             lbg.append(-np.inf)
@@ -608,7 +720,7 @@ def refine_sizes(
         it = int(st.get("iter_count", 0))
         iters += it
         xs = np.clip(np.asarray(sol["x"], dtype=float).ravel(), lbx, ubx)
-        g = prob.constraints(xs)
+        g = prob.ratios(xs)
         feas = bool(np.all(np.isfinite(g)) and np.max(g) <= 1.0 + o.constr_viol_tol)
         status = _classify(solver_status, feas)
         stages.append({"sharpness": s, "solver_status": solver_status, "iterations": it,
@@ -627,7 +739,7 @@ def refine_sizes(
         # as needed: the smoother problems first, each from the previous solution
         for s in (*o.continuation, o.sharpness[-1]):
             x, status, solver_status = solve(s, x)
-    g = prob.constraints(x)  # cached: the last sharpness's value at the point kept
+    g = prob.ratios(x)  # cached: the last sharpness's value at the point kept
     bd = prob.binding(x, g)
     head = {"optimal": "optimal", "feasible_not_optimal": "feasible, not optimal",
             "max_iterations": "stopped at the iteration or time budget",

@@ -198,7 +198,7 @@ def _ad_chunk(r, J: int, what: str, n_seeds: int) -> ca.Function:
 
 
 def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = "reverse",
-             params=None, duration: float | None = None) -> GradientResult:
+             params=None, duration: float | None = None, seeds=None) -> GradientResult:
     """Derivatives of response measures of one run with respect to engine inputs.
 
     Parameters
@@ -218,6 +218,10 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
     params : EngineParameters, optional
         Where to take the derivative (default: the nominal inputs).
     duration : float [s], optional
+    seeds : array (n_measures, q), optional
+        Reverse mode only: the Jacobian returned is that of ``seeds.T @ value``
+        (q rows, one adjoint sweep each: a vector-Jacobian product) instead of
+        one row per measure.
 
     Returns
     -------
@@ -245,6 +249,11 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
     sizes = chunk_sizes(r.n_ctrl, engine.options.chunk)
     n_sub, ny = r.n_sub, cfg.ny
     nw = len(wrt)
+    if seeds is not None:
+        if mode != "reverse":
+            raise InputError("gradient seeds need mode='reverse'")
+        seeds = np.asarray(seeds, dtype=float).reshape(len(sel), -1)
+    n_rows = len(sel) if seeds is None else seeds.shape[1]
 
     def chunk_inputs(j, J, X, y, c):
         k0, k1 = j * n_sub, (j + J) * n_sub
@@ -299,16 +308,17 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
     value, dJ_dX, dJ_dPs = (_dense(a) for a in mf(X, r.Ps))
     value = value.ravel()
     if failed:
-        return GradientResult(labels, wrt, value, np.full((len(sel), nw), np.nan), mode,
+        return GradientResult(labels, wrt, value, np.full((n_rows, nw), np.nan), mode,
                               len(checkpoints), len(sizes), _time.perf_counter() - t0,
                               "nonfinite", failed, False)
     Tps = np.column_stack([t["Ps"] for t in tans])
     if mode == "forward":
         jac = dJ_dX @ dX + dJ_dPs @ Tps
     else:
-        ns = len(sel)
-        lamX, lamy, lamc = dJ_dX.T.copy(), np.zeros((ny, ns)), np.zeros((c.size, ns))
-        lamPs = dJ_dPs.T.copy()
+        ns = n_rows
+        Wt = np.eye(len(sel)) if seeds is None else seeds
+        lamX, lamy, lamc = dJ_dX.T @ Wt, np.zeros((ny, ns)), np.zeros((c.size, ns))
+        lamPs = dJ_dPs.T @ Wt
         lamPm = np.zeros((cfg.layout.n_meas_params, ns))
         lamg = np.zeros((r.g.size, ns))
         lamE = np.zeros((r.E.shape[0], r.K, ns)) if any(t["E"] is not None for t in tans) \
