@@ -9,7 +9,16 @@ story (ten sizes) holding the stage-1 convex total evenly. ``--case
 friction``: ``mfd-200kN`` devices held at full pressure (passive-on), two
 per story in stories 1-7 in toggle braces (the building's shipped layout;
 stages 1-2 put a single device there, too few for any limit below its
-drift), drift limit 0.0055. ``--case all`` (default) runs the three.
+drift), drift limit 0.0055. ``--case many``: the ``uniform`` start (ten sizes) with a
+drift-ratio limit of 0.004 and a peak absolute acceleration limit of 5.0 m/s^2
+on every floor (the drift binds in the lower stories, the acceleration in
+the upper floors), the gradient method with
+:attr:`~mfdopt.design.refine.RefineOptions.aggregate` (one KS aggregate per
+limit, one seeded adjoint sweep per gradient). ``--case tall``: the same
+limits on the ``tall`` building (39 stories, one dashpot per story, the
+convex total spread evenly), the first ``--tall-duration`` seconds (default
+4 s), aggregated. ``--case all`` (default) runs viscous, uniform, friction
+and many; ``--case`` may be repeated.
 Stages 1 and 2 of :func:`mfdopt.design.pipeline.run_design` give the counts
 and the start (``viscous``); both methods then solve the same problem from
 the same start:
@@ -21,14 +30,22 @@ warm-up run before either clock starts).
 
 * Gradient method: :func:`~mfdopt.design.refine.refine_sizes` (IPOPT,
   limited-memory Hessian, engine gradients in the mode ``"auto"`` picks,
-  continuation 500 -> 2000) with its default options. Its time is its whole wall time.
+  continuation 500 -> 2000) with its default options; ``many`` and ``tall``
+  with ``aggregate=True, gradient_mode="reverse"``. Its time is its whole wall time.
 * Derivative-free baseline: scipy ``minimize(method="COBYLA")`` on the
   :class:`~mfdopt.design.refine.RefineProblem` at sharpness 2000 (its
-  objective and constraints; every point costs one simulation per hazard),
-  ``rhobeg`` 0.25, ``--cobyla-maxiter`` evaluations (default 600).
+  objective and its per-channel constraints, also in the aggregated cases:
+  the per-channel problem is what the aggregate stands for, tells COBYLA
+  which channel binds, and its optimum is at most the aggregated one, so the
+  target is no harder to reach; every point costs one simulation per
+  hazard), ``rhobeg`` 0.25, budget: ``--cobyla-maxiter`` evaluations
+  (default 600) or ``--cobyla-time-factor`` (default 20) times the gradient
+  method's wall time, whichever comes first (``cobyla_budget`` says which
+  stopped it).
 
-Keys of the ``--json`` line (one object per case under ``cases``; the first
-case's keys are repeated at the top level):
+Keys of the ``--json`` line (one object per case under ``cases``; the
+``--headline`` case's keys (default ``many`` when it ran, else the first
+case) are repeated at the top level, ``headline`` names it):
 
 * ``speedup``: COBYLA's time to its first feasible point (every
   ``KS / limit <= 1 + 1e-4``) whose objective is within 0.5% of the gradient
@@ -40,7 +57,11 @@ case's keys are repeated at the top level):
 * ``gradient_cost_ratio``: wall time of one adjoint gradient of every
   constrained measure with respect to every size (one ``Engine.gradient``
   call per hazard, reverse mode) over that of forward finite differences of
-  the same (``n + 1`` runs per hazard); medians of ``--repeat``.
+  the same (``n + 1`` runs per hazard); medians of ``--repeat``. In the
+  aggregated cases it is the gradient the method uses, one seeded adjoint
+  sweep of the aggregates (``aggregate_adjoint_s``), and
+  ``row_adjoint_cost_ratio`` the per-channel one (not timed for ``tall``:
+  78 seeds).
   ``forward_cost_ratio``: the same for the engine's forward mode (what
   ``gradient_mode="auto"`` picks when there are fewer sizes than channels).
   ``gradient_fd_rel_diff``: the largest difference of the two Jacobians over
@@ -56,6 +77,7 @@ import statistics
 import subprocess
 import sys
 import time
+from dataclasses import replace
 
 import numpy as np
 import scipy.optimize
@@ -75,9 +97,18 @@ TARGET = 0.005  # within 0.5% of the gradient method's objective
 FEAS = 1e-4  # constr_viol_tol of RefineOptions
 
 
+ACCEL = 5.0  # m/s^2, cases many and tall
+AGGREGATED = ("many", "tall")
+
+
+class _Budget(Exception):
+    """COBYLA's time budget ran out."""
+
+
 def make_spec(case: str, duration: float) -> DesignSpec:
     """The design of a case (``uniform`` starts from the viscous one's convex sizing)."""
-    common = dict(name=f"bench-{case}", building="short", hazards=(HAZARD,), scale=None,
+    common = dict(name=f"bench-{case}", building="tall" if case == "tall" else "short",
+                  hazards=(HAZARD,), scale=None,
                   duration=duration, seed=0, brace="toggle",
                   angles=(math.radians(31.9), math.radians(43.2)), theta=None,
                   stories=None, max_per_story=6, budget=40, objective="count",
@@ -85,6 +116,9 @@ def make_spec(case: str, duration: float) -> DesignSpec:
     if case in ("viscous", "uniform"):
         return DesignSpec(kind="viscous", c_device=2.0e6, params="viscous", stroke=None,
                           limits=(Limits("*", drift_ratio=0.004),), **common)
+    if case in AGGREGATED:
+        return DesignSpec(kind="viscous", c_device=2.0e6, params="viscous", stroke=None,
+                          limits=(Limits("*", drift_ratio=0.004, accel_m_s2=ACCEL),), **common)
     return DesignSpec(kind="friction", c_device=None, params="mfd-200kN", stroke=0.02,
                       limits=(Limits("*", drift_ratio=0.0055),), **common)
 
@@ -98,10 +132,14 @@ def timed(f, repeat):
     return statistics.median(walls), out
 
 
-def run_case(case: str, duration: float, maxiter: int, repeat: int, log) -> dict:
+def run_case(case: str, duration: float, maxiter: int, repeat: int, log,
+             time_factor: float = 20.0) -> dict:
     spec = make_spec(case, duration)
+    agg = case in AGGREGATED
     b, _ = load_building(spec.building)
-    start = run_design(spec, refine=False) if case != "friction" else None
+    # stages 1-2 on the drift limit (the convex pass sizes for drift)
+    s12 = replace(spec, limits=(Limits("*", drift_ratio=0.004),)) if agg else spec
+    start = run_design(s12, refine=False) if case != "friction" else None
     if start is not None and start.layout is None:
         raise SystemExit(f"{case}: stages 1-2 failed: {start.message}")
     if case == "viscous":
@@ -109,26 +147,29 @@ def run_case(case: str, duration: float, maxiter: int, repeat: int, log) -> dict
     exc, T, _, _ = hazard_excitation(HAZARD, b, duration=duration)
     excs, durs = {HAZARD: exc}, {HAZARD: T}
     eopts = EngineOptions()
-    ropts = RefineOptions()
+    ropts = RefineOptions(aggregate=True, gradient_mode="reverse") if agg else RefineOptions()
     if case == "friction":
         lay = uniform_layout(range(1, 8), 2, "toggle", angles=spec.angles, params="mfd-200kN",
                              name="bench-friction")
         st = build_structure(b, lay)
-    if case == "uniform":
+    if case in ("uniform", *AGGREGATED):
         # one dashpot per story, the convex total spread evenly: ten sizes
         c = float(np.sum(start.sizing.c)) / b.n_stories
         lay = uniform_layout(range(1, b.n_stories + 1), 1, "toggle", angles=spec.angles,
-                             params="viscous", name="bench-uniform")
+                             params="viscous", name=f"bench-{case}")
         st = build_structure(b, lay, viscous_c=np.full(b.n_stories, c))
-    out: dict = {"case": f"short building, {case} devices in toggle braces, {HAZARD} "
+    out: dict = {"case": f"{spec.building} building, {case} devices in toggle braces, {HAZARD} "
                          f"{duration:g} s, limit {spec.limits[0].items()}",
+                 "aggregate": agg, "gradient_mode": ropts.gradient_mode,
                  "counts": [int(c) for c in st.layout.multiplicity],
                  "stories": [int(p.story) for p in st.layout.placements],
                  "n_sizes": int(st.m)}
     # warm-up: compile the loop and its AD chunks once, before either clock
-    warm = RefineProblem(st, excs, spec.limits, durations=durs, options=eopts)
+    warm = RefineProblem(st, excs, spec.limits, durations=durs, options=eopts,
+                         gradient_mode=ropts.gradient_mode, aggregate=agg)
     warm.set_sharpness(ropts.sharpness[-1])
     warm.jacobian(np.ones(st.m))
+    out["start_max_ratio"] = float(np.max(warm.ratios(np.ones(st.m))))
 
     # 1. gradient method
     t0 = time.perf_counter()
@@ -139,7 +180,8 @@ def run_case(case: str, duration: float, maxiter: int, repeat: int, log) -> dict
                gradient_gradients=rr.gradients, gradient_s=t_grad,
                gradient_objective=rr.total / rr.total_start, total_start=rr.total_start,
                gradient_total=rr.total, gradient_feasible=rr.feasible,
-               gradient_max_ratio=float(np.max(rr.ratios)))
+               gradient_max_ratio=float(np.max(rr.ratios)),
+               gradient_stages=rr.stages)
     log(f"[{case}] gradient: {rr.status} ({rr.solver_status}), {rr.iterations} iterations, "
         f"{rr.simulations} runs + {rr.gradients} gradients, {t_grad:.1f} s, objective "
         f"{rr.total / rr.total_start:.4f}")
@@ -152,8 +194,11 @@ def run_case(case: str, duration: float, maxiter: int, repeat: int, log) -> dict
     target = rr.total / rr.total_start * (1 + TARGET)
     t0 = time.perf_counter()
     prob.t0 = t0
+    cap = time_factor * t_grad
 
     def cons(x):
+        if time.perf_counter() - t0 > cap:
+            raise _Budget
         g = prob.constraints(np.clip(x, ropts.min_scale, ropts.max_scale))
         f = float(w @ x)
         if np.all(np.isfinite(g)) and np.max(g) <= 1 + FEAS and f < best["f"]:
@@ -162,23 +207,31 @@ def run_case(case: str, duration: float, maxiter: int, repeat: int, log) -> dict
                 best["t"] = time.perf_counter() - t0
         return 1.0 - np.where(np.isfinite(g), g, 1e3)
 
-    res = scipy.optimize.minimize(
-        lambda x: float(w @ x), np.ones(st.m), method="COBYLA",
-        constraints=[{"type": "ineq", "fun": cons}],
-        bounds=[(ropts.min_scale, ropts.max_scale)] * st.m,
-        options={"maxiter": maxiter, "rhobeg": 0.25, "tol": 1e-6})
+    try:
+        res = scipy.optimize.minimize(
+            lambda x: float(w @ x), np.ones(st.m), method="COBYLA",
+            constraints=[{"type": "ineq", "fun": cons}],
+            bounds=[(ropts.min_scale, ropts.max_scale)] * st.m,
+            options={"maxiter": maxiter, "rhobeg": 0.25, "tol": 1e-6})
+        msg, xf = str(res.message), res.x
+        budget = "evaluations" if "maximum" in msg.lower() else "converged"
+    except _Budget:
+        msg, xf = f"stopped at the time budget ({time_factor:g} x the gradient method's)", None
+        budget = "time"
     t_dfo = time.perf_counter() - t0
     reached = best["t"] is not None
-    out.update(cobyla_message=str(res.message), cobyla_evaluations=int(prob.simulations),
+    out.update(cobyla_message=msg, cobyla_evaluations=int(prob.simulations),
+               cobyla_budget=budget, cobyla_time_cap_s=cap, cobyla_maxiter=maxiter,
                cobyla_s=t_dfo, cobyla_best_feasible_objective=best["f"],
-               cobyla_final_objective=float(w @ res.x), baseline_reached=reached,
+               cobyla_final_objective=float(w @ xf) if xf is not None else None,
+               baseline_reached=reached,
                cobyla_time_to_target_s=best["t"])
     # without a feasible gradient result there is no objective to reach
     out["speedup"] = (best["t"] if reached else t_dfo) / t_grad if rr.success else None
     out["speedup_is_lower_bound"] = not reached
     out["objective_ratio"] = (rr.total / rr.total_start) / best["f"] if math.isfinite(
         best["f"]) and rr.success else None
-    log(f"[{case}] COBYLA: {res.message} {prob.simulations} runs, {t_dfo:.1f} s, best feasible "
+    log(f"[{case}] COBYLA: {msg} {prob.simulations} runs, {t_dfo:.1f} s, best feasible "
         f"objective {best['f']:.4f}; target {target:.4f} "
         + (f"reached at {best['t']:.1f} s" if reached else "not reached")
         + f"; speedup {'>= ' if not reached else ''}{out['speedup'] or float('nan'):.2f}")
@@ -210,44 +263,79 @@ def run_case(case: str, duration: float, maxiter: int, repeat: int, log) -> dict
             cols.append((gp._raw(x + d) - v0) / d[j])
         return np.column_stack(cols)
 
-    adjoint()
-    t_adj, Ja = timed(adjoint, repeat)
     t_fd, Jf = timed(fd, repeat)
-    forward()
-    t_fwd, _ = timed(forward, repeat)
-    out.update(adjoint_s=t_adj, fd_s=t_fd, gradient_cost_ratio=t_adj / t_fd,
-               forward_mode_s=t_fwd, forward_cost_ratio=t_fwd / t_fd,
-               simulation_s=t_fd / (st.m + 1),
-               gradient_modes_used=sorted(set(RefineProblem(
-                   st, excs, spec.limits, durations=durs, options=eopts).modes.values())),
-               gradient_fd_rel_diff=float(np.max(np.abs(Ja - Jf)) / np.max(np.abs(Jf))),
-               constrained_measures=len(gp.rows))
-    log(f"[{case}] one adjoint gradient ({len(gp.rows)} measures x {st.m} sizes) {t_adj:.3f} s;"
-        f" forward differences {t_fd:.3f} s: ratio {t_adj / t_fd:.3f}; Jacobians differ by "
-        f"{out['gradient_fd_rel_diff']:.1e} of the largest entry; forward mode {t_fwd:.3f} s")
+    out.update(fd_s=t_fd, simulation_s=t_fd / (st.m + 1), constrained_measures=len(gp.rows))
+    if case != "tall":
+        adjoint()
+        t_adj, Ja = timed(adjoint, repeat)
+        forward()
+        t_fwd, _ = timed(forward, repeat)
+        out.update(adjoint_s=t_adj, gradient_cost_ratio=t_adj / t_fd,
+                   forward_mode_s=t_fwd, forward_cost_ratio=t_fwd / t_fd,
+                   gradient_fd_rel_diff=float(np.max(np.abs(Ja - Jf)) / np.max(np.abs(Jf))))
+        log(f"[{case}] one adjoint gradient ({len(gp.rows)} measures x {st.m} sizes) "
+            f"{t_adj:.3f} s; forward differences {t_fd:.3f} s: ratio {t_adj / t_fd:.3f}; "
+            f"Jacobians differ by {out['gradient_fd_rel_diff']:.1e} of the largest entry; "
+            f"forward mode {t_fwd:.3f} s")
+    out["gradient_modes_used"] = sorted(set(RefineProblem(
+        st, excs, spec.limits, durations=durs, options=eopts,
+        gradient_mode=ropts.gradient_mode, aggregate=agg).modes.values()))
+    if agg:
+        ap = RefineProblem(st, excs, spec.limits, durations=durs, options=eopts,
+                           gradient_mode="reverse", aggregate=True)
+        ap.set_sharpness(ropts.sharpness[-1])
+
+        def aggregated():
+            ap._cache.clear()
+            ap._raw(x)  # the run the seeds come from (IPOPT's g at the same point)
+            return ap.jacobian(x)
+
+        aggregated()
+        t_agg, Jg = timed(aggregated, repeat)
+        # the aggregates' Jacobian from the forward differences of the rows
+        r = ap.ratios(x)
+        Jfd = np.zeros_like(Jg)
+        for q, (_, _, idx) in enumerate(ap.groups):
+            p = np.exp(ropts.aggregate_sharpness * (r[idx] - r[idx].max()))
+            Jfd[q] = (p / p.sum()) @ (Jf[idx] / ap._divisor(x)[idx, None])
+        out.update(aggregate_adjoint_s=t_agg, n_aggregates=len(ap.groups),
+                   row_adjoint_cost_ratio=out.get("gradient_cost_ratio"),
+                   gradient_cost_ratio=t_agg / t_fd,
+                   aggregate_fd_rel_diff=float(np.max(np.abs(Jg - Jfd)) / np.max(np.abs(Jfd))))
+        log(f"[{case}] one seeded adjoint sweep ({len(ap.groups)} aggregates x {st.m} sizes, "
+            f"including its run) {t_agg:.3f} s; forward differences {t_fd:.3f} s: ratio "
+            f"{t_agg / t_fd:.3f}; differs by {out['aggregate_fd_rel_diff']:.1e}")
     return out
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true", help="print one JSON object last")
-    ap.add_argument("--case", choices=("viscous", "uniform", "friction", "all"),
-                    default="all")
+    ap.add_argument("--case", choices=("viscous", "uniform", "friction", "many", "tall", "all"),
+                    action="append")
+    ap.add_argument("--headline", default="many")
     ap.add_argument("--duration", type=float, default=8.0, help="record length [s]")
+    ap.add_argument("--tall-duration", type=float, default=4.0, help="record length [s]")
     ap.add_argument("--cobyla-maxiter", type=int, default=600)
+    ap.add_argument("--cobyla-time-factor", type=float, default=20.0)
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args(argv)
     log = print if not args.json else (lambda *a, **k: print(*a, file=sys.stderr, **k))
     up = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
     log(f"uptime: {up}")
-    cases = ["viscous", "uniform", "friction"] if args.case == "all" else [args.case]
-    results = {c: run_case(c, args.duration, args.cobyla_maxiter, args.repeat, log)
+    cases = []
+    for c in args.case or ["all"]:
+        cases += ["viscous", "uniform", "friction", "many"] if c == "all" else [c]
+    results = {c: run_case(c, args.tall_duration if c == "tall" else args.duration,
+                           args.cobyla_maxiter, args.repeat, log, args.cobyla_time_factor)
                for c in cases}
-    first = results[cases[0]]
-    out = {k: first[k] for k in ("speedup", "speedup_is_lower_bound", "baseline_reached",
-                                 "objective_ratio", "gradient_cost_ratio")}
-    out.update(cases=results, uptime=up, duration_s=args.duration,
-               cobyla_maxiter=args.cobyla_maxiter)
+    head = args.headline if args.headline in results else cases[0]
+    first = results[head]
+    out = {k: first.get(k) for k in ("speedup", "speedup_is_lower_bound", "baseline_reached",
+                                     "objective_ratio", "gradient_cost_ratio")}
+    out.update(headline=head, cases=results, uptime=up, duration_s=args.duration,
+               tall_duration_s=args.tall_duration, cobyla_maxiter=args.cobyla_maxiter,
+               cobyla_time_factor=args.cobyla_time_factor)
     if args.json:
         print(json.dumps(out))
     return 0
