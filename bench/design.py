@@ -14,11 +14,13 @@ drift-ratio limit of 0.004 and a peak absolute acceleration limit of 5.0 m/s^2
 on every floor (the drift binds in the lower stories, the acceleration in
 the upper floors), the gradient method with
 :attr:`~mfdopt.design.refine.RefineOptions.aggregate` (one KS aggregate per
-limit, one seeded adjoint sweep per gradient). ``--case tall``: the same
-limits on the ``tall`` building (39 stories, one dashpot per story, the
-convex total spread evenly), the first ``--tall-duration`` seconds (default
-4 s), aggregated. ``--case all`` (default) runs viscous, uniform, friction
-and many; ``--case`` may be repeated.
+limit, one seeded adjoint sweep per gradient). ``--case tall``: the ``tall``
+building (39 stories), one dashpot of 1e7 N s/m per story at the start
+(feasible; the convex pass sizes nothing for this short record), the first
+``--tall-duration`` seconds (default 4 s), limits drift ratio 0.003 and
+2.7 m/s^2 (the start is at 0.85 and 0.94 of them), aggregated. ``--case
+all`` (default) runs viscous, uniform, friction and many; ``--case`` may be
+repeated.
 Stages 1 and 2 of :func:`mfdopt.design.pipeline.run_design` give the counts
 and the start (``viscous``); both methods then solve the same problem from
 the same start:
@@ -116,6 +118,9 @@ def make_spec(case: str, duration: float) -> DesignSpec:
     if case in ("viscous", "uniform"):
         return DesignSpec(kind="viscous", c_device=2.0e6, params="viscous", stroke=None,
                           limits=(Limits("*", drift_ratio=0.004),), **common)
+    if case == "tall":
+        return DesignSpec(kind="viscous", c_device=1.0e7, params="viscous", stroke=None,
+                          limits=(Limits("*", drift_ratio=0.003, accel_m_s2=2.7),), **common)
     if case in AGGREGATED:
         return DesignSpec(kind="viscous", c_device=2.0e6, params="viscous", stroke=None,
                           limits=(Limits("*", drift_ratio=0.004, accel_m_s2=ACCEL),), **common)
@@ -139,7 +144,7 @@ def run_case(case: str, duration: float, maxiter: int, repeat: int, log,
     b, _ = load_building(spec.building)
     # stages 1-2 on the drift limit (the convex pass sizes for drift)
     s12 = replace(spec, limits=(Limits("*", drift_ratio=0.004),)) if agg else spec
-    start = run_design(s12, refine=False) if case != "friction" else None
+    start = run_design(s12, refine=False) if case not in ("friction", "tall") else None
     if start is not None and start.layout is None:
         raise SystemExit(f"{case}: stages 1-2 failed: {start.message}")
     if case == "viscous":
@@ -154,7 +159,7 @@ def run_case(case: str, duration: float, maxiter: int, repeat: int, log,
         st = build_structure(b, lay)
     if case in ("uniform", *AGGREGATED):
         # one dashpot per story, the convex total spread evenly: ten sizes
-        c = float(np.sum(start.sizing.c)) / b.n_stories
+        c = float(np.sum(start.sizing.c)) / b.n_stories if start else spec.c_device
         lay = uniform_layout(range(1, b.n_stories + 1), 1, "toggle", angles=spec.angles,
                              params="viscous", name=f"bench-{case}")
         st = build_structure(b, lay, viscous_c=np.full(b.n_stories, c))
