@@ -98,8 +98,8 @@ def test_design_report_tables_hold_the_design_numbers(design):
     (hz,) = doc["per_hazard"]
     assert "verified peak" in text and fmt(hz["peak_drift_ratio"]) in text
     assert fmt(info["binding_ratio"]) in text
-    # the stages the file does not hold are said to be not run
-    assert "3 time-history refinement (NLP) not run" in text
+    # stage 3 as the design command reported it; the stages the file does not hold: not run
+    assert f"3 time-history refinement (NLP) {doc['stage_status']['refine']}" in text
     assert "robustness: not run" in text
     # the default comparison of a friction design, J1 of the passive-on case < 1
     for c in ("passive-off", "passive-on", "smc:1", "viscous"):
