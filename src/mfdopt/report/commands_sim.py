@@ -46,6 +46,7 @@ from pathlib import Path
 import numpy as np
 
 from mfdopt import jsonout
+from mfdopt.control.cases import device_capacity  # one definition, in the control layer
 from mfdopt.errors import InputError
 from mfdopt.fileio import atomic_write
 from mfdopt.simulate.scenarios import (
@@ -113,34 +114,6 @@ def _run(structure, excitation, controller, duration, label, progress, sensors=N
 #: bristle damping and the stage transitions of the 3-stage model add a little force on top
 #: of the friction level; 10% is our choice of what is still "at capacity"
 CAPACITY_MARGIN = 0.10
-
-_CAPACITY: dict = {}
-
-
-def device_capacity(ps) -> float:
-    """Capacity of a device [N]: its largest steady friction level at maximum actuation.
-
-    The largest of the forward and backward Coulomb and static levels of the
-    model's own actuation law (:meth:`mfdopt.models.friction.DeviceModel.levels`)
-    at ``ps.actuation_max``; for ``mfd-200kN`` the static forward level, 200 kN.
-
-    Parameters
-    ----------
-    ps : ParameterSet
-    """
-    import casadi as ca
-
-    from mfdopt.models.friction import DeviceModel
-
-    if ps.model not in _CAPACITY:
-        model = DeviceModel(ps.model)
-        th, u = ca.SX.sym("theta", model.np), ca.SX.sym("u")
-        lv = model.levels(th, u)
-        levels = [lv[k] for k in ("Fc_fwd", "Fc_bwd", "Fs_fwd", "Fs_bwd") if k in lv]
-        _CAPACITY[ps.model] = ca.Function("capacity", [th, u], [ca.vertcat(*levels)])
-    return float(np.max(np.abs(np.asarray(
-        _CAPACITY[ps.model](ps.vector(), float(ps.actuation_max))))))
-
 
 def over_capacity(result, margin: float = CAPACITY_MARGIN) -> list[dict]:
     """Model devices whose peak |force| exceeds their capacity by more than ``margin``.
