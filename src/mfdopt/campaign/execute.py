@@ -66,9 +66,10 @@ def _simulate(task: RunSpec, needed: dict[str, str], seed: int):
     from mfdopt.models.building_io import load_building, load_layout
     from mfdopt.simulate.engine import Engine, EngineOptions
     from mfdopt.simulate.scenarios import hazard_scenario
+    from mfdopt.simulate.sensors import Sensors
     from mfdopt.simulate.structure import build_structure
 
-    case = control_case(task.control)
+    case = control_case(task.control, task.control_base)
     building, own = load_building(task.building_path)
     layout = None
     params = None
@@ -82,8 +83,10 @@ def _simulate(task: RunSpec, needed: dict[str, str], seed: int):
                                seed=seed, scale=task.scale)
     peaks = {k: peaks_from_json(v) for k, v in needed.items()}
     st, ctrl = case.make(structure, peaks, seed)
-    result = Engine(st, EngineOptions()).run(scenario.excitation, ctrl,
-                                             duration=scenario.duration)
+    # the case's sensors (a semi-active law's, as simulate measures them), else the full state
+    sensors = None if case.sensors is None else Sensors(case.sensors)
+    result = Engine(st, EngineOptions(), sensors).run(scenario.excitation, ctrl,
+                                                      duration=scenario.duration)
     return result, scenario
 
 

@@ -38,7 +38,9 @@ runs of their own when the grid does not hold them.
 of the run's inputs: the building file's bytes and its loaded matrices
 (M, K, C, story heights), the layout (its file's bytes and its placements
 with the JSON of their parameter sets), the hazard spec and scale (and the
-bytes of a record file), the control name, the seed, the parameter draw
+bytes of a record file), the control name (and the bytes of its settings
+file, :attr:`~mfdopt.campaign.controls.ControlCase.settings`, resolved
+relative to the spec file like every path), the seed, the parameter draw
 (fit file bytes, draw seed, index and drawn values), the duration and the
 mfdopt version. The same inputs give the same id in any process; any change
 gives a new one.
@@ -105,6 +107,9 @@ class RunSpec:
     needs : dict of str to str
         Control name -> run id of the runs this one needs (``"uncontrolled"``
         for the J indices, plus the case's own needs).
+    control_base : str or None
+        Folder a relative settings file of the control is resolved against
+        (the spec file's folder).
     """
 
     run_id: str
@@ -121,6 +126,7 @@ class RunSpec:
     draw_set: ParameterSet | None
     duration: float | None
     needs: dict[str, str] = field(default_factory=dict)
+    control_base: str | None = None
 
     @property
     def label(self) -> str:
@@ -446,7 +452,7 @@ def expand(doc: dict, path: Path, version: str | None = None) -> CampaignSpec:
         cases = {}
         for c in controls:
             try:
-                cases[c] = control_case(c)
+                cases[c] = control_case(c, ctx.base)
             except InputError as exc:
                 raise ctx.err(table, f"controls: {exc}") from None
         draws, draw_hash = _draws(ctx, g.get("params_draws"), table)
@@ -472,7 +478,7 @@ def expand(doc: dict, path: Path, version: str | None = None) -> CampaignSpec:
 def _add_run(add, ctx, version, bname, bentry, lay, h, control, seed, di, dset, draw_hash,
              duration, *, in_grid: bool) -> str:
     """Add a run and (first) the runs it needs; return its id."""
-    case = control_case(control)
+    case = control_case(control, ctx.base)
     bpath, _, _, bdigest = bentry
     spec, resolved, scale, hdigest = h
     if not case.uses_devices:
@@ -503,9 +509,11 @@ def _add_run(add, ctx, version, bname, bentry, lay, h, control, seed, di, dset, 
         "duration_s": None if duration is None else repr(float(duration)),
         "version": version,
     }
+    if case.settings is not None:  # only then: the ids of the other runs stay as they were
+        inputs["control_file"] = _sha(Path(case.settings).read_bytes())
     rid = run_id_of(inputs)
     add(RunSpec(run_id=rid, building=bname, building_path=bpath, layout=lay_label,
                 layout_path=lay_path, hazard=spec, hazard_resolved=resolved, scale=scale,
                 control=control, seed=int(seed), draw=int(di), draw_set=dset,
-                duration=duration, needs=needs), in_grid)
+                duration=duration, needs=needs, control_base=str(ctx.base)), in_grid)
     return rid
