@@ -10,12 +10,10 @@ pure-LuGre device of the same parameters (stage 1 of the 3-stage model only: the
 3-stage device under the same controller (thesis Table 4.17 shape). ``results.json`` holds the
 campaign summaries and the tables; ``report.md`` and the figures are generated from it.
 
-Study glue (the library's campaign layer registers only the passive cases): this script
-registers ``smc:1`` .. ``smc:5`` and ``isdc:FILE`` with
-:func:`mfdopt.campaign.controls.register_control` before running. The campaign engine measures
-the full state (its default sensors), so the SMC here is the full-state variant
-(``SMCOptions(observer=False)``) and ISDC reads the floor displacements. The local process pool
-forks, so the workers inherit the registrations.
+Every control case is the library's (:mod:`mfdopt.campaign.controls`): ``smc:1`` .. ``smc:5``
+and ``isdc:FILE`` are the same controllers as ``mfdopt simulate --control``, with its default
+sensors (SMC: the observer-based law on ``accel:all``, ``stroke:all``, ``force:all``; ISDC:
+``stroke:all``, the settings files naming the device strokes as channels).
 
 ``--tiny`` runs a reduced grid (short building, El Centro and blast, 3 s, three controls) into
 a temporary store, for the test that keeps this script from rotting.
@@ -36,69 +34,6 @@ HERE = Path(__file__).resolve().parent
 
 SMC_SETS = ("smc:1", "smc:2", "smc:3", "smc:4", "smc:5")
 LUGRE_SET = "lugre-200kN.json"
-
-
-# ---------------------------------------------------------------------------
-# study glue: semi-active control cases for the campaign
-# ---------------------------------------------------------------------------
-
-
-def _context(structure):
-    from mfdopt.control.context import controller_context
-    from mfdopt.simulate.engine import Engine, EngineOptions
-    from mfdopt.simulate.sensors import Sensors
-
-    h, n_sub = Engine(structure, EngineOptions()).step_sizes()  # the campaign's engine
-    return controller_context(structure, Sensors(), h * n_sub)
-
-
-def _smc_factory(arg):
-    from mfdopt.campaign.controls import ControlCase
-    from mfdopt.errors import InputError
-
-    if arg not in ("1", "2", "3", "4", "5"):
-        raise InputError(f"control smc:{arg}: use smc:1 .. smc:5")
-
-    def make(structure, needed, seed):
-        from mfdopt.control.smc import SMCController, SMCOptions, design_smc
-
-        ctx = _context(structure)
-        return structure, SMCController(design_smc(ctx, f"smc{arg}", SMCOptions(observer=False)),
-                                        name=f"smc:{arg}")
-
-    return ControlCase(f"smc:{arg}", True, (), make)
-
-
-def _isdc_factory(arg):
-    from mfdopt.campaign.controls import ControlCase
-    from mfdopt.errors import InputError
-
-    if not arg or not (HERE / arg).is_file():
-        raise InputError(f"control isdc:{arg}: give a settings file in {HERE}")
-
-    def make(structure, needed, seed):
-        from dataclasses import replace
-
-        from mfdopt.control.isdc import ISDC, load_settings
-        from mfdopt.report.commands_sim import device_capacity
-
-        ctx = _context(structure)
-        s = load_settings("isdc", HERE / arg)
-        if s.force_capacity is None:
-            s = replace(s, force_capacity=max(device_capacity(ps) for ps in ctx.params))
-        return structure, ISDC(s, ctx)
-
-    return ControlCase(f"isdc:{arg}", True, (), make)
-
-
-def register_cases() -> None:
-    """Register ``smc:N`` and ``isdc:FILE`` for campaigns (idempotent)."""
-    from mfdopt.campaign.controls import _FACTORIES, register_control
-
-    if "smc" not in _FACTORIES:
-        register_control("smc", _smc_factory)
-    if "isdc" not in _FACTORIES:
-        register_control("isdc", _isdc_factory)
 
 
 # ---------------------------------------------------------------------------
@@ -175,8 +110,8 @@ duration_s = 3.0
 [[grid]]
 buildings = ["short"]
 hazards = [{spec = "eq:elcentro1940_ns", scale = "design"}, "blast"]
-controls = ["uncontrolled", "passive-on", "smc:1", "isdc:isdc_short.toml"]
-"""
+controls = ["uncontrolled", "passive-on", "smc:1", "isdc:ISDC"]
+""".replace("ISDC", (HERE / "isdc_short.toml").as_posix())  # the spec lives in a temp folder
     return write_text_atomic(text, folder / "spec_tiny.toml")
 
 
@@ -245,15 +180,15 @@ def report_markdown(res: dict) -> str:
          "only), the Oklahoma City blast scenario (default length max(1 s, 5 T1)), wind for "
          "120 s (the thesis uses 10 min series).",
          "* Controls: passive-off, passive-on, viscous (equivalent dashpots at the passive-on "
-         "strokes), SMC weight sets 1-5 (full-state variant: the campaign engine measures "
-         "the state), ISDC (settings `isdc_short.toml`, `isdc_tall.toml`; floor displacements "
-         "above the devices as its local measurements).",
+         "strokes), SMC weight sets 1-5 (observer-based, measuring floor accelerations, device "
+         "strokes and forces, as `mfdopt simulate --control smc:N`), ISDC (settings "
+         "`isdc_short.toml`, `isdc_tall.toml`; the device strokes as its local "
+         "measurements).",
          "* Indices (`mfdopt.design.indices`): J1 peak drift ratio, J2 peak absolute "
          "acceleration, J3 RMS drift ratio, each over the uncontrolled building under the same "
          "hazard; J4 peak device force over the seismic weight.", "",
          "What was cut for the shared 2-core machine: wind 120 s instead of 600 s; the tall "
-         "building without Northridge and Hachinohe; one wind seed. The campaign layer of the "
-         "library has no semi-active cases; `run.py` registers them (study glue).", "",
+         "building without Northridge and Hachinohe; one wind seed.", "",
          "## Best case per hazard and building (thesis Table 4.16 shape)", "",
          "| building | hazard | best (J1) | J1 | J2 | J3 | J4 | J1/J4 | J2/J4 |",
          "|---|---|---|---|---|---|---|---|---|"]
@@ -404,7 +339,6 @@ def main(argv=None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     if args.report_only:
         return write_report(out)
-    register_cases()
     t0 = time.perf_counter()
     if args.tiny:
         import tempfile
