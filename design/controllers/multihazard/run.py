@@ -110,8 +110,10 @@ duration_s = 3.0
 [[grid]]
 buildings = ["short"]
 hazards = [{spec = "eq:elcentro1940_ns", scale = "design"}, "blast"]
-controls = ["uncontrolled", "passive-on", "smc:1", "isdc:ISDC"]
-""".replace("ISDC", (HERE / "isdc_short.toml").as_posix())  # the spec lives in a temp folder
+controls = ["uncontrolled", "passive-on", "smc:1", "isdc:isdc_short.toml"]
+"""
+    # settings files resolve against the spec's folder: a copy next to the temporary spec
+    write_text_atomic((HERE / "isdc_short.toml").read_text(), folder / "isdc_short.toml")
     return write_text_atomic(text, folder / "spec_tiny.toml")
 
 
