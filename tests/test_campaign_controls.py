@@ -77,11 +77,13 @@ def test_settings_file_bytes_are_in_the_run_id(tmp_path):
 
 def test_every_simulate_form_is_registered(tmp_path):
     (tmp_path / "m.toml").write_text(MDC_SETTINGS, encoding="utf-8")
-    for name in ("clipped-optimal", "smc:1", "smc:5", "mdc", "vmdc", "isdc", "mdc:m.toml"):
+    for name in ("clipped-optimal", "smc:1", "smc:5", "smc:smc2", "mdc", "vmdc", "isdc",
+                 "mdc:m.toml"):
         case = control_case(name, tmp_path)
         assert case.name == name and case.uses_devices and case.sensors
     assert control_case("smc:1").sensors == ("accel:all", "stroke:all", "force:all")
     assert control_case("mdc:m.toml", tmp_path).settings == str(tmp_path / "m.toml")
+    assert control_case("smc:smc2", tmp_path).settings is None  # a shipped set, not a file
     assert control_case("isdc").sensors == ("stroke:all", "stroke_rate:all")
 
 

@@ -63,10 +63,18 @@ def default_sensors(spec: str) -> tuple[str, ...]:
 
 
 def settings_file(spec: str) -> str | None:
-    """The settings file a control spec names (``smc:FILE``, ``mdc:FILE`` ...), else None."""
+    """The settings file a control spec names (``smc:FILE``, ``mdc:FILE`` ...), else None.
+
+    ``smc:1`` .. ``smc:5`` and ``smc:NAME`` of a shipped weight set
+    (:func:`mfdopt.control.smc.available_smc_sets`) name no file.
+    """
+    from mfdopt.control.smc import available_smc_sets
+
     kind, _, arg = str(spec).partition(":")
     kind, arg = kind.strip().lower(), arg.strip()
-    if not arg or kind not in ("smc", *_DELAY) or (kind == "smc" and arg.isdigit()):
+    if not arg or kind not in ("smc", *_DELAY):
+        return None
+    if kind == "smc" and (arg.isdigit() or arg in available_smc_sets()):
         return None
     return arg
 
