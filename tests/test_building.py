@@ -452,3 +452,15 @@ def test_data_dir_from_environment(tmp_path, monkeypatch):
     b, _ = load_building("mine")
     assert b.name == "t"
     assert list_buildings() == ["mine"]
+
+
+def test_an_integer_beyond_the_float_range_is_one_line(tmp_path):
+    """TOML integers are unbounded: a 400-digit story mass is an input error, not an
+    OverflowError (found by the malformed-input property test)."""
+    p = tmp_path / "b.toml"
+    p.write_text('[building]\nname = "b"\ntarget_T1_s = 0.8\n\n[stories]\n'
+                 f'masses_kg = [{"9" * 400}, 1e5]\nstiffness_profile = [1.0, 0.8]\n'
+                 'story_heights_m = [3.0, 3.0]\n\n[damping]\ntype = "modal"\n'
+                 'ratios = [0.02]\n', encoding="utf-8")
+    with pytest.raises(InputError, match="must be a finite number"):
+        load_building(p)

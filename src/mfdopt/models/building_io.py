@@ -232,9 +232,16 @@ def _no_unknown(tbl: dict, allowed: set[str], where: str, label: str) -> None:
 
 
 def _number(v: Any, key: str, unit: str, where: str) -> float:
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-        raise InputError(f"{where}: {key} = {v!r} must be a finite number [{unit}]")
-    return float(v)
+    x = math.nan
+    if isinstance(v, int | float) and not isinstance(v, bool):
+        try:
+            x = float(v)
+        except OverflowError:  # an integer beyond the float range (TOML integers are unbounded)
+            x = math.inf
+    if not math.isfinite(x):
+        shown = repr(v) if len(repr(v)) <= 40 else repr(v)[:37] + "..."
+        raise InputError(f"{where}: {key} = {shown} must be a finite number [{unit}]")
+    return x
 
 
 def _positive(
