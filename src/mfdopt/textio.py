@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import codecs
 import csv
+import math
 import os
 import re
 import stat as statmod
@@ -40,6 +41,7 @@ from pathlib import Path
 from mfdopt.errors import InputError
 
 __all__ = [
+    "finite_number",
     "read_toml",
     "COMMA",
     "ENCODINGS_HELP",
@@ -338,3 +340,19 @@ def csv_rows(
                 f"{where}: line {lineno}: cannot split the line into cells ({exc}); "
                 "fix the quoting"
             ) from None
+
+
+def finite_number(v: object) -> float | None:
+    """``v`` as a float when it is a finite real number read from a file, else None.
+
+    Booleans, strings, NaN, infinities and integers beyond the float range (TOML
+    integers are unbounded, so ``math.isfinite`` would raise ``OverflowError``)
+    all give None, for the caller's one-line error.
+    """
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        return None
+    try:
+        x = float(v)
+    except OverflowError:
+        return None
+    return x if math.isfinite(x) else None

@@ -51,7 +51,6 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -62,7 +61,7 @@ from mfdopt.campaign.controls import control_case
 from mfdopt.campaign.draws import MAX_DRAWS, draw_parameter_sets
 from mfdopt.errors import InputError
 from mfdopt.models.parameters import ParameterSet
-from mfdopt.textio import read_toml
+from mfdopt.textio import finite_number, read_toml
 
 __all__ = ["CampaignSpec", "RunSpec", "expand", "load_spec", "read_spec"]
 
@@ -224,11 +223,10 @@ def _list(ctx: _Ctx, tbl: dict, key: str, table: str, required: bool, default=No
 def _duration(ctx: _Ctx, v: Any, table: str) -> float | None:
     if v is None:
         return None
-    if isinstance(v, bool) or not isinstance(v, int | float) or not (
-        math.isfinite(v) and v > 0
-    ):
-        raise ctx.err(table, f"duration_s = {v!r}: give a positive number of seconds")
-    return float(v)
+    x = finite_number(v)
+    if x is None or x <= 0:
+        raise ctx.err(table, f"duration_s = {repr(v)[:40]}: give a positive number of seconds")
+    return x
 
 
 def _building(ctx: _Ctx, name: Any, table: str):

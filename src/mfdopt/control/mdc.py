@@ -47,6 +47,7 @@ import numpy as np
 from mfdopt.control.base import MeasurementHistory
 from mfdopt.control.embedding import delay_from_mutual_information
 from mfdopt.errors import InputError
+from mfdopt.textio import finite_number
 
 __all__ = [
     "DAMPING_TARGET",
@@ -129,7 +130,7 @@ class ClippingRealiser:
 
 
 def _check_positive(name: str, value, integer: bool = False) -> None:
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    ok = finite_number(value) is not None
     if integer:
         ok = ok and float(value).is_integer()
     if not ok or value <= 0:

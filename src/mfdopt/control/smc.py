@@ -66,7 +66,6 @@ over ``(h omega_1)^2``, which keeps ``Q`` positive definite.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
@@ -86,7 +85,7 @@ from mfdopt.control.clipped_optimal import (
 from mfdopt.control.context import ControllerContext
 from mfdopt.control.semiactive import SemiActiveOptions, device_rule, switch_width
 from mfdopt.errors import InputError, SolverError
-from mfdopt.textio import read_toml
+from mfdopt.textio import finite_number, read_toml
 from mfdopt.units import G0
 
 __all__ = [
@@ -136,7 +135,8 @@ class SMCWeights:
     def __post_init__(self) -> None:
         for f in ("drift", "velocity", "accel", "regularization"):
             v = getattr(self, f)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+            x = finite_number(v)
+            if x is None or x < 0:
                 raise InputError(f"SMC weight set {self.name!r}: {f} = {v!r} must be a number "
                                  ">= 0")
         if self.regularization <= 0:
@@ -221,11 +221,11 @@ def load_smc_weights(name_or_path: str | Path) -> SMCWeights:
     if "name" not in t:
         raise InputError(f"{p}: [smc] needs a name")
     for k in ("drift", "velocity", "accel", "regularization"):
-        if k in t and (isinstance(t[k], bool) or not isinstance(t[k], (int, float))):
-            raise InputError(f"{p}: [smc] {k} = {t[k]!r} is not a number")
+        if k in t and finite_number(t[k]) is None:
+            raise InputError(f"{p}: [smc] {k} = {repr(t[k])[:40]} must be a number >= 0")
     try:
-        return SMCWeights(**{k: (float(v) if k in ("drift", "velocity", "accel",
-                                                    "regularization") else str(v))
+        return SMCWeights(**{k: (finite_number(v) if k in ("drift", "velocity", "accel",
+                                                            "regularization") else str(v))
                              for k, v in t.items()})
     except InputError as exc:
         raise InputError(f"{p}: {exc}") from None

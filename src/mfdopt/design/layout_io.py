@@ -32,7 +32,7 @@ from mfdopt.errors import InputError
 from mfdopt.fileio import write_text_atomic
 from mfdopt.models.building_io import VISCOUS_PARAMS, load_layout
 from mfdopt.models.layout import Layout
-from mfdopt.textio import read_toml
+from mfdopt.textio import finite_number, read_toml
 
 __all__ = ["VISCOUS_PARAMS", "read_design", "write_design"]
 
@@ -170,9 +170,9 @@ def read_design(
         raise InputError(f"{p}: [viscous] c_N_s_m must list {layout.n_devices} values, one per "
                          "[[damper]] block")
     for j, v in enumerate(raw, start=1):
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) \
-                or v <= 0:
-            raise InputError(f"{p}: [viscous] c_N_s_m[{j}] = {v!r} must be > 0 [N s/m]")
+        x = finite_number(v)
+        if x is None or x <= 0:
+            raise InputError(f"{p}: [viscous] c_N_s_m[{j}] = {repr(v)[:40]} must be > 0 [N s/m]")
     if kinds != {True}:
         raise InputError(f"{p}: a [viscous] table needs params = {VISCOUS_PARAMS!r} on every "
                          "[[damper]] block")

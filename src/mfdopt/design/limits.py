@@ -51,13 +51,12 @@ Other top-level tables of a design file are left to their own readers.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 from mfdopt.errors import InputError
-from mfdopt.textio import read_toml
+from mfdopt.textio import finite_number, read_toml
 
 __all__ = [
     "LEVELS",
@@ -173,12 +172,13 @@ class Limits:
 
 def _check_value(key: str, v: object, where: str) -> float:
     unit = LIMIT_KEYS[key]
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
-        raise InputError(f"{where} = {v!r} must be a positive number [{unit}]")
-    if v > _SANE[key]:
+    x = finite_number(v)
+    if x is None or x <= 0:
+        raise InputError(f"{where} = {repr(v)[:40]} must be a positive number [{unit}]")
+    if x > _SANE[key]:
         hint = " (a ratio, not a percentage: 2% is 0.02)" if unit == "-" else ""
         raise InputError(f"{where} = {v!r} [{unit}] is above {_SANE[key]:g}; check the unit{hint}")
-    return float(v)
+    return x
 
 
 def _level(name: object, where: str) -> PerformanceLevel:

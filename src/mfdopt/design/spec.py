@@ -46,7 +46,7 @@ from mfdopt.design.limits import Limits, read_limits
 from mfdopt.design.placement import OBJECTIVES
 from mfdopt.errors import InputError
 from mfdopt.models.layout import BRACES
-from mfdopt.textio import read_toml
+from mfdopt.textio import finite_number, read_toml
 
 __all__ = ["DesignSpec", "read_design_spec"]
 
@@ -112,9 +112,10 @@ class DesignSpec:
 
 
 def _pos(v, key: str, unit: str, where: str) -> float:
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
-        raise InputError(f"{where}: {key} = {v!r} must be a positive number [{unit}]")
-    return float(v)
+    x = finite_number(v)
+    if x is None or x <= 0:
+        raise InputError(f"{where}: {key} = {repr(v)[:40]} must be a positive number [{unit}]")
+    return x
 
 
 def _int(v, key: str, where: str, low: int) -> int:
