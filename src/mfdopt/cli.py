@@ -14,7 +14,9 @@ bad value the error names). ``--json`` output goes through
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 import warnings
 from collections.abc import Sequence
 
@@ -143,8 +145,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     with warnings.catch_warnings():
         warnings.simplefilter("default")
         warnings.showwarning = show
+        from mfdopt import progress
+
+        def on_sigint(signum, frame):  # recorded too: a solver may swallow the exception
+            progress.request_interrupt()
+            raise KeyboardInterrupt
+
+        main_thread = threading.current_thread() is threading.main_thread()
+        old_handler = signal.signal(signal.SIGINT, on_sigint) if main_thread else None
         try:
             code = int(args.func(args) or 0)
+            progress.check_interrupt()
         except MfdoptError as exc:
             text = " ".join(str(exc).split())
             if isinstance(exc, SolverError):
@@ -159,6 +170,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         except KeyboardInterrupt:
             print("mfdopt: interrupted; no partial output was written", file=sys.stderr)
             return 130
+        finally:
+            progress.request_interrupt(False)
+            if main_thread:
+                signal.signal(signal.SIGINT, old_handler)
     for text in held:
         print(f"mfdopt: warning: {text}", file=sys.stderr)
     return code

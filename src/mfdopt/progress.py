@@ -19,7 +19,11 @@ import sys
 import time
 from typing import TextIO
 
-__all__ = ["Progress", "stage"]
+__all__ = ["Progress", "check_interrupt", "request_interrupt", "stage"]
+
+#: set by the CLI's SIGINT handler; a KeyboardInterrupt raised inside a CasADi callback can be
+#: swallowed by the solver, so the next progress line raises it again
+_INTERRUPTED = [False]
 
 
 def _isatty(stream: TextIO) -> bool:
@@ -29,8 +33,23 @@ def _isatty(stream: TextIO) -> bool:
         return False
 
 
+def request_interrupt(on: bool = True) -> None:
+    """Record (or with ``on=False`` clear) a Ctrl-C for :func:`check_interrupt`."""
+    _INTERRUPTED[0] = bool(on)
+
+
+def check_interrupt() -> None:
+    """Raise KeyboardInterrupt when a Ctrl-C was recorded (see :func:`request_interrupt`)."""
+    if _INTERRUPTED[0]:
+        raise KeyboardInterrupt
+
+
 def stage(command: str, message: str, stream: TextIO | None = None) -> None:
-    """Print ``mfdopt COMMAND: MESSAGE`` as one line on stderr (or ``stream``)."""
+    """Print ``mfdopt COMMAND: MESSAGE`` as one line on stderr (or ``stream``).
+
+    Raises KeyboardInterrupt first when a Ctrl-C was recorded.
+    """
+    check_interrupt()
     stream = sys.stderr if stream is None else stream
     print(f"mfdopt {command}: {message}", file=stream, flush=True)
 

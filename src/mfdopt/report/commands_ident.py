@@ -116,6 +116,9 @@ def cmd_fit(args: argparse.Namespace) -> int:
         ps = replace(ps, provenance=replace(
             ps.provenance, notes=(ps.provenance.notes + " FIT DID NOT CONVERGE: "
                                   + res.message).strip()))
+    from mfdopt.progress import check_interrupt
+
+    check_interrupt()  # a Ctrl-C a solver swallowed: write nothing
     save_parameter_set(ps, args.out)
     if args.json:
         from mfdopt.report.fit_data import fit_results_json
