@@ -172,7 +172,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 130
         finally:
             progress.request_interrupt(False)
-            if main_thread:
+            if main_thread and old_handler is not None:  # None: set outside Python
                 signal.signal(signal.SIGINT, old_handler)
     for text in held:
         print(f"mfdopt: warning: {text}", file=sys.stderr)
