@@ -254,3 +254,21 @@ def test_a_registered_control_plugs_in(tmp_path):
         for j in ("J1", "J2", "J4"):
             assert df.loc[a, j] == pytest.approx(df.loc[b, j], rel=1e-12)
     assert df.loc["passive-on", "J4"] > df.loc["passive-off", "J4"]
+
+
+def _blas_threads() -> list[int]:
+    from threadpoolctl import threadpool_info
+
+    return [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]
+
+
+def test_local_pool_workers_run_one_blas_thread():
+    # two workers with a BLAS pool each oversubscribe two cores (each run ~20% slower)
+    from mfdopt.campaign.runner import _LocalPool
+
+    pool = _LocalPool(1)
+    try:
+        threads = pool.submit("k", _blas_threads).result(timeout=60)
+    finally:
+        pool.close()
+    assert threads and all(n == 1 for n in threads)

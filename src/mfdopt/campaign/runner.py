@@ -126,12 +126,27 @@ class _Progress:
 # ---------------------------------------------------------------------------
 
 
+def _one_blas_thread() -> None:
+    """Pool initializer: one BLAS/OpenMP thread per worker process.
+
+    Each worker is one run at a time; a BLAS pool of its own per worker
+    oversubscribes the cores (measured: two workers ran each run about 20%
+    slower). Dask's nanny sets the same limit through its environment.
+    """
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1)
+
+
 class _LocalPool:
     """A process pool that can be rebuilt after a worker died."""
 
     def __init__(self, processes: int | None) -> None:
         self.processes = processes
-        self.pool = cf.ProcessPoolExecutor(max_workers=processes)
+        self.pool = self._new()
+
+    def _new(self) -> cf.ProcessPoolExecutor:
+        return cf.ProcessPoolExecutor(max_workers=self.processes, initializer=_one_blas_thread)
 
     def submit(self, key: str, fn, *args):
         from concurrent.futures.process import BrokenProcessPool
@@ -149,7 +164,7 @@ class _LocalPool:
 
     def restart(self) -> None:
         self.pool.shutdown(wait=False, cancel_futures=True)
-        self.pool = cf.ProcessPoolExecutor(max_workers=self.processes)
+        self.pool = self._new()
 
     def close(self) -> None:
         self.pool.shutdown(wait=True, cancel_futures=True)
