@@ -36,18 +36,34 @@ delay, dimension and gain updates (mutual information, k-d tree neighbour
 search, eigenvalue stability check) are NumPy/SciPy code, not CasADi
 expressions, so they cannot be generated; :func:`symbolic_law` says so in one
 line. Files are written atomically (:mod:`mfdopt.fileio`).
+
+The module is split by concern: :mod:`mfdopt.control.export_inputs` (roles,
+gains, initial values, the Python run of the law), :mod:`mfdopt.control.export_c`
+(C sources, data header, harness) and this module (README, ``law.json`` and
+writing the files); every name is importable from here.
 """
 
 from __future__ import annotations
 
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import casadi as ca
-import numpy as np
 
 from mfdopt import jsonout
+from mfdopt.control.export_c import data_header, generate_c, harness_source
+from mfdopt.control.export_inputs import (
+    GainLocation,
+    LawInput,
+    NotExportable,
+    describe_inputs,
+    evaluate_law,
+    gain_location,
+    input_roles,
+    printed_outputs,
+    python_controller_error,
+    symbolic_law,
+)
 from mfdopt.errors import InputError
 from mfdopt.fileio import write_text_atomic
 
@@ -67,86 +83,6 @@ __all__ = [
     "python_controller_error",
     "symbolic_law",
 ]
-
-#: why a Python controller cannot be exported (by controller name)
-_WHY = {
-    "mdc": "its delay-vector history and realiser are NumPy code",
-    "vmdc": "its delay tau is re-chosen online from the mutual information of a sliding window",
-    "isdc": (
-        "its delay, dimension and gains adapt online by mutual information, false nearest "
-        "neighbours on a k-d tree and an eigenvalue stability check"
-    ),
-}
-
-#: what the named inputs mean [unit]
-_KNOWN = {
-    "y": ("measurements, in sensor channel order", ""),
-    "t": ("time of the control period", "s"),
-    "u_applied": ("actuation the devices really got (after clipping and rate limit)", "Pa or N"),
-    "c": ("controller state", ""),
-    "g": ("gains", ""),
-}
-
-
-class NotExportable(InputError):
-    """The controller has no symbolic law to generate."""
-
-
-def python_controller_error(name: str) -> NotExportable:
-    """The one-line error for a Python controller ``name`` (``mdc``, ``vmdc``, ``isdc``, ...)."""
-    kind = str(name).partition(":")[0].strip().lower()
-    why = _WHY.get(kind, "its update is Python code")
-    return NotExportable(
-        f"control {name} cannot be exported to C: {kind} is a Python controller, not a "
-        f"symbolic CasADi law ({why}); export clipped-optimal, smc:N or a passive case"
-    )
-
-
-@dataclass(frozen=True)
-class GainLocation:
-    """Where the gains enter the law.
-
-    Attributes
-    ----------
-    input : int
-        Index of the law input holding them.
-    offset, size : int
-        Their slice of that input.
-    """
-
-    input: int
-    offset: int
-    size: int
-
-
-@dataclass(frozen=True)
-class LawInput:
-    """One input of an exported law.
-
-    Attributes
-    ----------
-    name : str
-    size : int
-    role : {"row", "state", "constant"}
-    next_output : int or None
-        Output that feeds a ``state`` input at the next period.
-    initial : ndarray or None
-        First value of a ``state`` or ``constant`` input.
-    labels : tuple of str
-        One label per entry (sensor labels for ``y``).
-    units : tuple of str
-        One unit per entry ("" unknown or mixed).
-    description : str
-    """
-
-    name: str
-    size: int
-    role: str
-    next_output: int | None = None
-    initial: np.ndarray | None = None
-    labels: tuple = ()
-    units: tuple = ()
-    description: str = ""
 
 
 @dataclass
@@ -180,440 +116,8 @@ class LawExport:
     meta: dict = field(default_factory=dict)
 
 
-def symbolic_law(controller, n_devices: int, n_measurements: int, dt_control: float):
-    """The CasADi law of a symbolic controller and its initial state.
-
-    Parameters
-    ----------
-    controller : SymbolicController
-    n_devices, n_measurements : int
-    dt_control : float [s]
-
-    Returns
-    -------
-    law : casadi.Function
-    c0 : ndarray
-
-    Raises
-    ------
-    NotExportable
-        A Python controller (no ``build_law``), with the reason in one line.
-    """
-    name = str(getattr(controller, "name", type(controller).__name__))
-    if not callable(getattr(controller, "build_law", None)):
-        raise python_controller_error(name)
-    law, c0 = controller.build_law(int(n_devices), int(n_measurements), float(dt_control))
-    for i in range(law.n_in()):
-        if not law.sparsity_in(i).is_dense() or law.size2_in(i) != 1:
-            raise NotExportable(
-                f"law {law.name()}: input {law.name_in(i)!r} is not a dense column vector"
-            )
-    return law, np.asarray(c0, dtype=float).ravel()
-
-
-def input_roles(law: ca.Function) -> list[tuple[str, int | None]]:
-    """Role of each input (module docstring) and the output feeding a state input."""
-    outs = {law.name_out(j): j for j in range(law.n_out())}
-    roles = []
-    for i in range(law.n_in()):
-        nm = law.name_in(i)
-        if f"{nm}_next" in outs:
-            roles.append(("state", outs[f"{nm}_next"]))
-        elif nm == "g":
-            roles.append(("constant", None))
-        else:
-            roles.append(("row", None))
-    return roles
-
-
-def gain_location(law: ca.Function, c0: np.ndarray, controller) -> GainLocation | None:
-    """Where the controller's gains enter ``law``: the ``g`` input, or the tail of the state.
-
-    The tail is accepted only when ``c0`` ends with the design's gains
-    (``controller.design.gains``) and the law passes that tail through
-    unchanged (checked on one evaluation with random inputs).
-    """
-    names = [law.name_in(i) for i in range(law.n_in())]
-    if "g" in names:
-        i = names.index("g")
-        return GainLocation(i, 0, int(law.numel_in(i))) if law.numel_in(i) else None
-    design = getattr(controller, "design", None)
-    g = np.asarray(getattr(design, "gains", np.zeros(0)), dtype=float).ravel()
-    roles = input_roles(law)
-    for i, (role, nxt) in enumerate(roles):
-        n = int(law.numel_in(i))
-        if role != "state" or g.size == 0 or g.size > n or n != c0.size:
-            continue
-        if not np.array_equal(c0[n - g.size :], g):
-            continue
-        rng = np.random.default_rng(0)
-        args = [rng.standard_normal(int(law.numel_in(k))) for k in range(law.n_in())]
-        args[i] = c0.copy()
-        out = law.call(args)
-        if np.array_equal(np.asarray(out[nxt]).ravel()[n - g.size :], g):
-            return GainLocation(i, n - g.size, int(g.size))
-    return None
-
-
-def evaluate_law(
-    law: ca.Function, inputs: list[LawInput], rows: np.ndarray, gains=None
-) -> np.ndarray:
-    """The law run over ``rows`` in Python, as the harness runs it in C.
-
-    Parameters
-    ----------
-    law : casadi.Function
-    inputs : list of LawInput
-        From :func:`describe_inputs` (roles and initial values).
-    rows : ndarray (K, n_row)
-        The ``row`` inputs of each period, concatenated in input order.
-    gains : array, optional
-        Replace the gains (as ``harness --gains``): the entries labelled
-        ``gain_1 ..`` by :func:`describe_inputs`.
-
-    Returns
-    -------
-    ndarray (K, n_printed)
-        The printed outputs (those not feeding a state), concatenated.
-    """
-    rows = np.atleast_2d(np.asarray(rows, dtype=float))
-    vals = [None if x.role == "row" else np.array(x.initial, float) for x in inputs]
-    if gains is not None:
-        loc = _gain_loc(inputs)
-        vals[loc.input][loc.offset : loc.offset + loc.size] = np.asarray(gains, float).ravel()
-    printed = _printed_outputs(law, inputs)
-    out = []
-    for r in rows:
-        k = 0
-        for i, x in enumerate(inputs):
-            if x.role == "row":
-                vals[i] = r[k : k + x.size]
-                k += x.size
-        res = law.call([ca.DM(v) for v in vals])
-        out.append(np.concatenate([np.asarray(res[j]).ravel() for j in printed]))
-        for i, x in enumerate(inputs):
-            if x.role == "state":
-                vals[i] = np.asarray(res[x.next_output]).ravel()
-    return np.asarray(out)
-
-
-def _printed_outputs(law: ca.Function, inputs: list[LawInput]) -> list[int]:
-    fed = {x.next_output for x in inputs if x.role == "state"}
-    return [j for j in range(law.n_out()) if j not in fed]
-
-
-def _gain_loc(inputs: list[LawInput]) -> GainLocation:
-    for i, x in enumerate(inputs):
-        for k, lab in enumerate(x.labels):
-            if lab == "gain_1":
-                size = sum(1 for q in x.labels if q.startswith("gain_"))
-                return GainLocation(i, k, size)
-    raise InputError("this law has no gains to replace")
-
-
-def describe_inputs(
-    law: ca.Function,
-    c0: np.ndarray,
-    gains: np.ndarray,
-    gain_loc: GainLocation | None,
-    sensor_labels,
-    sensor_units,
-    actuation_unit: str = "Pa",
-) -> list[LawInput]:
-    """:class:`LawInput` of every input of ``law`` (roles, initial values, labels, units).
-
-    Parameters
-    ----------
-    law : casadi.Function
-    c0 : ndarray
-        Initial value of the state input (from ``build_law``).
-    gains : array
-        Values of a ``g`` input (the controller's ``gains()``; may be empty).
-    gain_loc : GainLocation or None
-        From :func:`gain_location`; its entries are labelled ``gain_1 ..``.
-    sensor_labels, sensor_units : sequence of str
-        One per measured channel, in channel order (the ``y`` input).
-    actuation_unit : str
-        Unit of ``u_applied`` and of the commands.
-
-    Returns
-    -------
-    list of LawInput
-    """
-    out = []
-    roles = input_roles(law)
-    for i, (role, nxt) in enumerate(roles):
-        nm, n = law.name_in(i), int(law.numel_in(i))
-        desc, unit = _KNOWN.get(nm, ("", ""))
-        labels = [f"{nm}_{k + 1}" for k in range(n)]
-        units = [unit] * n
-        init = None
-        if nm == "y":
-            if len(sensor_labels) != n:
-                raise InputError(f"law input y has {n} entries for {len(sensor_labels)} sensors")
-            labels, units = list(sensor_labels), list(sensor_units)
-        elif nm == "u_applied":
-            units = [actuation_unit] * n
-            labels = [f"u_applied_{k + 1}" for k in range(n)]
-        if role == "state":
-            if c0.size != n:
-                raise InputError(f"law input {nm}: {n} entries, initial state has {c0.size}")
-            init = c0.copy()
-        elif role == "constant":
-            init = np.asarray(gains, float).ravel()
-            if init.size != n:
-                raise InputError(f"law input {nm}: {n} entries, {init.size} gains")
-        if gain_loc is not None and gain_loc.input == i:
-            for k in range(gain_loc.size):
-                labels[gain_loc.offset + k] = f"gain_{k + 1}"
-            if role == "state":
-                desc = (
-                    f"controller state: {gain_loc.offset} internal entries (observer state), "
-                    f"then the {gain_loc.size} gains, passed through unchanged"
-                )
-        out.append(LawInput(nm, n, role, nxt, init, tuple(labels), tuple(units), desc))
-    return out
-
-
-def generate_c(law: ca.Function, name: str) -> dict[str, str]:
-    """C source and header of ``law`` under the C name ``name``: ``{filename: text}``."""
-    if not name.isidentifier() or not name.isascii():
-        raise InputError(f"C name {name!r}: use letters, digits and _ (not first a digit)")
-    mx = [ca.MX.sym(law.name_in(i), law.sparsity_in(i)) for i in range(law.n_in())]
-    f = ca.Function(
-        name,
-        mx,
-        law.call(mx),
-        [law.name_in(i) for i in range(law.n_in())],
-        [law.name_out(j) for j in range(law.n_out())],
-    )
-    cg = ca.CodeGenerator(f"{name}.c", {"with_header": True})
-    cg.add(f)
-    with tempfile.TemporaryDirectory(prefix="mfdopt-cg-") as tmp:
-        cg.generate(tmp + "/")
-        return {p.name: p.read_text() for p in sorted(Path(tmp).iterdir())}
-
-
-def _c_array(values) -> str:
-    v = np.asarray(values, float).ravel()
-    if v.size == 0:
-        return "{0.0}"
-    return "{" + ", ".join(f"{x:.17g}" for x in v) + "}"
-
-
-def data_header(name: str, law: ca.Function, inputs: list[LawInput], gain_loc) -> str:
-    """``<name>_data.h``: sizes, roles and initial values for :func:`harness_source`."""
-    roles = {"row": 0, "state": 1, "constant": 2}
-    printed = _printed_outputs(law, inputs)
-    lines = [
-        f"/* {name}_data.h: written by mfdopt control export; sizes and initial values */",
-        f"#ifndef {name.upper()}_DATA_H",
-        f"#define {name.upper()}_DATA_H",
-        f"#define MFD_N_IN {law.n_in()}",
-        f"#define MFD_N_OUT {law.n_out()}",
-        f"#define MFD_GAIN_INPUT {gain_loc.input if gain_loc else -1}",
-        f"#define MFD_GAIN_OFFSET {gain_loc.offset if gain_loc else 0}",
-        f"#define MFD_GAIN_SIZE {gain_loc.size if gain_loc else 0}",
-        "static const int mfd_in_size[MFD_N_IN] = {"
-        + ", ".join(str(x.size) for x in inputs)
-        + "};",
-        "static const int mfd_in_role[MFD_N_IN] = {"
-        + ", ".join(str(roles[x.role]) for x in inputs)
-        + "}; /* 0 row, 1 state, 2 constant */",
-        "static const int mfd_in_next[MFD_N_IN] = {"
-        + ", ".join(str(-1 if x.next_output is None else x.next_output) for x in inputs)
-        + "};",
-        "static const char* mfd_in_name[MFD_N_IN] = {"
-        + ", ".join(f'"{x.name}"' for x in inputs)
-        + "};",
-        "static const int mfd_out_size[MFD_N_OUT] = {"
-        + ", ".join(str(int(law.numel_out(j))) for j in range(law.n_out()))
-        + "};",
-        "static const int mfd_out_print[MFD_N_OUT] = {"
-        + ", ".join("1" if j in printed else "0" for j in range(law.n_out()))
-        + "};",
-        "static const char* mfd_out_name[MFD_N_OUT] = {"
-        + ", ".join(f'"{law.name_out(j)}"' for j in range(law.n_out()))
-        + "};",
-    ]
-    for i, x in enumerate(inputs):
-        vals = x.initial if x.initial is not None else np.zeros(0)
-        lines.append(f"static const double mfd_init_{i}[] = {_c_array(vals)};")
-    lines.append(
-        "static const double* mfd_init[MFD_N_IN] = {"
-        + ", ".join(f"mfd_init_{i}" for i in range(len(inputs)))
-        + "};"
-    )
-    lines.append("#endif")
-    return "\n".join(lines) + "\n"
-
-
-_HARNESS = r"""/* harness.c: written by mfdopt control export.
- *
- * One control period per line of stdin: the "row" inputs of the law, comma
- * separated, in the order given in README.md. Prints one line per period: the
- * law's outputs that do not feed its state (the commands first). Lines that do
- * not start with a number (a CSV header) are skipped. The state is kept between
- * lines. Options: --gains FILE replaces the gains (whitespace or comma separated).
- * Exit 2 on bad input, with one line on stderr.
- */
-#include <ctype.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include <string.h>
-
-#include "@NAME@.h"
-#include "@NAME@_data.h"
-
-static int read_numbers(FILE* f, double* out, int n_max) {
-  int n = 0;
-  int c;
-  char buf[64];
-  int k = 0;
-  while ((c = fgetc(f)) != EOF) {
-    if (isspace(c) || c == ',') {
-      if (k > 0) {
-        buf[k] = 0;
-        if (n >= n_max) return -1;
-        out[n++] = strtod(buf, NULL);
-        k = 0;
-      }
-    } else if (k < 63) {
-      buf[k++] = (char)c;
-    }
-  }
-  if (k > 0) {
-    buf[k] = 0;
-    if (n >= n_max) return -1;
-    out[n++] = strtod(buf, NULL);
-  }
-  return n;
-}
-
-int main(int argc, char** argv) {
-  const char* gains_file = NULL;
-  int i, j;
-  for (i = 1; i < argc; ++i) {
-    if (strcmp(argv[i], "--gains") == 0 && i + 1 < argc) {
-      gains_file = argv[++i];
-    } else {
-      fprintf(stderr, "usage: %s [--gains FILE] < rows.csv > outputs.csv; row inputs:", argv[0]);
-      for (j = 0; j < MFD_N_IN; ++j) {
-        if (mfd_in_role[j] == 0) fprintf(stderr, " %s (%d)", mfd_in_name[j], mfd_in_size[j]);
-      }
-      fprintf(stderr, "\n");
-      return 2;
-    }
-  }
-  double* in[MFD_N_IN];
-  double* out[MFD_N_OUT];
-  int n_row = 0;
-  for (i = 0; i < MFD_N_IN; ++i) {
-    in[i] = (double*)calloc(mfd_in_size[i] + 1, sizeof(double));
-    if (mfd_in_role[i] != 0) {
-      memcpy(in[i], mfd_init[i], mfd_in_size[i] * sizeof(double));
-    } else {
-      n_row += mfd_in_size[i];
-    }
-  }
-  for (j = 0; j < MFD_N_OUT; ++j) out[j] = (double*)calloc(mfd_out_size[j] + 1, sizeof(double));
-  if (gains_file != NULL) {
-    if (MFD_GAIN_INPUT < 0) {
-      fprintf(stderr, "--gains %s: this law has no gains\n", gains_file);
-      return 2;
-    }
-    FILE* f = fopen(gains_file, "r");
-    if (f == NULL) {
-      fprintf(stderr, "--gains %s: cannot open the file\n", gains_file);
-      return 2;
-    }
-    int n = read_numbers(f, in[MFD_GAIN_INPUT] + MFD_GAIN_OFFSET, MFD_GAIN_SIZE);
-    fclose(f);
-    if (n != MFD_GAIN_SIZE) {
-      fprintf(stderr, "--gains %s: expected %d values, got %s%d\n", gains_file, MFD_GAIN_SIZE,
-              n < 0 ? "more than " : "", n < 0 ? MFD_GAIN_SIZE : n);
-      return 2;
-    }
-  }
-  casadi_int sz_arg, sz_res, sz_iw, sz_w;
-  if (@NAME@_work(&sz_arg, &sz_res, &sz_iw, &sz_w)) return 2;
-  const double** arg = (const double**)calloc(sz_arg + MFD_N_IN, sizeof(double*));
-  double** res = (double**)calloc(sz_res + MFD_N_OUT, sizeof(double*));
-  casadi_int* iw = (casadi_int*)calloc(sz_iw + 1, sizeof(casadi_int));
-  double* w = (double*)calloc(sz_w + 1, sizeof(double));
-  double* row = (double*)calloc(n_row + 1, sizeof(double));
-  int first = 1;
-  for (j = 0; j < MFD_N_OUT; ++j) {
-    if (!mfd_out_print[j]) continue;
-    for (i = 0; i < mfd_out_size[j]; ++i) {
-      printf("%s%s_%d", first ? "" : ",", mfd_out_name[j], i + 1);
-      first = 0;
-    }
-  }
-  printf("\n");
-  char line[1 << 16];
-  long lineno = 0;
-  while (fgets(line, sizeof line, stdin) != NULL) {
-    ++lineno;
-    char* p = line;
-    while (*p == ' ' || *p == '\t') ++p;
-    if (!(isdigit((unsigned char)*p) || *p == '-' || *p == '+' || *p == '.')) continue;
-    int n = 0;
-    while (*p != 0 && *p != '\n' && *p != '\r') {
-      char* end;
-      double v = strtod(p, &end);
-      if (end == p) {
-        fprintf(stderr, "stdin line %ld: not a number at \"%.20s\"\n", lineno, p);
-        return 2;
-      }
-      if (n < n_row) row[n] = v;
-      ++n;
-      p = end;
-      while (*p == ' ' || *p == '\t' || *p == ',') ++p;
-    }
-    if (n != n_row) {
-      fprintf(stderr, "stdin line %ld: expected %d values, got %d (see README.md)\n", lineno,
-              n_row, n);
-      return 2;
-    }
-    int k = 0;
-    for (i = 0; i < MFD_N_IN; ++i) {
-      if (mfd_in_role[i] == 0) {
-        memcpy(in[i], row + k, mfd_in_size[i] * sizeof(double));
-        k += mfd_in_size[i];
-      }
-      arg[i] = in[i];
-    }
-    for (j = 0; j < MFD_N_OUT; ++j) res[j] = out[j];
-    if (@NAME@(arg, res, iw, w, 0)) {
-      fprintf(stderr, "stdin line %ld: the law failed\n", lineno);
-      return 2;
-    }
-    first = 1;
-    for (j = 0; j < MFD_N_OUT; ++j) {
-      if (!mfd_out_print[j]) continue;
-      for (i = 0; i < mfd_out_size[j]; ++i) {
-        printf("%s%.17g", first ? "" : ",", out[j][i]);
-        first = 0;
-      }
-    }
-    printf("\n");
-    for (i = 0; i < MFD_N_IN; ++i) {
-      if (mfd_in_role[i] == 1) memcpy(in[i], out[mfd_in_next[i]], mfd_in_size[i] * sizeof(double));
-    }
-  }
-  return 0;
-}
-"""
-
-
-def harness_source(name: str) -> str:
-    """``harness.c`` for the law ``name`` (reads ``<name>.h`` and ``<name>_data.h``)."""
-    return _HARNESS.replace("@NAME@", name)
-
-
 def _readme(name: str, law: ca.Function, inputs: list[LawInput], meta: dict) -> str:
-    printed = _printed_outputs(law, inputs)
+    printed = printed_outputs(law, inputs)
     row_cols = [
         (x, lab, u)
         for x in inputs
@@ -748,7 +252,7 @@ def export_law(
     files[f"{name}_data.h"] = data_header(name, law, inputs, gain_loc)
     files["harness.c"] = harness_source(name)
     files["README.md"] = _readme(name, law, inputs, meta)
-    printed = [(law.name_out(j), int(law.numel_out(j))) for j in _printed_outputs(law, inputs)]
+    printed = [(law.name_out(j), int(law.numel_out(j))) for j in printed_outputs(law, inputs)]
     desc = {
         **meta,
         "function": name,
