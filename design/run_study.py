@@ -65,6 +65,7 @@ from mfdopt.errors import InputError
 from mfdopt.fileio import write_text_atomic
 from mfdopt.models.building_io import load_building
 from mfdopt.models.layout import DamperPlacement, Layout
+from mfdopt.report.study_files import save_study_figure, write_study_report
 from mfdopt.simulate.scenarios import hazard_excitation
 from mfdopt.textio import read_toml
 
@@ -464,11 +465,7 @@ def figures(folder: Path, results: dict) -> list[str]:
         ax.set_xlabel("devices (viscous: c / c_device)")
         ax.set_ylabel("story")
         ax.set_title(f"{s['name']}: {s['total_devices']} devices", fontsize=8)
-        fig.tight_layout()
-        p = folder / f"{s['name']}.png"
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
-        made.append(p.name)
+        made.append(save_study_figure(fig, folder / f"{s['name']}.png", tight_layout=True))
     return made
 
 
@@ -619,7 +616,7 @@ def main(argv=None) -> int:
         import json
 
         results = json.loads((folder / "results.json").read_text(encoding="utf-8"))
-        write_text_atomic(report(folder, cfg, results), folder / "report.md")
+        write_study_report(report(folder, cfg, results), folder)
         return 0
     st.setdefault("refine", False)
     t0 = time.perf_counter()
@@ -632,7 +629,7 @@ def main(argv=None) -> int:
                           "refine" in inspect.signature(run_design).parameters}
     results["figures"] = figures(folder, results)
     write_text_atomic(jsonout.dumps(results, indent=1) + "\n", folder / "results.json")
-    write_text_atomic(report(folder, cfg, results), folder / "report.md")
+    write_study_report(report(folder, cfg, results), folder)
     _say(f"wrote {folder / 'results.json'} and report.md ({results['run']['wall_s']:.0f} s)")
     return 0
 

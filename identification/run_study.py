@@ -37,6 +37,7 @@ from mfdopt.models.parameters import (
 )
 from mfdopt.paths import repo_dir
 from mfdopt.report.device_plots import LoopData, plot_hysteresis
+from mfdopt.report.study_files import rewrite_study_report, write_study_results
 from mfdopt.simulate.device import DeviceSimulator
 
 HERE = Path(__file__).resolve().parent
@@ -183,11 +184,11 @@ def run_synthetic(cfg: dict, out: Path) -> None:
         plot_hysteresis(sel, out / f"harmonic_{psi}.png",
                         title=f"Synthetic MFD at {psi[:-3]} psi: fit vs data (cf. thesis Fig. "
                               f"2.{21 + i})")
-    write_json_atomic(results, out / "results.json")
-    write_synthetic_report(results, out)
+    write_study_results(results, out, lambda r: synthetic_report(r, out))
 
 
-def write_synthetic_report(r: dict, out: Path) -> None:
+def synthetic_report(r: dict, out: Path) -> str:
+    """``report.md`` of the synthetic study from its results (and the JSON files beside)."""
     nf, nz = r["noise_free"], r["noisy"]
     truth = {e["name"]: e["truth"] for e in nz["estimates"]}
     truth.update(load_parameter_set(r["config"]["truth"]).values)
@@ -305,7 +306,7 @@ def write_synthetic_report(r: dict, out: Path) -> None:
               "reversals.", ""]
     lines += recovery_section(out)
     lines += ["Figures: `harmonic_*psi.png`, `earthquake_validation.png`.", ""]
-    (out / "report.md").write_text("\n".join(lines), encoding="utf-8")
+    return "\n".join(lines)
 
 
 def run_recovery(cfg: dict, out: Path) -> None:
@@ -558,11 +559,11 @@ def run_brfd(cfg: dict, out: Path) -> None:
     results["small_amplitude_rmse_N"] = {
         m: small_amplitude_rmse(fitted[m].parameters, paths, cfg["small_amplitude_fraction"])
         for m in cfg["models"]}
-    write_json_atomic(results, out / "results.json")
-    write_brfd_report(results, out)
+    write_study_results(results, out, lambda r: brfd_report(r, out))
 
 
-def write_brfd_report(r: dict, out: Path) -> None:
+def brfd_report(r: dict, out: Path) -> str:
+    """``report.md`` of the BRFD study from its results."""
     f3, fl = r["fits"]["mfd3"], r["fits"]["lugre"]
     lines = [
         "# BRFD (real data): 3-stage model against pure LuGre",
@@ -683,6 +684,14 @@ def write_brfd_report(r: dict, out: Path) -> None:
     sa3, sal = r["small_amplitude_rmse_N"]["mfd3"], r["small_amplitude_rmse_N"]["lugre"]
     for k in sa3:
         lines.append(f"| {k} | {sa3[k]:.0f} | {sal.get(k, float('nan')):.0f} |")
+    fast = ("03", "04", "12")
+    both = [k for k in fast if all(
+        d["rms_sliding_N"] > d["rms_near_reversal_N"]
+        for f in (f3, fl) for x, d in zip(f["tests"], f["diagnostics"], strict=True)
+        if x["file"] == f"harmonic_test{k}.csv")]
+    where = ("there the sliding error dominates for both models" if list(both) == list(fast)
+             else (f"in {' and '.join(both)} the sliding error dominates for both models" if both
+                   else "the sliding error does not dominate for both models in any of them"))
     lines += ["", "## Where each model errs", "",
               "- Pure LuGre has one pre-sliding stiffness: after every reversal it must release "
               "the friction force and rebuild it in the other direction along a single smooth "
@@ -692,13 +701,13 @@ def write_brfd_report(r: dict, out: Path) -> None:
               "- The 3-stage model follows release, gap and anchor-pin rise. Its remaining error "
               "near reversals comes from the shape of the transitions (one gap width and one "
               "anchor stiffness for all amplitudes and speeds) and, in the fastest tests "
-              "(03, 04, 12), from the test rig's oscillations (visible as 10-20 Hz ripple of "
-              "several kN on the sliding plateaus), which no friction model reproduces; there "
-              "the sliding error dominates for both models.",
+              f"({', '.join(fast)}), from the test rig's oscillations (visible as 10-20 Hz "
+              "ripple of several kN on the sliding plateaus), which no friction model "
+              f"reproduces; {where}.",
               "- Test 05 changes friction level in the middle of the test (plateaus at 14, 12 "
               "and 8 kN), which constant levels cannot follow.",
               "", "Figures: `fit_mfd3_*.png`, `fit_lugre_*.png`, `holdout_*.png`.", ""]
-    (out / "report.md").write_text("\n".join(lines), encoding="utf-8")
+    return "\n".join(lines)
 
 
 def main() -> None:
@@ -713,11 +722,10 @@ def main() -> None:
     cfg = json.loads((folder / "config.json").read_text())
     if args.recovery:
         run_recovery(cfg, folder)
-        write_synthetic_report(json.loads((folder / "results.json").read_text()), folder)
+        rewrite_study_report(folder, lambda r: synthetic_report(r, folder), quiet=True)
     elif args.report_only:
-        results = json.loads((folder / "results.json").read_text())
-        {"synthetic": write_synthetic_report, "brfd": write_brfd_report}[args.study](
-            results, folder)
+        report = {"synthetic": synthetic_report, "brfd": brfd_report}[args.study]
+        rewrite_study_report(folder, lambda r: report(r, folder), quiet=True)
     else:
         {"synthetic": run_synthetic, "brfd": run_brfd}[args.study](cfg, folder)
     say(f"wrote {folder}")

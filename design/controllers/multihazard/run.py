@@ -257,7 +257,7 @@ def figures(res: dict, folder: Path) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from mfdopt.fileio import atomic_write
+    from mfdopt.report.study_files import save_study_figure
 
     s = res["summary"]
     ctrls = s["controls"]
@@ -275,12 +275,7 @@ def figures(res: dict, folder: Path) -> list[str]:
         ax.set_ylabel("J1")
         ax.set_title(f"{b}: peak drift ratio / uncontrolled")
     axes[0, 0].legend(fontsize=7, ncol=5)
-    fig.tight_layout()
-    out = []
-    p = folder / "j1_by_control.png"
-    atomic_write(p, lambda f: fig.savefig(f, format="png", dpi=110))
-    plt.close(fig)
-    out.append(p.name)
+    out = [save_study_figure(fig, folder / "j1_by_control.png", tight_layout=True)]
     fig, ax = plt.subplots(figsize=(6, 4.5))
     for c in ctrls:
         pts = [(r["controls"][c]["J4"], r["controls"][c]["J1"]) for r in s["rows"]
@@ -292,11 +287,7 @@ def figures(res: dict, folder: Path) -> list[str]:
     ax.set_ylabel("J1")
     ax.set_xscale("log")
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    p = folder / "j1_j4.png"
-    atomic_write(p, lambda f: fig.savefig(f, format="png", dpi=110))
-    plt.close(fig)
-    out.append(p.name)
+    out.append(save_study_figure(fig, folder / "j1_j4.png", tight_layout=True))
     return out
 
 
@@ -328,7 +319,7 @@ def main(argv=None) -> int:
     from mfdopt.campaign.runner import run_campaign
     from mfdopt.campaign.spec import load_spec
     from mfdopt.campaign.summary import summarize
-    from mfdopt.fileio import write_json_atomic, write_text_atomic
+    from mfdopt.report.study_files import write_study_results
 
     if args.out:
         out = Path(args.out).resolve()
@@ -396,9 +387,7 @@ def main(argv=None) -> int:
                      "phase2_runs": None if r2 is None else r2.runs},
         "wall_s": time.perf_counter() - t0,
     }
-    write_json_atomic(res, out / "results.json")
-    res["figures"] = figures(res, out)
-    write_text_atomic(report_markdown(res), out / "report.md")
+    write_study_results(res, out, report_markdown, figures)
     print(f"wrote {out / 'results.json'}, report.md, {', '.join(res['figures'])} "
           f"({res['wall_s']:.0f} s)", file=sys.stderr)
     return 0
@@ -406,12 +395,9 @@ def main(argv=None) -> int:
 
 def write_report(out: Path) -> int:
     """report.md and the figures from an existing results.json in ``out``."""
-    from mfdopt.fileio import write_text_atomic
+    from mfdopt.report.study_files import rewrite_study_report
 
-    res = json.loads((out / "results.json").read_text())
-    res["figures"] = figures(res, out)
-    write_text_atomic(report_markdown(res), out / "report.md")
-    print(f"wrote {out / 'report.md'} and {', '.join(res['figures'])}", file=sys.stderr)
+    rewrite_study_report(out, report_markdown, figures)
     return 0
 
 

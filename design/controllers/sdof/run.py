@@ -430,12 +430,10 @@ def figures(res: dict, out: Path) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from mfdopt.fileio import atomic_write
+    from mfdopt.report.study_files import save_study_figure
 
     def save(fig, name):
-        atomic_write(out / name, lambda f: fig.savefig(f, format="png", dpi=110))
-        plt.close(fig)
-        return name
+        return save_study_figure(fig, out / name)
 
     names = []
     fig, ax = plt.subplots(figsize=(6.5, 4))
@@ -506,7 +504,7 @@ def main(argv=None) -> int:
                     help="regenerate report.md and the figures from results.json")
     args = ap.parse_args(argv)
 
-    from mfdopt.fileio import write_json_atomic, write_text_atomic
+    from mfdopt.report.study_files import write_study_results
     from mfdopt.textio import read_toml
 
     cfg = dict(read_toml(Path(args.config), "SDOF study config"))
@@ -554,9 +552,7 @@ def main(argv=None) -> int:
             res.setdefault("section_wall_s", {})[name] = time.perf_counter() - c0
         res["wall_s"] = time.perf_counter() - t0
     res["plant"]["lqr_K"] = [round(v, 6) for v in res["plant"]["lqr_K"]]
-    write_json_atomic(res, out / "results.json")
-    res["figures"] = figures(res, out)
-    write_text_atomic(report_markdown(res), out / "report.md")
+    write_study_results(res, out, report_markdown, figures)
     print(f"wrote {out / 'results.json'}, report.md, figures ({res['wall_s']:.0f} s)",
           file=sys.stderr)
     return 0
@@ -564,12 +560,9 @@ def main(argv=None) -> int:
 
 def write_report(out: Path) -> int:
     """report.md and the figures from an existing results.json in ``out``."""
-    from mfdopt.fileio import write_text_atomic
+    from mfdopt.report.study_files import rewrite_study_report
 
-    res = json.loads((out / "results.json").read_text())
-    res["figures"] = figures(res, out)
-    write_text_atomic(report_markdown(res), out / "report.md")
-    print(f"wrote {out / 'report.md'} and {', '.join(res['figures'])}", file=sys.stderr)
+    rewrite_study_report(out, report_markdown, figures)
     return 0
 
 

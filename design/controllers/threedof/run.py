@@ -27,7 +27,6 @@ measured). Peak story drifts, absolute accelerations and the peak device force i
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import time
@@ -167,8 +166,8 @@ def main(argv=None) -> int:
                     help="regenerate report.md and the figures from results.json")
     args = ap.parse_args(argv)
 
-    from mfdopt.fileio import write_json_atomic, write_text_atomic
     from mfdopt.models.building import modal_analysis
+    from mfdopt.report.study_files import write_study_results
     from mfdopt.textio import read_toml
 
     cfg = dict(read_toml(Path(args.config), "3DOF study config"))
@@ -241,9 +240,7 @@ def main(argv=None) -> int:
                               for k in ("clipped-optimal",)},
     }
     res["wall_s"] = time.perf_counter() - t0
-    write_json_atomic(res, out / "results.json")
-    res["figures"] = figures(res, out)
-    write_text_atomic(report_markdown(res), out / "report.md")
+    write_study_results(res, out, report_markdown, figures)
     print(f"wrote {out / 'results.json'}, report.md, figures ({res['wall_s']:.0f} s)",
           file=sys.stderr)
     return 0
@@ -344,13 +341,10 @@ def figures(res: dict, out: Path) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from mfdopt.fileio import atomic_write
+    from mfdopt.report.study_files import save_study_figure
 
     def save(fig, name):
-        fig.tight_layout()
-        atomic_write(out / name, lambda f: fig.savefig(f, format="png", dpi=110))
-        plt.close(fig)
-        return name
+        return save_study_figure(fig, out / name, tight_layout=True)
 
     names = []
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
@@ -393,12 +387,9 @@ def figures(res: dict, out: Path) -> list[str]:
 
 def write_report(out: Path) -> int:
     """report.md and the figures from an existing results.json in ``out``."""
-    from mfdopt.fileio import write_text_atomic
+    from mfdopt.report.study_files import rewrite_study_report
 
-    res = json.loads((out / "results.json").read_text())
-    res["figures"] = figures(res, out)
-    write_text_atomic(report_markdown(res), out / "report.md")
-    print(f"wrote {out / 'report.md'} and {', '.join(res['figures'])}", file=sys.stderr)
+    rewrite_study_report(out, report_markdown, figures)
     return 0
 
 
