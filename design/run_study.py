@@ -65,7 +65,7 @@ from mfdopt.errors import InputError
 from mfdopt.fileio import write_text_atomic
 from mfdopt.models.building_io import load_building
 from mfdopt.models.layout import DamperPlacement, Layout
-from mfdopt.report.study_files import save_study_figure, write_study_report
+from mfdopt.report.study_files import save_study_figure, study_pyplot, write_study_report
 from mfdopt.simulate.scenarios import hazard_excitation
 from mfdopt.textio import read_toml
 
@@ -415,11 +415,7 @@ KINDS = {"designs": run_designs, "uniform": run_uniform, "frame": run_frame}
 # -- figures and report ----------------------------------------------------------------------
 
 def figures(folder: Path, results: dict) -> list[str]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = study_pyplot()
     made = []
     for s in results["designs"]:
         ver = s.get("verification")

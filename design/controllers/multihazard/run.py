@@ -252,12 +252,9 @@ def report_markdown(res: dict) -> str:
 
 
 def figures(res: dict, folder: Path) -> list[str]:
-    import matplotlib
+    from mfdopt.report.study_files import save_study_figure, study_pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from mfdopt.report.study_files import save_study_figure
+    plt = study_pyplot()
 
     s = res["summary"]
     ctrls = s["controls"]
@@ -319,17 +316,9 @@ def main(argv=None) -> int:
     from mfdopt.campaign.runner import run_campaign
     from mfdopt.campaign.spec import load_spec
     from mfdopt.campaign.summary import summarize
-    from mfdopt.report.study_files import write_study_results
+    from mfdopt.report.study_files import study_output_folder, write_study_results
 
-    if args.out:
-        out = Path(args.out).resolve()
-    elif args.tiny:
-        import tempfile
-
-        out = Path(tempfile.mkdtemp(prefix="mh_out_"))
-    else:
-        out = HERE
-    out.mkdir(parents=True, exist_ok=True)
+    out = study_output_folder(args.out, args.tiny, HERE, "mh_out_")
     if args.report_only:
         return write_report(out)
     t0 = time.perf_counter()

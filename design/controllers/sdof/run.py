@@ -425,12 +425,9 @@ def report_markdown(res: dict) -> str:
 
 
 def figures(res: dict, out: Path) -> list[str]:
-    import matplotlib
+    from mfdopt.report.study_files import save_study_figure, study_pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from mfdopt.report.study_files import save_study_figure
+    plt = study_pyplot()
 
     def save(fig, name):
         return save_study_figure(fig, out / name)
@@ -504,22 +501,14 @@ def main(argv=None) -> int:
                     help="regenerate report.md and the figures from results.json")
     args = ap.parse_args(argv)
 
-    from mfdopt.report.study_files import write_study_results
+    from mfdopt.report.study_files import study_output_folder, write_study_results
     from mfdopt.textio import read_toml
 
     cfg = dict(read_toml(Path(args.config), "SDOF study config"))
     if args.tiny:
         cfg.update(cfg.pop("tiny", {}))
     cfg.pop("tiny", None)
-    if args.out:
-        out = Path(args.out)
-    elif args.tiny:
-        import tempfile
-
-        out = Path(tempfile.mkdtemp(prefix="sdof_"))
-    else:
-        out = HERE
-    out.mkdir(parents=True, exist_ok=True)
+    out = study_output_folder(args.out, args.tiny, HERE, "sdof_")
     if args.report_only:
         return write_report(out)
     t0 = time.perf_counter()

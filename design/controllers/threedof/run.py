@@ -167,22 +167,14 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     from mfdopt.models.building import modal_analysis
-    from mfdopt.report.study_files import write_study_results
+    from mfdopt.report.study_files import study_output_folder, write_study_results
     from mfdopt.textio import read_toml
 
     cfg = dict(read_toml(Path(args.config), "3DOF study config"))
     tiny = cfg.pop("tiny", {})
     if args.tiny:
         cfg.update(tiny)
-    if args.out:
-        out = Path(args.out)
-    elif args.tiny:
-        import tempfile
-
-        out = Path(tempfile.mkdtemp(prefix="threedof_"))
-    else:
-        out = HERE
-    out.mkdir(parents=True, exist_ok=True)
+    out = study_output_folder(args.out, args.tiny, HERE, "threedof_")
     if args.report_only:
         return write_report(out)
     t0 = time.perf_counter()
@@ -336,12 +328,9 @@ def report_markdown(res: dict) -> str:
 
 
 def figures(res: dict, out: Path) -> list[str]:
-    import matplotlib
+    from mfdopt.report.study_files import save_study_figure, study_pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from mfdopt.report.study_files import save_study_figure
+    plt = study_pyplot()
 
     def save(fig, name):
         return save_study_figure(fig, out / name, tight_layout=True)

@@ -14,7 +14,10 @@ half-way never leaves half a report:
   ``report.md`` (the order of the controller studies: the figure names are
   added to the results after the JSON is written);
 * :func:`rewrite_study_report`: ``--report-only``: the figures and
-  ``report.md`` again from the folder's ``results.json``.
+  ``report.md`` again from the folder's ``results.json``;
+* :func:`study_output_folder`: where a study writes (``--out``, a temporary
+  folder for ``--tiny``, else the study's own folder);
+* :func:`study_pyplot`: ``matplotlib.pyplot`` on the Agg backend.
 """
 
 from __future__ import annotations
@@ -36,6 +39,8 @@ __all__ = [
     "RESULTS_NAME",
     "rewrite_study_report",
     "save_study_figure",
+    "study_output_folder",
+    "study_pyplot",
     "write_study_report",
     "write_study_results",
 ]
@@ -141,3 +146,47 @@ def rewrite_study_report(folder: str | os.PathLike, report_markdown: ReportWrite
         made = f" and {', '.join(res['figures'])}" if figures is not None else ""
         print(f"wrote {path}{made}", file=sys.stderr)
     return res
+
+
+def study_output_folder(out: str | os.PathLike | None, tiny: bool, default: str | os.PathLike,
+                        prefix: str) -> Path:
+    """The folder a study run writes to, created if missing.
+
+    Parameters
+    ----------
+    out : path or None
+        ``--out``; wins when given (not empty).
+    tiny : bool
+        ``--tiny`` (the reduced run of the tests): a new temporary folder
+        named ``<prefix>...`` when no ``out`` is given, so a test never
+        overwrites the committed results.
+    default : path
+        The study's own folder (committed results).
+    prefix : str
+
+    Returns
+    -------
+    Path
+        Absolute.
+    """
+    if out:
+        folder = Path(out)
+    elif tiny:
+        import tempfile
+
+        folder = Path(tempfile.mkdtemp(prefix=prefix))
+    else:
+        folder = Path(default)
+    folder = folder.resolve()
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
+def study_pyplot():
+    """``matplotlib.pyplot`` on the file-only Agg backend (study figures are never shown)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
