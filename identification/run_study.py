@@ -141,6 +141,12 @@ def fmt(v, digits=4):
     return f"{v:.{digits}g}"
 
 
+def timing(d: dict) -> str:
+    """Wall time of a fit, with its CPU time (this process) where recorded [s]."""
+    cpu = f", {d['cpu_s']:.1f} s CPU" if "cpu_s" in d else ""
+    return f"{d['wall_s']:.1f} s wall{cpu}" if cpu else f"{d['wall_s']:.1f} s"
+
+
 # --------------------------------------------------------------------------- synthetic
 def run_synthetic(cfg: dict, out: Path) -> None:
     truth = load_parameter_set(cfg["truth"])
@@ -154,19 +160,20 @@ def run_synthetic(cfg: dict, out: Path) -> None:
         write_campaign(tmp, noise=NoiseModel(0, 0, 0, bits=48))
         nf_paths = [p for p in sorted(Path(tmp).glob("synthetic_mfd_harmonic_*.csv"))
                     if p.name not in cfg["exclude"]]
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         nf = fit([read_lab_csv(p) for p in nf_paths], cfg["model"], options=opts, progress=say)
         results["noise_free"] = {"status": nf.status, "message": nf.message,
                                  "wall_s": time.perf_counter() - t0,
+                                 "cpu_s": time.process_time() - c0,
                                  "estimates": estimates_table(nf, truth.values),
                                  "tests": nf.tests}
     # 2. shipped noise
     say("campaign with the shipped noise")
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     res = fit([read_lab_csv(p) for p in fit_paths], cfg["model"], options=opts, progress=say,
               name="synthetic-fit")
     results["noisy"] = {"status": res.status, "message": res.message,
-                        "wall_s": time.perf_counter() - t0,
+                        "wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0,
                         "estimates": estimates_table(res, truth.values), "tests": res.tests,
                         "diagnostics": res.diagnostics, "warnings": res.warnings,
                         "starts": res.starts, "extra": res.extra,
@@ -206,7 +213,7 @@ def synthetic_report(r: dict, out: Path) -> str:
         "",
         "## 1. Noise-free data: recovery",
         "",
-        f"Status: **{nf['status']}** ({nf['message']}), {nf['wall_s']:.1f} s.",
+        f"Status: **{nf['status']}** ({nf['message']}), {timing(nf)}.",
         "",
         "Every parameter of the model is listed; flags: *fixed* (held at the thesis's value, "
         "not fitted), *not identifiable* (relative standard error above 50% or in the null "
@@ -225,7 +232,7 @@ def synthetic_report(r: dict, out: Path) -> str:
     lines += ["", f"Largest error over the identifiable parameters: **{100 * worst:.3f}%** "
               "(requirement: within 1%).", "",
               "## 2. Shipped noise: estimates and 95% intervals", "",
-              f"Status: **{nz['status']}** ({nz['message']}), {nz['wall_s']:.1f} s "
+              f"Status: **{nz['status']}** ({nz['message']}), {timing(nz)} "
               f"({len(nz['starts'])} runs incl. refinement).", "",
               "| parameter | truth | fitted | std. error | 95% interval | covers truth | "
               "flags |", "|---|---|---|---|---|---|---|"]
@@ -301,9 +308,12 @@ def synthetic_report(r: dict, out: Path) -> str:
     for t in r["validation"]:
         lines.append(f"| {t['file']} | {t['rmse_N']:.1f} | {t['nrmse']:.4f} | {t['mae_N']:.1f} |"
                      f" {t['trac']:.5f} |")
-    lines += ["", "The sensor noise alone is about 18 N RMS, so the earthquake errors are close "
-              "to the noise floor: the harmonic fit transfers to motions with many partial "
-              "reversals.", ""]
+    floor = float(np.median([t["rmse_N"] for t in nz["tests"]]))
+    eq = [t["rmse_N"] for t in r["validation"]]
+    lines += ["", f"The fitted harmonic tests leave {floor:.0f} N RMS (median), the level of the "
+              f"sensor noise; the earthquake errors are {min(eq):.0f}-{max(eq):.0f} N, "
+              f"{min(eq) / floor:.1f} to {max(eq) / floor:.1f} times that, on motions with many "
+              "partial reversals the fit never saw.", ""]
     lines += recovery_section(out)
     lines += ["Figures: `harmonic_*psi.png`, `earthquake_validation.png`.", ""]
     return "\n".join(lines)
@@ -505,13 +515,13 @@ def run_brfd(cfg: dict, out: Path) -> None:
     fitted = {}
     for model in cfg["models"]:
         say(f"fitting {model} on all {len(paths)} harmonic tests")
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = fit([read_lab_csv(p) for p in paths], model, options=opts, progress=say,
                   name=f"brfd-{model}")
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         fitted[model] = res
         results["fits"][model] = {
-            "status": res.status, "message": res.message, "wall_s": wall,
+            "status": res.status, "message": res.message, "wall_s": wall, "cpu_s": cpu,
             "cost": res.cost, "estimates": estimates_table(res), "tests": res.tests,
             "diagnostics": res.diagnostics, "warnings": res.warnings, "starts": res.starts,
             "extra": res.extra,
@@ -575,8 +585,8 @@ def brfd_report(r: dict, out: Path) -> str:
         "the friction levels are fitted as constants. The 3-stage fit is shipped as the "
         "parameter set `brfd-36lb` (this folder and `src/mfdopt/models/paramsets/`).",
         "",
-        f"- mfd3: **{f3['status']}** ({f3['message']}), {f3['wall_s']:.1f} s",
-        f"- lugre: **{fl['status']}** ({fl['message']}), {fl['wall_s']:.1f} s",
+        f"- mfd3: **{f3['status']}** ({f3['message']}), {timing(f3)}",
+        f"- lugre: **{fl['status']}** ({fl['message']}), {timing(fl)}",
         "",
         "## Per-test errors of the joint fits",
         "",
