@@ -3,10 +3,12 @@
     python identification/run_study.py synthetic
     python identification/run_study.py synthetic --recovery
     python identification/run_study.py brfd
+    python identification/run_study.py brfd --report-only
 
 Each study folder gets ``results.json`` (all numbers), ``report.md`` (the
-numbers with their reading), fitted parameter sets and PNG figures. The BRFD
-study also writes the shipped parameter set ``brfd-36lb``.
+numbers with their reading), fitted parameter sets and PNG figures, written
+through :mod:`mfdopt.report.study_files`. The BRFD study also writes the
+shipped parameter set ``brfd-36lb``. Fits record their wall and CPU time.
 """
 
 from __future__ import annotations
