@@ -425,17 +425,12 @@ def report_markdown(res: dict) -> str:
 
 
 def figures(res: dict, out: Path) -> list[str]:
-    import matplotlib
+    from mfdopt.report.study_files import save_study_figure, study_pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from mfdopt.fileio import atomic_write
+    plt = study_pyplot()
 
     def save(fig, name):
-        atomic_write(out / name, lambda f: fig.savefig(f, format="png", dpi=110))
-        plt.close(fig)
-        return name
+        return save_study_figure(fig, out / name)
 
     names = []
     fig, ax = plt.subplots(figsize=(6.5, 4))
@@ -506,22 +501,14 @@ def main(argv=None) -> int:
                     help="regenerate report.md and the figures from results.json")
     args = ap.parse_args(argv)
 
-    from mfdopt.fileio import write_json_atomic, write_text_atomic
+    from mfdopt.report.study_files import study_output_folder, write_study_results
     from mfdopt.textio import read_toml
 
     cfg = dict(read_toml(Path(args.config), "SDOF study config"))
     if args.tiny:
         cfg.update(cfg.pop("tiny", {}))
     cfg.pop("tiny", None)
-    if args.out:
-        out = Path(args.out)
-    elif args.tiny:
-        import tempfile
-
-        out = Path(tempfile.mkdtemp(prefix="sdof_"))
-    else:
-        out = HERE
-    out.mkdir(parents=True, exist_ok=True)
+    out = study_output_folder(args.out, args.tiny, HERE, "sdof_")
     if args.report_only:
         return write_report(out)
     t0 = time.perf_counter()
@@ -554,9 +541,7 @@ def main(argv=None) -> int:
             res.setdefault("section_wall_s", {})[name] = time.perf_counter() - c0
         res["wall_s"] = time.perf_counter() - t0
     res["plant"]["lqr_K"] = [round(v, 6) for v in res["plant"]["lqr_K"]]
-    write_json_atomic(res, out / "results.json")
-    res["figures"] = figures(res, out)
-    write_text_atomic(report_markdown(res), out / "report.md")
+    write_study_results(res, out, report_markdown, figures)
     print(f"wrote {out / 'results.json'}, report.md, figures ({res['wall_s']:.0f} s)",
           file=sys.stderr)
     return 0
@@ -564,12 +549,9 @@ def main(argv=None) -> int:
 
 def write_report(out: Path) -> int:
     """report.md and the figures from an existing results.json in ``out``."""
-    from mfdopt.fileio import write_text_atomic
+    from mfdopt.report.study_files import rewrite_study_report
 
-    res = json.loads((out / "results.json").read_text())
-    res["figures"] = figures(res, out)
-    write_text_atomic(report_markdown(res), out / "report.md")
-    print(f"wrote {out / 'report.md'} and {', '.join(res['figures'])}", file=sys.stderr)
+    rewrite_study_report(out, report_markdown, figures)
     return 0
 
 

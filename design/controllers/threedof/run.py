@@ -27,7 +27,6 @@ measured). Peak story drifts, absolute accelerations and the peak device force i
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import time
@@ -167,23 +166,15 @@ def main(argv=None) -> int:
                     help="regenerate report.md and the figures from results.json")
     args = ap.parse_args(argv)
 
-    from mfdopt.fileio import write_json_atomic, write_text_atomic
     from mfdopt.models.building import modal_analysis
+    from mfdopt.report.study_files import study_output_folder, write_study_results
     from mfdopt.textio import read_toml
 
     cfg = dict(read_toml(Path(args.config), "3DOF study config"))
     tiny = cfg.pop("tiny", {})
     if args.tiny:
         cfg.update(tiny)
-    if args.out:
-        out = Path(args.out)
-    elif args.tiny:
-        import tempfile
-
-        out = Path(tempfile.mkdtemp(prefix="threedof_"))
-    else:
-        out = HERE
-    out.mkdir(parents=True, exist_ok=True)
+    out = study_output_folder(args.out, args.tiny, HERE, "threedof_")
     if args.report_only:
         return write_report(out)
     t0 = time.perf_counter()
@@ -241,9 +232,7 @@ def main(argv=None) -> int:
                               for k in ("clipped-optimal",)},
     }
     res["wall_s"] = time.perf_counter() - t0
-    write_json_atomic(res, out / "results.json")
-    res["figures"] = figures(res, out)
-    write_text_atomic(report_markdown(res), out / "report.md")
+    write_study_results(res, out, report_markdown, figures)
     print(f"wrote {out / 'results.json'}, report.md, figures ({res['wall_s']:.0f} s)",
           file=sys.stderr)
     return 0
@@ -339,18 +328,12 @@ def report_markdown(res: dict) -> str:
 
 
 def figures(res: dict, out: Path) -> list[str]:
-    import matplotlib
+    from mfdopt.report.study_files import save_study_figure, study_pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from mfdopt.fileio import atomic_write
+    plt = study_pyplot()
 
     def save(fig, name):
-        fig.tight_layout()
-        atomic_write(out / name, lambda f: fig.savefig(f, format="png", dpi=110))
-        plt.close(fig)
-        return name
+        return save_study_figure(fig, out / name, tight_layout=True)
 
     names = []
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
@@ -393,12 +376,9 @@ def figures(res: dict, out: Path) -> list[str]:
 
 def write_report(out: Path) -> int:
     """report.md and the figures from an existing results.json in ``out``."""
-    from mfdopt.fileio import write_text_atomic
+    from mfdopt.report.study_files import rewrite_study_report
 
-    res = json.loads((out / "results.json").read_text())
-    res["figures"] = figures(res, out)
-    write_text_atomic(report_markdown(res), out / "report.md")
-    print(f"wrote {out / 'report.md'} and {', '.join(res['figures'])}", file=sys.stderr)
+    rewrite_study_report(out, report_markdown, figures)
     return 0
 
 
