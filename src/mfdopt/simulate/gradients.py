@@ -55,6 +55,7 @@ import casadi as ca
 import numpy as np
 
 from mfdopt.errors import InputError
+from mfdopt.simulate.adjoint import adjoint_chunks, seed_block, stores_states, sweep
 from mfdopt.simulate.graph import (
     ChunkKey,
     call,
@@ -199,7 +200,8 @@ def _ad_chunk(r, J: int, what: str, n_seeds: int) -> ca.Function:
 
 
 def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = "reverse",
-             params=None, duration: float | None = None, seeds=None) -> GradientResult:
+             params=None, duration: float | None = None, seeds=None,
+             store_bytes: int | None = None) -> GradientResult:
     """Derivatives of response measures of one run with respect to engine inputs.
 
     Parameters
@@ -223,6 +225,12 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
         Reverse mode only: the Jacobian returned is that of ``seeds.T @ value``
         (q rows, one adjoint sweep each: a vector-Jacobian product) instead of
         one row per measure.
+    store_bytes : int [bytes], optional
+        Compiled reverse sweep only (:mod:`mfdopt.simulate.adjoint`): when every
+        control period's loop state fits in this many bytes (default
+        :data:`mfdopt.simulate.adjoint.STORE_BYTES`, 64 MiB) they are stored by
+        the value pass; beyond it, the state at each chunk boundary only and
+        each chunk is re-run from it before it is swept.
 
     Returns
     -------
@@ -272,6 +280,12 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
     X, y, c = r.X0, r.y0, r.c0
     checkpoints = []
     failed = ""
+    # the compiled reverse sweep (C); None: the virtual machine's chunk reverse
+    ad = adjoint_chunks(cfg, r.law, r.law_key, c.size, sizes, seed_block(n_rows)) \
+        if mode == "reverse" and cfg.jit else None
+    stored = None
+    if ad is not None and stores_states(r.n_ctrl, X.size + ny + c.size, store_bytes):
+        stored = [np.empty((a.size, r.n_ctrl), order="F") for a in (X, y, c)]
     if mode == "forward":
         dX = dX0_dPs @ np.column_stack([t["Ps"] for t in tans])
         dy = dy0_dX @ dX + dy0_dPm @ np.column_stack([t["Pm"] for t in tans]).reshape(-1, nw)
@@ -282,9 +296,12 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
         f = native_chunk(cfg, r.law, r.law_key, c.size, J, kind="lean", sizes=sizes)
         ins = chunk_inputs(j, J, X, y, c)
         X1, y1, c1 = np.empty(X.size), np.empty(ny), np.empty(c.size)
-        if mode == "reverse":
-            checkpoints.append((X, y, c))
-        call(f, ins, [X1, y1, c1])
+        if stored is not None:
+            call(ad.states[J], ins, [X1, y1, c1, *[flat(a[:, j : j + J]) for a in stored]])
+        else:
+            if mode == "reverse":
+                checkpoints.append((X, y, c))
+            call(f, ins, [X1, y1, c1])
         if mode == "forward":
             ff, _ = _ad_chunk(r, J, "forward", nw)
             k0, k1 = j * n_sub, (j + J) * n_sub
@@ -309,13 +326,38 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
             break
     value, dJ_dX, dJ_dPs = (_dense(a) for a in mf(X, r.Ps))
     value = value.ravel()
+    n_stored = r.n_ctrl if stored is not None else len(checkpoints)
     if failed:
         return GradientResult(labels, wrt, value, np.full((n_rows, nw), np.nan), mode,
-                              len(checkpoints), len(sizes), _time.perf_counter() - t0,
+                              n_stored, len(sizes), _time.perf_counter() - t0,
                               "nonfinite", failed, False)
     Tps = np.column_stack([t["Ps"] for t in tans])
+    want_E = any(t["E"] is not None for t in tans)
     if mode == "forward":
         jac = dJ_dX @ dX + dJ_dPs @ Tps
+    elif ad is not None:
+        Wt = np.eye(len(sel)) if seeds is None else seeds
+
+        def inputs(j, J):
+            return chunk_inputs(j, J, None, None, None)[3:]
+
+        def states(j, J):
+            if stored is not None:
+                return [flat(a[:, j : j + J]) for a in stored]
+            # re-run the chunk from its checkpoint, keeping every period's state
+            k = int(np.searchsorted(starts, j))
+            out = [np.empty(X.size), np.empty(ny), np.empty(c.size),
+                   *[np.empty(a.size * J) for a in (X, y, c)]]
+            call(ad.states[J], chunk_inputs(j, J, *checkpoints[k]), out)
+            return out[3:]
+
+        starts = np.cumsum([0, *sizes[:-1]])
+        dims = (X.size, ny, c.size, r.Ps.size, r.Pm.size, r.g.size, r.E.shape[0], n_sub)
+        lamX, lamy, _, lamPs, lamPm, lamg, lamE = sweep(ad, sizes, inputs, states,
+                                                         dJ_dX.T @ Wt, dims, want_E)
+        lamPs += dJ_dPs.T @ Wt
+        jac = _through_start(tans, lamX, lamy, lamPs, lamPm, lamg, lamE, dy0_dX, dy0_dPm,
+                             dX0_dPs)
     else:
         ns = n_rows
         Wt = np.eye(len(sel)) if seeds is None else seeds
@@ -323,8 +365,7 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
         lamPs = dJ_dPs.T @ Wt
         lamPm = np.zeros((cfg.layout.n_meas_params, ns))
         lamg = np.zeros((r.g.size, ns))
-        lamE = np.zeros((r.E.shape[0], r.K, ns)) if any(t["E"] is not None for t in tans) \
-            else None
+        lamE = np.zeros((r.E.shape[0], r.K, ns)) if want_E else None
         nxt = (X, y, c)
         starts = np.cumsum([0, *sizes[:-1]])
         for J, j, cp in zip(reversed(sizes), reversed(starts), reversed(checkpoints),
@@ -343,14 +384,21 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
             lamPm += adj[8]
             lamg += adj[9]
             nxt = cp
-        # through the first measurement and the initial state
-        lamX0 = lamX + dy0_dX.T @ lamy
-        lamPm += dy0_dPm.T @ lamy
-        lamPs += dX0_dPs.T @ lamX0
-        jac = np.zeros((ns, nw))
-        for q, t in enumerate(tans):
-            jac[:, q] = t["Ps"] @ lamPs + t["Pm"] @ lamPm + t["g"] @ lamg
-            if t["E"] is not None:
-                jac[:, q] += np.einsum("ik,iks->s", t["E"], lamE)
-    return GradientResult(labels, wrt, value, jac, mode, len(checkpoints), len(sizes),
+        jac = _through_start(tans, lamX, lamy, lamPs, lamPm, lamg, lamE, dy0_dX, dy0_dPm,
+                             dX0_dPs)
+    return GradientResult(labels, wrt, value, jac, mode, n_stored, len(sizes),
                           _time.perf_counter() - t0)
+
+
+def _through_start(tans, lamX, lamy, lamPs, lamPm, lamg, lamE, dy0_dX, dy0_dPm, dX0_dPs):
+    """The Jacobian rows from the adjoints after the first period: through the first
+    measurement and the initial state, then onto each input's tangent."""
+    lamX0 = lamX + dy0_dX.T @ lamy
+    lamPm = lamPm + dy0_dPm.T @ lamy
+    lamPs = lamPs + dX0_dPs.T @ lamX0
+    jac = np.zeros((lamX.shape[1], len(tans)))
+    for q, t in enumerate(tans):
+        jac[:, q] = t["Ps"] @ lamPs + t["Pm"] @ lamPm + t["g"] @ lamg
+        if t["E"] is not None:
+            jac[:, q] += np.einsum("ik,iks->s", t["E"], lamE)
+    return jac

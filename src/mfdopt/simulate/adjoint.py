@@ -1,0 +1,264 @@
+"""The reverse sweep of the closed loop generated as C: one loop over a chunk's periods.
+
+The reverse (adjoint) mode of :mod:`mfdopt.simulate.gradients` sweeps the
+chunks of a run backwards. Through CasADi's virtual machine each chunk's
+``reverse`` is an MX graph of the whole chunk, evaluated node by node around a
+compiled sub-step. Here the reverse of *one control period* is built once,
+
+``rstep(lamX1, lamy1, lamc1, sPs, sPm, sg; X, y, c, E, W, noise, drop, Ps, Pm, g)
+-> (lamX, lamy, lamc, sPs + lamPs, sPm + lamPm, sg + lamg, lamE)``,
+
+the adjoints of a period's inputs from those of its outputs (the ``reverse``
+of the one-period chunk of :func:`mfdopt.simulate.graph.law_chunk`, ``q``
+seeds at a time), and ``mapaccum`` runs it over the ``J`` periods of a chunk
+with the state adjoints and the parameter-adjoint sums as accumulators, the
+periods' forward states fed in reversed order. CasADi generates the
+``mapaccum`` as a C loop: the period's reverse code is generated once per
+library whatever ``J``.
+
+The reverse needs the loop state at the start of every period of a chunk.
+The *states* chunk (the forward periods of a chunk that also return every
+period's starting state) gives them, either
+
+* during the value pass, for the whole run, when ``n_ctrl * (n_x + n_y +
+  n_c) * 8`` bytes fit in :data:`STORE_BYTES` (64 MiB; the ``store_bytes``
+  argument of :func:`mfdopt.simulate.gradients.gradient`): no forward run is
+  repeated, or
+* chunk by chunk from the checkpoints (the state at each chunk boundary),
+  re-run just before the chunk is swept: memory stays one chunk's states
+  plus the checkpoints whatever the run length.
+
+Seeds go ``q`` at a time, ``q`` one of :data:`SEED_BLOCKS` (the smallest that
+holds them, blocks of the largest beyond; the last block is padded with zero
+seeds): each block size is one library per configuration and law. The
+states and reverse chunks of the sizes of the run and of
+:data:`mfdopt.simulate.graph.NATIVE_SIZES` are generated together (one
+compilation, cached on disk by :func:`mfdopt.simulate.compile.compile_functions`
+and in memory in :data:`mfdopt.simulate.graph.CHUNKS`).
+
+Nothing here is used without a compiled configuration (``cfg.jit``), or when
+C cannot be generated or compiled for the law (a warning says so once): the
+caller then runs the virtual machine's reverse, with the same results.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import casadi as ca
+import numpy as np
+
+from mfdopt.simulate.compile import compile_functions
+from mfdopt.simulate.graph import CHUNKS, NATIVE_SIZES, ChunkKey, Config, call, flat, law_chunk
+
+__all__ = ["SEED_BLOCKS", "STORE_BYTES", "AdjointChunks", "adjoint_chunks", "seed_block",
+           "stores_states", "sweep"]
+
+#: largest memory [bytes] of every period's stored forward state before the sweep
+#: falls back to re-running each chunk from its checkpoint
+STORE_BYTES = 64 * 2**20
+#: seeds per compiled reverse sweep
+SEED_BLOCKS = (1, 2, 4, 8)
+
+
+def seed_block(q: int) -> int:
+    """Seeds per sweep for ``q`` seeds: the smallest of :data:`SEED_BLOCKS` >= ``q``, else
+    the largest."""
+    return next((b for b in SEED_BLOCKS if b >= q), SEED_BLOCKS[-1])
+
+
+def stores_states(n_ctrl: int, n_state: int, budget: int | None = None) -> bool:
+    """True when ``n_ctrl`` period states of ``n_state`` numbers fit in ``budget`` bytes."""
+    return n_ctrl * n_state * 8 <= (STORE_BYTES if budget is None else budget)
+
+
+def _syms(f: ca.Function) -> list:
+    return [ca.MX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
+
+
+def _flip(M: ca.MX, w: int, J: int) -> ca.MX:
+    """The ``J`` column blocks of width ``w`` of ``M`` in reversed order."""
+    if J == 1 or M.size1() == 0:
+        return M
+    return ca.horzcat(*[M[:, k * w : (k + 1) * w] for k in reversed(range(J))])
+
+
+def _reverse_step(step: ca.Function, q: int) -> ca.Function:
+    """``rstep`` of the module docstring for the one-period chunk ``step``, ``q`` seeds."""
+    ins = _syms(step)
+    lam = [ca.MX.sym(f"lam_{step.name_out(i)}", step.size1_out(i), q) for i in range(3)]
+    acc = [ca.MX.sym(f"sum_{step.name_in(i)}", step.size1_in(i), q) for i in (7, 8, 9)]
+    rev = step.reverse(q)
+    # the reverse re-evaluates the period itself; its nominal outputs are inputs it
+    # does not read (checked below): zeros spare a second forward evaluation
+    nom = [ca.MX.zeros(step.sparsity_out(i)) for i in range(step.n_out())]
+    probe = [ca.MX.sym("o", step.sparsity_out(i)) for i in range(step.n_out())]
+    a = rev.call([*ins, *probe, *lam])
+    if any(p.numel() and ca.depends_on(ca.vertcat(*[ca.vec(x) for x in a]), p)
+           for p in probe):
+        nom = step.call(ins)
+    a = rev.call([*ins, *nom, *lam])
+    return ca.Function(
+        "mfdopt_period_reverse", [*lam, *acc, *ins],
+        [a[0], a[1], a[2], acc[0] + a[7], acc[1] + a[8], acc[2] + a[9], a[3]])
+
+
+def _states_chunk(step: ca.Function, J: int, name: str) -> ca.Function:
+    """``J`` periods: ``[X, y, c, E, W, N, D, Ps, Pm, g] -> [X_end, y_end, c_end, Xs, ys, cs]``
+    with ``Xs`` (n_x, J) the state at the start of each period (``ys``, ``cs`` likewise)."""
+    X, y, c, E, W, N, D, Ps, Pm, g = ins = [
+        ca.MX.sym(step.name_in(i), step.size1_in(i), step.size2_in(i) * (J if i in (3, 4, 5, 6)
+                                                                           else 1))
+        for i in range(step.n_in())]
+    acc = step.mapaccum(f"{name}_acc", J, 3)
+    Xs, ys, cs = acc(X, y, c, E, W, N, D, *[ca.repmat(a, 1, J) for a in (Ps, Pm, g)])
+    return ca.Function(name, ins, [
+        Xs[:, -1], ys[:, -1], cs[:, -1],
+        ca.horzcat(X, Xs[:, :-1]), ca.horzcat(y, ys[:, :-1]), ca.horzcat(c, cs[:, :-1])])
+
+
+def _reverse_chunk(rstep: ca.Function, step: ca.Function, J: int, q: int, name: str
+                   ) -> ca.Function:
+    """The reverse of ``J`` periods from their starting states.
+
+    ``[Xs, ys, cs, E, W, N, D, Ps, Pm, g, lamX, lamy, lamc] -> [lamX0, lamy0, lamc0,
+    lamPs, lamPm, lamg, lamE]``: ``Xs`` etc. as returned by the states chunk, the
+    ``lam`` inputs the adjoints (``q`` columns) of the chunk's final state, the
+    outputs those of its initial state and of the parameters (summed over the
+    periods) and ``lamE`` (2n, n_sub * q * J): period ``j``'s block is its
+    ``(2n, n_sub)`` adjoint per seed, side by side, the periods in order.
+    """
+    n_sub = step.size2_in(3)
+    wide = [ca.MX.sym(step.name_in(i), step.size1_in(i), step.size2_in(i) * J)
+            for i in range(7)]
+    par = [ca.MX.sym(step.name_in(i), step.sparsity_in(i)) for i in (7, 8, 9)]
+    lam = [ca.MX.sym(f"lam{i}", step.size1_out(i), q) for i in range(3)]
+    widths = [1, 1, 1, n_sub, n_sub, 1, 1]
+    acc = rstep.mapaccum(f"{name}_acc", J, 6)
+    zero = [ca.MX.zeros(p.size1(), q) for p in par]
+    outs = acc(*lam, *zero, *[_flip(a, w, J) for a, w in zip(wide, widths, strict=True)],
+               *[ca.repmat(p, 1, J) for p in par])
+    last = [o[:, -q:] for o in outs[:6]]
+    lamE = _flip(outs[6], n_sub * q, J)
+    return ca.Function(name, [*wide, *par, *lam], [*last, lamE])
+
+
+class AdjointChunks:
+    """The compiled states and reverse chunks of one configuration, law and seed block."""
+
+    def __init__(self, states: dict, reverse: dict, q: int) -> None:
+        self.states = states
+        self.reverse = reverse
+        self.q = q
+
+
+def adjoint_chunks(cfg: Config, law: ca.Function, law_key: str, nc: int, sizes, q: int
+                   ) -> AdjointChunks | None:
+    """Compiled states and reverse chunks for the chunk ``sizes`` of a run, ``q`` seeds.
+
+    Parameters
+    ----------
+    cfg : Config
+        A compiled configuration (``cfg.jit``).
+    law, law_key, nc
+        As for :func:`mfdopt.simulate.graph.law_chunk`.
+    sizes : list of int
+        Periods per chunk of the run (:func:`mfdopt.simulate.graph.chunk_sizes`).
+    q : int
+        Seeds per sweep (one of :data:`SEED_BLOCKS`).
+
+    Returns
+    -------
+    AdjointChunks or None
+        None when C could not be generated or compiled (warned once per
+        configuration, law and seed block; the virtual machine's reverse applies).
+    """
+    tag = f"adjoint{q}"
+    want = sorted({int(J) for J in sizes} | set(NATIVE_SIZES))
+    if any(ChunkKey(cfg.key, law_key, J, tag) not in CHUNKS for J in sizes):
+        _build(cfg, law, law_key, nc, want, q, tag)
+    got = [CHUNKS.peek(ChunkKey(cfg.key, law_key, int(J), tag)) for J in sizes]
+    if any(g is None or g is False for g in got):
+        return None
+    return AdjointChunks({int(J): g[0] for J, g in zip(sizes, got, strict=True)},
+                         {int(J): g[1] for J, g in zip(sizes, got, strict=True)}, q)
+
+
+def _build(cfg, law, law_key, nc, want, q, tag) -> None:
+    src = cfg.source()
+    try:
+        step = law_chunk(src, law, f"{law_key}|source", nc, 1, "lean")
+        rstep = _reverse_step(step, q)
+        fs = []
+        for J in want:
+            fs.append(_states_chunk(step, J, f"mfdopt_states_chunk_{J}"))
+            fs.append(_reverse_chunk(rstep, step, J, q, f"mfdopt_reverse{q}_chunk_{J}"))
+        compiled, ok = compile_functions(fs, flags=("-O1",))
+    except RuntimeError as exc:  # a law CasADi generates no C for (e.g. a callback)
+        warnings.warn(f"controller law {law.name()!r}: no C code for the compiled reverse "
+                      f"sweep ({str(exc).splitlines()[0][:120]}); it runs through the "
+                      "virtual machine", RuntimeWarning, stacklevel=3)
+        ok = False
+    for i, J in enumerate(want):
+        # False (not None) remembers a failure: one attempt per law, configuration, block
+        CHUNKS.put(ChunkKey(cfg.key, law_key, J, tag),
+                   (compiled[2 * i], compiled[2 * i + 1]) if ok else False)
+
+
+def sweep(ad: AdjointChunks, sizes, chunk_inputs, states, lam_end, dims, want_E: bool
+          ) -> tuple:
+    """The compiled reverse sweep of a run, ``ad.q`` seeds at a time.
+
+    Parameters
+    ----------
+    ad : AdjointChunks
+    sizes : list of int
+        Periods per chunk, in run order.
+    chunk_inputs : callable
+        ``chunk_inputs(j, J)``: the inputs ``[E, W, noise, drop, Ps, Pm, g]`` (flat) of
+        the chunk of ``J`` periods starting at period ``j``.
+    states : callable
+        ``states(j, J)``: ``(Xs, ys, cs)``, the states at the start of those periods
+        (flat, column-major), stored or re-run from a checkpoint.
+    lam_end : ndarray (n_x, q)
+        Adjoint of the final loop state (one column per seed).
+    dims : tuple of int
+        ``(n_x, n_y, n_c, n_Ps, n_Pm, n_g, n_e, n_sub)``, ``n_e = 2n``.
+    want_E : bool
+        Also return the adjoints of the load increments.
+
+    Returns
+    -------
+    lamX0, lamy0, lamc0, lamPs, lamPm, lamg : ndarray (size, q)
+        Adjoints of the initial state and of the parameters (summed over the run).
+    lamE : ndarray (n_e, K, q) or None
+    """
+    nx, ny, nc, nps, npm, ng, ne, n_sub = dims
+    q_all = lam_end.shape[1]
+    Q = ad.q
+    out = [np.zeros((s, q_all)) for s in (nx, ny, nc, nps, npm, ng)]
+    K = sum(sizes) * n_sub
+    lamE = np.zeros((ne, K, q_all)) if want_E else None
+    starts = np.cumsum([0, *sizes[:-1]])
+    for b0 in range(0, q_all, Q):
+        nb = min(Q, q_all - b0)
+        lam = [np.zeros((nx, Q), order="F"), np.zeros((ny, Q), order="F"),
+               np.zeros((nc, Q), order="F")]
+        lam[0][:, :nb] = lam_end[:, b0 : b0 + nb]
+        acc = [np.zeros((s, Q)) for s in (nps, npm, ng)]
+        for J, j in zip(reversed(sizes), reversed(starts), strict=True):
+            J, j = int(J), int(j)
+            o = [np.empty((s, Q), order="F") for s in (nx, ny, nc, nps, npm, ng)]
+            oE = np.empty((ne, n_sub * Q * J), order="F")
+            call(ad.reverse[J], [*states(j, J), *chunk_inputs(j, J), *[flat(a) for a in lam]],
+                 [flat(a) for a in o] + [flat(oE)])
+            lam = o[:3]
+            for a, b in zip(acc, o[3:], strict=True):
+                a += b
+            if want_E:
+                blk = oE.reshape(ne, n_sub, Q, J, order="F").transpose(0, 3, 1, 2)
+                lamE[:, j * n_sub : (j + J) * n_sub, b0 : b0 + nb] = \
+                    blk.reshape(ne, J * n_sub, Q)[:, :, :nb]
+        for dst, src in zip(out, [*lam, *acc], strict=True):
+            dst[:, b0 : b0 + nb] = src[:, :nb]
+    return (*out, lamE)
