@@ -28,11 +28,13 @@ period's starting state) gives them, either
   re-run just before the chunk is swept: memory stays one chunk's states
   plus the checkpoints whatever the run length.
 
-Seeds go ``q`` at a time, ``q`` one of :data:`SEED_BLOCKS` (the smallest that
-holds them, blocks of the largest beyond; the last block is padded with zero
-seeds): each block size is one library per configuration and law. The
-states and reverse chunks of the sizes of the run and of
-:data:`mfdopt.simulate.graph.NATIVE_SIZES` are generated together (one
+The compiled reverse takes one seed (``q = 1``); several seeds are swept one
+after the other over the same chunk states (each re-evaluates the period's
+forward values inside its reverse). A reverse with ``q`` seeds at once shares
+those values but its code grows with ``q`` and every ``q`` would be one more
+compilation of seconds to minutes; one seed keeps a single library per
+configuration and law. The states and reverse chunks of the sizes of the run
+and of :data:`mfdopt.simulate.graph.NATIVE_SIZES` are generated together (one
 compilation, cached on disk by :func:`mfdopt.simulate.compile.compile_functions`
 and in memory in :data:`mfdopt.simulate.graph.CHUNKS`).
 
@@ -44,27 +46,20 @@ caller then runs the virtual machine's reverse, with the same results.
 from __future__ import annotations
 
 import warnings
+from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
 
 from mfdopt.simulate.compile import compile_functions
-from mfdopt.simulate.graph import CHUNKS, NATIVE_SIZES, ChunkKey, Config, call, flat, law_chunk
+from mfdopt.simulate.graph import CHUNKS, NATIVE_SIZES, ChunkKey, Config, call, law_chunk
 
-__all__ = ["SEED_BLOCKS", "STORE_BYTES", "AdjointChunks", "adjoint_chunks", "seed_block",
-           "stores_states", "sweep"]
+__all__ = ["STORE_BYTES", "AdjointChunks", "adjoint_chunks", "stores_states",
+           "sweep"]
 
 #: largest memory [bytes] of every period's stored forward state before the sweep
 #: falls back to re-running each chunk from its checkpoint
 STORE_BYTES = 64 * 2**20
-#: seeds per compiled reverse sweep
-SEED_BLOCKS = (1, 2, 4, 8)
-
-
-def seed_block(q: int) -> int:
-    """Seeds per sweep for ``q`` seeds: the smallest of :data:`SEED_BLOCKS` >= ``q``, else
-    the largest."""
-    return next((b for b in SEED_BLOCKS if b >= q), SEED_BLOCKS[-1])
 
 
 def stores_states(n_ctrl: int, n_state: int, budget: int | None = None) -> bool:
@@ -84,7 +79,39 @@ def _flip(M: ca.MX, w: int, J: int) -> ca.MX:
 
 
 def _reverse_step(step: ca.Function, q: int) -> ca.Function:
-    """``rstep`` of the module docstring for the one-period chunk ``step``, ``q`` seeds."""
+    """``rstep`` of the module docstring for the one-period chunk ``step``, ``q`` seeds.
+
+    A period of one sub-step is expanded to one SX graph and its reverse
+    common-subexpression eliminated with the forward values it reads (about 2.3
+    times the period's instructions for the short building). A period of several
+    sub-steps would repeat the sub-step's code as many times (compilation grows
+    faster than the code): it gets the MX reverse instead, a loop over the
+    sub-step's SX reverse after a forward pass through the period (slower per
+    period: that forward pass is repeated inside the sub-step's reverse).
+    """
+    if step.size2_in(3) == 1:
+        return _reverse_step_sx(step.expand(), q)
+    return _reverse_step_mx(step, q)
+
+
+def _reverse_step_sx(fe: ca.Function, q: int) -> ca.Function:
+    xs = [ca.SX.sym(fe.name_in(i), fe.sparsity_in(i)) for i in range(fe.n_in())]
+    lam = [ca.SX.sym(f"lam_{fe.name_out(i)}", fe.size1_out(i), q) for i in range(3)]
+    acc = [ca.SX.sym(f"sum_{fe.name_in(i)}", fe.size1_in(i), q) for i in (7, 8, 9)]
+    res = fe.call(xs)
+    adj = ca.reverse(res[:3], xs, [[a[:, s] for a in lam] for s in range(q)], {})
+    outs = [ca.horzcat(*[adj[s][i] for s in range(q)]) for i in (0, 1, 2, 7, 8, 9, 3)]
+    for k in range(3):
+        outs[3 + k] = outs[3 + k] + acc[k]
+    sizes = [o.numel() for o in outs]
+    # one elimination over every output: the seeds share the period's forward values
+    ex = ca.cse(ca.vertcat(*[ca.vec(o) for o in outs]))
+    parts = ca.vertsplit(ex, [0, *np.cumsum(sizes).tolist()])
+    outs = [ca.reshape(p, o.size1(), o.size2()) for p, o in zip(parts, outs, strict=True)]
+    return ca.Function("mfdopt_period_reverse", [*lam, *acc, *xs], outs)
+
+
+def _reverse_step_mx(step: ca.Function, q: int) -> ca.Function:
     ins = _syms(step)
     lam = [ca.MX.sym(f"lam_{step.name_out(i)}", step.size1_out(i), q) for i in range(3)]
     acc = [ca.MX.sym(f"sum_{step.name_in(i)}", step.size1_in(i), q) for i in (7, 8, 9)]
@@ -143,18 +170,17 @@ def _reverse_chunk(rstep: ca.Function, step: ca.Function, J: int, q: int, name: 
     return ca.Function(name, [*wide, *par, *lam], [*last, lamE])
 
 
-class AdjointChunks:
-    """The compiled states and reverse chunks of one configuration, law and seed block."""
+class AdjointChunks(NamedTuple):
+    """The compiled states and reverse chunks (one seed) of one configuration and law,
+    by periods per chunk."""
 
-    def __init__(self, states: dict, reverse: dict, q: int) -> None:
-        self.states = states
-        self.reverse = reverse
-        self.q = q
+    states: dict
+    reverse: dict
 
 
-def adjoint_chunks(cfg: Config, law: ca.Function, law_key: str, nc: int, sizes, q: int
+def adjoint_chunks(cfg: Config, law: ca.Function, law_key: str, nc: int, sizes
                    ) -> AdjointChunks | None:
-    """Compiled states and reverse chunks for the chunk ``sizes`` of a run, ``q`` seeds.
+    """Compiled states and reverse chunks for the chunk ``sizes`` of a run.
 
     Parameters
     ----------
@@ -164,35 +190,33 @@ def adjoint_chunks(cfg: Config, law: ca.Function, law_key: str, nc: int, sizes, 
         As for :func:`mfdopt.simulate.graph.law_chunk`.
     sizes : list of int
         Periods per chunk of the run (:func:`mfdopt.simulate.graph.chunk_sizes`).
-    q : int
-        Seeds per sweep (one of :data:`SEED_BLOCKS`).
 
     Returns
     -------
     AdjointChunks or None
         None when C could not be generated or compiled (warned once per
-        configuration, law and seed block; the virtual machine's reverse applies).
+        configuration and law; the virtual machine's reverse applies).
     """
-    tag = f"adjoint{q}"
+    tag = "adjoint"
     want = sorted({int(J) for J in sizes} | set(NATIVE_SIZES))
-    if any(ChunkKey(cfg.key, law_key, J, tag) not in CHUNKS for J in sizes):
-        _build(cfg, law, law_key, nc, want, q, tag)
+    if any(ChunkKey(cfg.key, law_key, int(J), tag) not in CHUNKS for J in sizes):
+        _build(cfg, law, law_key, nc, want, tag)
     got = [CHUNKS.peek(ChunkKey(cfg.key, law_key, int(J), tag)) for J in sizes]
     if any(g is None or g is False for g in got):
         return None
     return AdjointChunks({int(J): g[0] for J, g in zip(sizes, got, strict=True)},
-                         {int(J): g[1] for J, g in zip(sizes, got, strict=True)}, q)
+                         {int(J): g[1] for J, g in zip(sizes, got, strict=True)})
 
 
-def _build(cfg, law, law_key, nc, want, q, tag) -> None:
+def _build(cfg, law, law_key, nc, want, tag) -> None:
     src = cfg.source()
     try:
         step = law_chunk(src, law, f"{law_key}|source", nc, 1, "lean")
-        rstep = _reverse_step(step, q)
+        rstep = _reverse_step(step, 1)
         fs = []
         for J in want:
             fs.append(_states_chunk(step, J, f"mfdopt_states_chunk_{J}"))
-            fs.append(_reverse_chunk(rstep, step, J, q, f"mfdopt_reverse{q}_chunk_{J}"))
+            fs.append(_reverse_chunk(rstep, step, J, 1, f"mfdopt_reverse_chunk_{J}"))
         compiled, ok = compile_functions(fs, flags=("-O1",))
     except RuntimeError as exc:  # a law CasADi generates no C for (e.g. a callback)
         warnings.warn(f"controller law {law.name()!r}: no C code for the compiled reverse "
@@ -200,14 +224,14 @@ def _build(cfg, law, law_key, nc, want, q, tag) -> None:
                       "virtual machine", RuntimeWarning, stacklevel=3)
         ok = False
     for i, J in enumerate(want):
-        # False (not None) remembers a failure: one attempt per law, configuration, block
+        # False (not None) remembers a failure: one attempt per law and configuration
         CHUNKS.put(ChunkKey(cfg.key, law_key, J, tag),
                    (compiled[2 * i], compiled[2 * i + 1]) if ok else False)
 
 
 def sweep(ad: AdjointChunks, sizes, chunk_inputs, states, lam_end, dims, want_E: bool
           ) -> tuple:
-    """The compiled reverse sweep of a run, ``ad.q`` seeds at a time.
+    """The compiled reverse sweep of a run, chunk by chunk from the last, seed by seed.
 
     Parameters
     ----------
@@ -219,7 +243,7 @@ def sweep(ad: AdjointChunks, sizes, chunk_inputs, states, lam_end, dims, want_E:
         the chunk of ``J`` periods starting at period ``j``.
     states : callable
         ``states(j, J)``: ``(Xs, ys, cs)``, the states at the start of those periods
-        (flat, column-major), stored or re-run from a checkpoint.
+        (flat, column-major), stored or re-run from a checkpoint; called once per chunk.
     lam_end : ndarray (n_x, q)
         Adjoint of the final loop state (one column per seed).
     dims : tuple of int
@@ -234,31 +258,27 @@ def sweep(ad: AdjointChunks, sizes, chunk_inputs, states, lam_end, dims, want_E:
     lamE : ndarray (n_e, K, q) or None
     """
     nx, ny, nc, nps, npm, ng, ne, n_sub = dims
-    q_all = lam_end.shape[1]
-    Q = ad.q
-    out = [np.zeros((s, q_all)) for s in (nx, ny, nc, nps, npm, ng)]
+    q = lam_end.shape[1]
+    # per seed: the state adjoints (updated chunk by chunk) and the parameter sums
+    lam = [[np.ascontiguousarray(lam_end[:, s]), np.zeros(ny), np.zeros(nc)]
+           for s in range(q)]
+    acc = [np.zeros((sz, q)) for sz in (nps, npm, ng)]
     K = sum(sizes) * n_sub
-    lamE = np.zeros((ne, K, q_all)) if want_E else None
+    lamE = np.zeros((ne, K, q)) if want_E else None
     starts = np.cumsum([0, *sizes[:-1]])
-    for b0 in range(0, q_all, Q):
-        nb = min(Q, q_all - b0)
-        lam = [np.zeros((nx, Q), order="F"), np.zeros((ny, Q), order="F"),
-               np.zeros((nc, Q), order="F")]
-        lam[0][:, :nb] = lam_end[:, b0 : b0 + nb]
-        acc = [np.zeros((s, Q)) for s in (nps, npm, ng)]
-        for J, j in zip(reversed(sizes), reversed(starts), strict=True):
-            J, j = int(J), int(j)
-            o = [np.empty((s, Q), order="F") for s in (nx, ny, nc, nps, npm, ng)]
-            oE = np.empty((ne, n_sub * Q * J), order="F")
-            call(ad.reverse[J], [*states(j, J), *chunk_inputs(j, J), *[flat(a) for a in lam]],
-                 [flat(a) for a in o] + [flat(oE)])
-            lam = o[:3]
-            for a, b in zip(acc, o[3:], strict=True):
-                a += b
+    for J, j in zip(reversed(sizes), reversed(starts), strict=True):
+        J, j = int(J), int(j)
+        f = ad.reverse[J]
+        fwd = [*states(j, J), *chunk_inputs(j, J)]
+        for s in range(q):
+            o = [np.empty(sz) for sz in (nx, ny, nc, nps, npm, ng, ne * n_sub * J)]
+            call(f, [*fwd, *lam[s]], o)
+            lam[s] = o[:3]
+            for a, b in zip(acc, o[3:6], strict=True):
+                a[:, s] += b
             if want_E:
-                blk = oE.reshape(ne, n_sub, Q, J, order="F").transpose(0, 3, 1, 2)
-                lamE[:, j * n_sub : (j + J) * n_sub, b0 : b0 + nb] = \
-                    blk.reshape(ne, J * n_sub, Q)[:, :, :nb]
-        for dst, src in zip(out, [*lam, *acc], strict=True):
-            dst[:, b0 : b0 + nb] = src[:, :nb]
-    return (*out, lamE)
+                lamE[:, j * n_sub : (j + J) * n_sub, s] = o[6].reshape(ne, n_sub * J,
+                                                                      order="F")
+    out = [np.column_stack([lam[s][k] for s in range(q)]) if q else np.zeros((sz, 0))
+           for k, sz in enumerate((nx, ny, nc))]
+    return (*out, *acc, lamE)

@@ -55,7 +55,7 @@ import casadi as ca
 import numpy as np
 
 from mfdopt.errors import InputError
-from mfdopt.simulate.adjoint import adjoint_chunks, seed_block, stores_states, sweep
+from mfdopt.simulate.adjoint import adjoint_chunks, stores_states, sweep
 from mfdopt.simulate.graph import (
     ChunkKey,
     call,
@@ -281,7 +281,7 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
     checkpoints = []
     failed = ""
     # the compiled reverse sweep (C); None: the virtual machine's chunk reverse
-    ad = adjoint_chunks(cfg, r.law, r.law_key, c.size, sizes, seed_block(n_rows)) \
+    ad = adjoint_chunks(cfg, r.law, r.law_key, c.size, sizes) \
         if mode == "reverse" and cfg.jit else None
     stored = None
     if ad is not None and stores_states(r.n_ctrl, X.size + ny + c.size, store_bytes):
