@@ -24,7 +24,14 @@ Keys of the ``--json`` line:
   measure (the KS peak drift ratio of story 1, with respect to every
   capacity and every pressure) over the wall time of one simulation (warm
   :meth:`Engine.run`); medians. ``forward_cost_ratio``: the same in forward
-  mode with 20 inputs.
+  mode with 20 inputs. ``vm_adjoint_cost_ratio``: the same gradient with
+  ``sweep="vm"`` (the chunks' reverse in CasADi's virtual machine, the sweep
+  used before 2026-12-18 afternoon), measured in the same run;
+  ``reverse_sweep``: how the sweep ran (:attr:`GradientResult.message`).
+* ``gradient_first_call_s``: the first reverse gradient (70 measures, 4
+  inputs: 70 seeds) after the caches were emptied, with its building and
+  compiling (``gradient_first_call_compiler_runs``: C compiler runs, 0 when
+  the libraries were on disk); ``gradient_warm_s`` the same call again.
 * ``batch_speedup``: 16 parameter sets (capacity scales 0.5 to 2) in one
   :meth:`Engine.run_batch` call against 16 sequential :meth:`Engine.run`
   calls (which also return the histories); ``batch_speedup_measures_only``
@@ -36,9 +43,9 @@ Keys of the ``--json`` line:
 
 Since 2026-12-18 the simulation, the batch members and the value pass of the
 gradient run through chunks generated as C as a whole
-(:func:`mfdopt.simulate.graph.native_chunk`); the reverse sweep still runs
-the chunk's derivative graph in CasADi's virtual machine over the compiled
-sub-step derivatives.
+(:func:`mfdopt.simulate.graph.native_chunk`), and the reverse sweep through
+C generated for the reverse of one control period, looped over each chunk
+(:mod:`mfdopt.simulate.adjoint`).
 """
 
 from __future__ import annotations
@@ -60,6 +67,7 @@ from mfdopt.models.layout import uniform_layout
 from mfdopt.simulate import compile as compile_mod
 from mfdopt.simulate import graph
 from mfdopt.simulate.engine import Engine, EngineOptions, Excitation
+from mfdopt.simulate.gradients import gradient
 from mfdopt.simulate.structure import build_structure
 
 SMOOTH = ["ks_drift_ratio", "ks_acceleration", "ks_device_force", "ks_stroke",
@@ -119,9 +127,17 @@ def main(argv=None) -> int:
 
     # 2. gradient against central differences
     wrt = ["theta[0].sigma0_0", "theta[4].Cc_fwd", "capacity[2]", "gains[7]"]
+    c0 = dict(compile_mod.COUNTS)
     t0 = time.perf_counter()
     g = eng.gradient(exc, ctrl, measures=SMOOTH, wrt=wrt, duration=T)
     out["gradient_first_call_s"] = time.perf_counter() - t0
+    out["gradient_first_call_compiler_runs"] = compile_mod.COUNTS["compiled"] - c0["compiled"]
+    t0 = time.perf_counter()
+    eng.gradient(exc, ctrl, measures=SMOOTH, wrt=wrt, duration=T)
+    out["gradient_warm_s"] = time.perf_counter() - t0
+    log(f"first gradient ({len(g.measures)} measures) {out['gradient_first_call_s']:.2f} s "
+        f"({out['gradient_first_call_compiler_runs']} compiler runs), again "
+        f"{out['gradient_warm_s']:.2f} s")
     fd = np.zeros_like(g.jacobian)
     for q, w in enumerate(wrt):
         v = p0.value(w, st)
@@ -146,6 +162,15 @@ def main(argv=None) -> int:
     eng.gradient(exc, ctrl, measures=["ks_drift_ratio[0]"], wrt=wrt_all, duration=T)
     rev_s, gr = timed(lambda: eng.gradient(exc, ctrl, measures=["ks_drift_ratio[0]"],
                                            wrt=wrt_all, duration=T), args.repeat)
+    vm = dict(measures=["ks_drift_ratio[0]"], wrt=wrt_all, duration=T, sweep="vm")
+    gradient(eng, exc, ctrl, **vm)
+    vm_s, gv = timed(lambda: gradient(eng, exc, ctrl, **vm), args.repeat)
+    out["vm_reverse_gradient_s"] = vm_s
+    out["vm_adjoint_cost_ratio"] = vm_s / sim_s
+    out["vm_checkpoints"] = gv.checkpoints
+    out["reverse_vs_vm_rel_diff"] = float(np.abs(gr.jacobian - gv.jacobian).max()
+                                          / np.abs(gv.jacobian).max())
+    out["reverse_sweep"] = gr.message
     eng.gradient(exc, ctrl, measures=["ks_drift_ratio[0]"], wrt=wrt_all, duration=T,
                  mode="forward")
     fwd_s, _ = timed(lambda: eng.gradient(exc, ctrl, measures=["ks_drift_ratio[0]"],
@@ -159,7 +184,9 @@ def main(argv=None) -> int:
     out["checkpoints"] = gr.checkpoints
     log(f"simulation {sim_s:.3f} s; reverse gradient ({len(wrt_all)} inputs) {rev_s:.3f} s "
         f"(ratio {out['adjoint_cost_ratio']:.2f}, {gr.checkpoints} checkpoints); forward "
-        f"{fwd_s:.3f} s (ratio {out['forward_cost_ratio']:.2f})")
+        f"{fwd_s:.3f} s (ratio {out['forward_cost_ratio']:.2f}); virtual-machine sweep "
+        f"{vm_s:.3f} s (ratio {out['vm_adjoint_cost_ratio']:.2f}), agrees to "
+        f"{out['reverse_vs_vm_rel_diff']:.1e}")
 
     # 4. batch of 16 parameter sets
     sets = [replace(p0, capacity=np.full(st.m, s)) for s in np.linspace(0.5, 2.0, 16)]

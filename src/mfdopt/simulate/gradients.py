@@ -25,6 +25,15 @@ one per chunk of at most ``EngineOptions.chunk`` or 100 control periods), then
 the chunks are swept backwards, each re-run by its ``reverse`` Function from
 its checkpoint. Memory is the checkpoints plus one chunk's intermediate
 values, whatever the run length; cost grows with the number of measures.
+With a compiled configuration the sweep runs through C generated for the
+reverse of one control period, looped over each chunk
+(:mod:`mfdopt.simulate.adjoint`, one seed at a time): the value pass then
+stores every period's loop state when they fit in ``store_bytes`` (then
+:attr:`GradientResult.checkpoints` counts those periods), else the chunk
+boundaries as above and each chunk is re-run, keeping its period states,
+just before it is swept. Without C (no compiler, a law CasADi generates no C
+for, ``sweep="vm"``) the chunks' ``reverse`` Functions run in CasADi's
+virtual machine; the results agree to round-off (tests/test_adjoint.py).
 
 Reversals and smoothness
 ------------------------
@@ -55,7 +64,7 @@ import casadi as ca
 import numpy as np
 
 from mfdopt.errors import InputError
-from mfdopt.simulate.adjoint import adjoint_chunks, stores_states, sweep
+from mfdopt.simulate import adjoint
 from mfdopt.simulate.graph import (
     ChunkKey,
     call,
@@ -95,6 +104,7 @@ class GradientResult:
         Compiled calls per pass.
     wall_s : float [s]
     status, message : str
+        ``message`` says how a reverse sweep ran ("reverse sweep: compiled, ...").
     success : bool
     """
 
@@ -201,7 +211,7 @@ def _ad_chunk(r, J: int, what: str, n_seeds: int) -> ca.Function:
 
 def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = "reverse",
              params=None, duration: float | None = None, seeds=None,
-             store_bytes: int | None = None) -> GradientResult:
+             store_bytes: int | None = None, sweep: str = "auto") -> GradientResult:
     """Derivatives of response measures of one run with respect to engine inputs.
 
     Parameters
@@ -231,6 +241,11 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
         :data:`mfdopt.simulate.adjoint.STORE_BYTES`, 64 MiB) they are stored by
         the value pass; beyond it, the state at each chunk boundary only and
         each chunk is re-run from it before it is swept.
+    sweep : {"auto", "vm"}
+        Reverse mode: "auto" sweeps through C generated for the reverse of a
+        control period (:mod:`mfdopt.simulate.adjoint`) when the configuration
+        is compiled and C can be generated for the law, else through the
+        virtual machine's chunk reverse; "vm" always the latter (same results).
 
     Returns
     -------
@@ -245,6 +260,8 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
     t0 = _time.perf_counter()
     if mode not in ("reverse", "forward"):
         raise InputError(f"gradient mode {mode!r}: use 'reverse' or 'forward'")
+    if sweep not in ("auto", "vm"):
+        raise InputError(f"gradient sweep {sweep!r}: use 'auto' or 'vm'")
     if not engine.options.measures:
         raise InputError("gradients need the loop's measures: EngineOptions(measures=True)")
     wrt = [wrt] if isinstance(wrt, str) else list(wrt)
@@ -281,10 +298,10 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
     checkpoints = []
     failed = ""
     # the compiled reverse sweep (C); None: the virtual machine's chunk reverse
-    ad = adjoint_chunks(cfg, r.law, r.law_key, c.size, sizes) \
-        if mode == "reverse" and cfg.jit else None
+    ad = adjoint.adjoint_chunks(cfg, r.law, r.law_key, c.size, sizes) \
+        if mode == "reverse" and cfg.jit and sweep == "auto" else None
     stored = None
-    if ad is not None and stores_states(r.n_ctrl, X.size + ny + c.size, store_bytes):
+    if ad is not None and adjoint.stores_states(r.n_ctrl, X.size + ny + c.size, store_bytes):
         stored = [np.empty((a.size, r.n_ctrl), order="F") for a in (X, y, c)]
     if mode == "forward":
         dX = dX0_dPs @ np.column_stack([t["Ps"] for t in tans])
@@ -353,7 +370,7 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
 
         starts = np.cumsum([0, *sizes[:-1]])
         dims = (X.size, ny, c.size, r.Ps.size, r.Pm.size, r.g.size, r.E.shape[0], n_sub)
-        lamX, lamy, _, lamPs, lamPm, lamg, lamE = sweep(ad, sizes, inputs, states,
+        lamX, lamy, _, lamPs, lamPm, lamg, lamE = adjoint.sweep(ad, sizes, inputs, states,
                                                          dJ_dX.T @ Wt, dims, want_E)
         lamPs += dJ_dPs.T @ Wt
         jac = _through_start(tans, lamX, lamy, lamPs, lamPm, lamg, lamE, dy0_dX, dy0_dPm,
@@ -386,8 +403,16 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
             nxt = cp
         jac = _through_start(tans, lamX, lamy, lamPs, lamPm, lamg, lamE, dy0_dX, dy0_dPm,
                              dX0_dPs)
+    if mode == "forward":
+        how = ""
+    elif ad is None:
+        how = f"reverse sweep: virtual machine, {n_stored} checkpoints"
+    else:
+        how = "reverse sweep: compiled, " + (f"{n_stored} period states stored"
+                                             if stored is not None else
+                                             f"{n_stored} checkpoints")
     return GradientResult(labels, wrt, value, jac, mode, n_stored, len(sizes),
-                          _time.perf_counter() - t0)
+                          _time.perf_counter() - t0, message=how)
 
 
 def _through_start(tans, lamX, lamy, lamPs, lamPm, lamg, lamE, dy0_dX, dy0_dPm, dX0_dPs):
