@@ -41,6 +41,15 @@ Keys of the ``--json`` line:
   on a shared machine the speed-up depends on the free cores, so
   ``batch_serial_speedup`` (one thread) is given too.
 
+``--tall`` adds the keys ``tall_*``: the shipped ``tall`` building (39
+stories) with its shipped layout (25 mfd-200kN pairs), held at full pressure,
+20 s of El Centro, default engine step, compiled: one reverse gradient of
+``ks_drift_ratio`` with one aggregated seed (all stories summed) with respect
+to every capacity, first call (``tall_gradient_first_call_s``, with building
+and compiling, ``tall_gradient_first_call_compiler_runs``) and warm
+(``tall_gradient_s``, median), against one warm simulation (``tall_simulation_s``):
+``tall_adjoint_cost_ratio``; ``tall_vm_*`` the same with ``sweep="vm"``.
+
 Since 2026-12-18 the simulation, the batch members and the value pass of the
 gradient run through chunks generated as C as a whole
 (:func:`mfdopt.simulate.graph.native_chunk`), and the reverse sweep through
@@ -94,11 +103,45 @@ def timed(f, repeat):
     return statistics.median(walls), out
 
 
+def tall_case(out: dict, repeat: int, log) -> None:
+    """The ``tall_*`` keys (see the module docstring)."""
+    b, lay = load_building("tall")
+    st = build_structure(b, lay)
+    rec = load_shipped("elcentro1940_ns")
+    keep = rec.time - rec.time[0] <= 20.0 + 1e-9
+    exc = Excitation(rec.time[keep] - rec.time[0], ground_accel=rec.accel[keep], name=rec.name)
+    eng = Engine(st, EngineOptions(jit=True))
+    ctrl = PassiveController(st.actuation_max, "passive-on")
+    kw = dict(measures=["ks_drift_ratio"], wrt=[f"capacity[{j}]" for j in range(st.n_nonlinear)],
+              seeds=np.ones((st.n, 1)))
+    eng.run(exc, ctrl)
+    out["tall_simulation_s"], _ = timed(lambda: eng.run(exc, ctrl), repeat)
+    for tag, sweep in (("tall", "auto"), ("tall_vm", "vm")):
+        c0 = dict(compile_mod.COUNTS)
+        t0 = time.perf_counter()
+        gradient(eng, exc, ctrl, sweep=sweep, **kw)
+        out[f"{tag}_gradient_first_call_s"] = time.perf_counter() - t0
+        out[f"{tag}_gradient_first_call_compiler_runs"] = (compile_mod.COUNTS["compiled"]
+                                                           - c0["compiled"])
+        out[f"{tag}_gradient_s"], g = timed(lambda s=sweep: gradient(eng, exc, ctrl, sweep=s,
+                                                                     **kw), repeat)
+        out[f"{tag}_adjoint_cost_ratio"] = out[f"{tag}_gradient_s"] / out["tall_simulation_s"]
+        out[f"{tag}_sweep"] = g.message
+        out[f"{tag}_jacobian"] = g.jacobian.ravel().tolist()
+        log(f"tall ({sweep}): first gradient {out[f'{tag}_gradient_first_call_s']:.1f} s, warm "
+            f"{out[f'{tag}_gradient_s']:.3f} s, simulation {out['tall_simulation_s']:.3f} s "
+            f"(ratio {out[f'{tag}_adjoint_cost_ratio']:.2f}); {g.message}")
+    a, v = np.array(out.pop("tall_jacobian")), np.array(out.pop("tall_vm_jacobian"))
+    out["tall_vs_vm_rel_diff"] = float(np.abs(a - v).max() / np.abs(v).max())
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true", help="print one JSON object last")
     ap.add_argument("--quick", action="store_true", help="8 s of the record")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--tall", action="store_true",
+                    help="also the tall building's aggregated gradient (compiles minutes)")
     args = ap.parse_args(argv)
     log = print if not args.json else (lambda *a, **k: print(*a, file=sys.stderr, **k))
     st, exc, T = make_case(args.quick)
@@ -217,6 +260,8 @@ def main(argv=None) -> int:
         f"{out['batch_speedup_measures_only']:.2f}); {out['batch_threads']} threads; one "
         f"thread {ser_s:.3f} s (speed-up {out['batch_serial_speedup']:.2f}); measures agree "
         f"to {agree:.1e}")
+    if args.tall:
+        tall_case(out, args.repeat, log)
     if args.json:
         print(json.dumps(out))
     return 0
