@@ -54,9 +54,11 @@ import numpy as np
 from mfdopt.simulate.compile import compile_functions
 from mfdopt.simulate.graph import CHUNKS, NATIVE_SIZES, ChunkKey, Config, call, law_chunk
 
-__all__ = ["STORE_BYTES", "AdjointChunks", "adjoint_chunks", "stores_states",
+__all__ = ["O3_LIMIT", "STORE_BYTES", "AdjointChunks", "adjoint_chunks", "stores_states",
            "sweep"]
 
+#: largest SX period reverse (instructions) compiled at ``-O3`` (:func:`_flags`)
+O3_LIMIT = 60_000
 #: largest memory [bytes] of every period's stored forward state before the sweep
 #: falls back to re-running each chunk from its checkpoint
 STORE_BYTES = 64 * 2**20
@@ -208,6 +210,19 @@ def adjoint_chunks(cfg: Config, law: ca.Function, law_key: str, nc: int, sizes
                          {int(J): g[1] for J, g in zip(sizes, got, strict=True)})
 
 
+def _flags(rstep: ca.Function) -> tuple[str, ...]:
+    """Compiler flags: ``-O3`` for an SX period reverse of at most :data:`O3_LIMIT`
+    instructions, else ``-O1``.
+
+    The straight-line SX reverse of the short building (25 000 instructions) ran
+    3 times faster at ``-O3`` than at ``-O1`` (2.0 against 6.0 ms per 100 periods, one
+    seed) for 5 times the compilation (measured on the 2-core development machine
+    under load, 117 s against 23 s); larger codes compile too long at ``-O3``.
+    """
+    small = rstep.is_a("SXFunction") and rstep.n_instructions() <= O3_LIMIT
+    return ("-O3",) if small else ("-O1",)
+
+
 def _build(cfg, law, law_key, nc, want, tag) -> None:
     src = cfg.source()
     try:
@@ -217,7 +232,7 @@ def _build(cfg, law, law_key, nc, want, tag) -> None:
         for J in want:
             fs.append(_states_chunk(step, J, f"mfdopt_states_chunk_{J}"))
             fs.append(_reverse_chunk(rstep, step, J, 1, f"mfdopt_reverse_chunk_{J}"))
-        compiled, ok = compile_functions(fs, flags=("-O1",))
+        compiled, ok = compile_functions(fs, flags=_flags(rstep))
     except RuntimeError as exc:  # a law CasADi generates no C for (e.g. a callback)
         warnings.warn(f"controller law {law.name()!r}: no C code for the compiled reverse "
                       f"sweep ({str(exc).splitlines()[0][:120]}); it runs through the "
