@@ -214,10 +214,10 @@ def _flags(rstep: ca.Function) -> tuple[str, ...]:
     """Compiler flags: ``-O3`` for an SX period reverse of at most :data:`O3_LIMIT`
     instructions, else ``-O1``.
 
-    The straight-line SX reverse of the short building (25 000 instructions) ran
-    3 times faster at ``-O3`` than at ``-O1`` (2.0 against 6.0 ms per 100 periods, one
-    seed) for 5 times the compilation (measured on the 2-core development machine
-    under load, 117 s against 23 s); larger codes compile too long at ``-O3``.
+    The straight-line SX reverse of the short building's period ran several times
+    faster at ``-O3`` than at ``-O1`` for several times the compilation (a
+    one-off measurement, see the 2026-12-18 adjoint row of bench/results/README.md);
+    larger codes would compile too long at ``-O3``.
     """
     small = rstep.is_a("SXFunction") and rstep.n_instructions() <= O3_LIMIT
     return ("-O3",) if small else ("-O1",)
