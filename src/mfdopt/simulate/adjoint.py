@@ -9,12 +9,13 @@ compiled sub-step. Here the reverse of *one control period* is built once,
 -> (lamX, lamy, lamc, sPs + lamPs, sPm + lamPm, sg + lamg, lamE)``,
 
 the adjoints of a period's inputs from those of its outputs (the ``reverse``
-of the one-period chunk of :func:`mfdopt.simulate.graph.law_chunk`, ``q``
-seeds at a time), and ``mapaccum`` runs it over the ``J`` periods of a chunk
-with the state adjoints and the parameter-adjoint sums as accumulators, the
-periods' forward states fed in reversed order. CasADi generates the
-``mapaccum`` as a C loop: the period's reverse code is generated once per
-library whatever ``J``.
+of the one-period chunk of :func:`mfdopt.simulate.graph.law_chunk`: one SX
+graph for a period of one sub-step, else an MX graph around the sub-step's
+reverse, :func:`_reverse_step`), and ``mapaccum`` runs it over the ``J``
+periods of a chunk with the state adjoints and the parameter-adjoint sums as
+accumulators, the periods' forward states fed in reversed order. CasADi
+generates the ``mapaccum`` as a C loop: the period's reverse code is
+generated once per library whatever ``J``.
 
 The reverse needs the loop state at the start of every period of a chunk.
 The *states* chunk (the forward periods of a chunk that also return every
