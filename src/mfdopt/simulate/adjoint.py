@@ -34,10 +34,11 @@ after the other over the same chunk states (each re-evaluates the period's
 forward values inside its reverse). A reverse with ``q`` seeds at once shares
 those values but its code grows with ``q`` and every ``q`` would be one more
 compilation of seconds to minutes; one seed keeps a single library per
-configuration and law. The states and reverse chunks of the sizes of the run
-and of :data:`mfdopt.simulate.graph.NATIVE_SIZES` are generated together (one
-compilation, cached on disk by :func:`mfdopt.simulate.compile.compile_functions`
-and in memory in :data:`mfdopt.simulate.graph.CHUNKS`).
+configuration and law. The states and reverse Functions of a few fixed
+numbers of periods (:func:`adjoint_chunks`) are generated together, whatever
+the run's chunks (one compilation, cached on disk by
+:func:`mfdopt.simulate.compile.compile_functions` and in memory in
+:data:`mfdopt.simulate.graph.CHUNKS`).
 
 Nothing here is used without a compiled configuration (``cfg.jit``), or when
 C cannot be generated or compiled for the law (a warning says so once): the
@@ -53,10 +54,10 @@ import casadi as ca
 import numpy as np
 
 from mfdopt.simulate.compile import compile_functions
-from mfdopt.simulate.graph import CHUNKS, NATIVE_SIZES, ChunkKey, Config, call, law_chunk
+from mfdopt.simulate.graph import CHUNKS, ChunkKey, Config, call, law_chunk
 
-__all__ = ["O3_LIMIT", "STORE_BYTES", "AdjointChunks", "adjoint_chunks", "stores_states",
-           "sweep"]
+__all__ = ["O3_LIMIT", "STORE_BYTES", "AdjointChunks", "adjoint_chunks", "pieces", "run_states",
+           "stores_states", "sweep"]
 
 #: largest SX period reverse (instructions) compiled at ``-O3`` (:func:`_flags`)
 O3_LIMIT = 60_000
@@ -174,16 +175,33 @@ def _reverse_chunk(rstep: ca.Function, step: ca.Function, J: int, q: int, name: 
 
 
 class AdjointChunks(NamedTuple):
-    """The compiled states and reverse chunks (one seed) of one configuration and law,
-    by periods per chunk."""
+    """The compiled states and reverse Functions (one seed) of one configuration and
+    law, by periods per call (:func:`pieces`)."""
 
     states: dict
     reverse: dict
 
 
-def adjoint_chunks(cfg: Config, law: ca.Function, law_key: str, nc: int, sizes
+def pieces(J: int, blocks) -> list[tuple[int, int]]:
+    """``(offset, periods)`` of the calls that cover a chunk of ``J`` periods, the
+    largest ``blocks`` first."""
+    out, o = [], 0
+    for b in sorted(blocks, reverse=True):
+        while J - o >= b:
+            out.append((o, b))
+            o += b
+    return out
+
+
+def adjoint_chunks(cfg: Config, law: ca.Function, law_key: str, nc: int
                    ) -> AdjointChunks | None:
-    """Compiled states and reverse chunks for the chunk ``sizes`` of a run.
+    """Compiled states and reverse Functions of a configuration and law.
+
+    A period of one sub-step gets Functions of 100, 10 and 1 periods, a longer
+    one of 10 and 1: CasADi builds a ``mapaccum`` in a time that grows with its
+    periods times the period's graph (for the tall building's period of 6
+    sub-steps, about 11 s for 100 periods of the reverse on the loaded development
+    machine, measured once), and a chunk of 100 is then swept in 10 calls.
 
     Parameters
     ----------
@@ -191,8 +209,6 @@ def adjoint_chunks(cfg: Config, law: ca.Function, law_key: str, nc: int, sizes
         A compiled configuration (``cfg.jit``).
     law, law_key, nc
         As for :func:`mfdopt.simulate.graph.law_chunk`.
-    sizes : list of int
-        Periods per chunk of the run (:func:`mfdopt.simulate.graph.chunk_sizes`).
 
     Returns
     -------
@@ -200,15 +216,10 @@ def adjoint_chunks(cfg: Config, law: ca.Function, law_key: str, nc: int, sizes
         None when C could not be generated or compiled (warned once per
         configuration and law; the virtual machine's reverse applies).
     """
-    tag = "adjoint"
-    want = sorted({int(J) for J in sizes} | set(NATIVE_SIZES))
-    if any(ChunkKey(cfg.key, law_key, int(J), tag) not in CHUNKS for J in sizes):
-        _build(cfg, law, law_key, nc, want, tag)
-    got = [CHUNKS.peek(ChunkKey(cfg.key, law_key, int(J), tag)) for J in sizes]
-    if any(g is None or g is False for g in got):
-        return None
-    return AdjointChunks({int(J): g[0] for J, g in zip(sizes, got, strict=True)},
-                         {int(J): g[1] for J, g in zip(sizes, got, strict=True)})
+    key = ChunkKey(cfg.key, law_key, 0, "adjoint")
+    if key not in CHUNKS:
+        CHUNKS.put(key, _build(cfg, law, law_key, nc))
+    return CHUNKS.peek(key) or None
 
 
 def _flags(rstep: ca.Function) -> tuple[str, ...]:
@@ -224,25 +235,41 @@ def _flags(rstep: ca.Function) -> tuple[str, ...]:
     return ("-O3",) if small else ("-O1",)
 
 
-def _build(cfg, law, law_key, nc, want, tag) -> None:
+def _build(cfg, law, law_key, nc) -> AdjointChunks | bool:
     src = cfg.source()
     try:
         step = law_chunk(src, law, f"{law_key}|source", nc, 1, "lean")
         rstep = _reverse_step(step, 1)
+        blocks = (100, 10, 1) if step.size2_in(3) == 1 else (10, 1)
         fs = []
-        for J in want:
+        for J in blocks:
             fs.append(_states_chunk(step, J, f"mfdopt_states_chunk_{J}"))
             fs.append(_reverse_chunk(rstep, step, J, 1, f"mfdopt_reverse_chunk_{J}"))
         compiled, ok = compile_functions(fs, flags=_flags(rstep))
     except RuntimeError as exc:  # a law CasADi generates no C for (e.g. a callback)
         warnings.warn(f"controller law {law.name()!r}: no C code for the compiled reverse "
                       f"sweep ({str(exc).splitlines()[0][:120]}); it runs through the "
-                      "virtual machine", RuntimeWarning, stacklevel=3)
+                      "virtual machine", RuntimeWarning, stacklevel=4)
         ok = False
-    for i, J in enumerate(want):
-        # False (not None) remembers a failure: one attempt per law and configuration
-        CHUNKS.put(ChunkKey(cfg.key, law_key, J, tag),
-                   (compiled[2 * i], compiled[2 * i + 1]) if ok else False)
+    if not ok:  # False (not None) remembers a failure: one attempt per law and configuration
+        return False
+    return AdjointChunks({J: compiled[2 * i] for i, J in enumerate(blocks)},
+                         {J: compiled[2 * i + 1] for i, J in enumerate(blocks)})
+
+
+def run_states(ad: AdjointChunks, chunk_inputs, j: int, J: int, X, y, c, out) -> tuple:
+    """The forward periods ``j .. j+J-1`` from ``(X, y, c)``, every period's starting state
+    written into ``out`` = ``(Xs, ys, cs)`` (column-major arrays (size, J)).
+
+    ``chunk_inputs(j, J)`` gives the inputs ``[E, W, noise, drop, Ps, Pm, g]`` (flat) of
+    periods ``j .. j+J-1``. Returns the state after them.
+    """
+    for o, P in pieces(J, ad.states):
+        X1, y1, c1 = np.empty(X.size), np.empty(y.size), np.empty(c.size)
+        call(ad.states[P], [X, y, c, *chunk_inputs(j + o, P)],
+             [X1, y1, c1, *[a[:, o : o + P].reshape(-1, order="F") for a in out]])
+        X, y, c = X1, y1, c1
+    return X, y, c
 
 
 def sweep(ad: AdjointChunks, sizes, chunk_inputs, states, lam_end, dims, want_E: bool
@@ -255,11 +282,11 @@ def sweep(ad: AdjointChunks, sizes, chunk_inputs, states, lam_end, dims, want_E:
     sizes : list of int
         Periods per chunk, in run order.
     chunk_inputs : callable
-        ``chunk_inputs(j, J)``: the inputs ``[E, W, noise, drop, Ps, Pm, g]`` (flat) of
-        the chunk of ``J`` periods starting at period ``j``.
+        As for :func:`run_states`.
     states : callable
-        ``states(j, J)``: ``(Xs, ys, cs)``, the states at the start of those periods
-        (flat, column-major), stored or re-run from a checkpoint; called once per chunk.
+        ``states(j, J)``: ``(Xs, ys, cs)``, the states at the start of periods ``j ..
+        j+J-1`` (column-major arrays (size, J)), stored or re-run from a checkpoint;
+        called once per chunk.
     lam_end : ndarray (n_x, q)
         Adjoint of the final loop state (one column per seed).
     dims : tuple of int
@@ -275,7 +302,7 @@ def sweep(ad: AdjointChunks, sizes, chunk_inputs, states, lam_end, dims, want_E:
     """
     nx, ny, nc, nps, npm, ng, ne, n_sub = dims
     q = lam_end.shape[1]
-    # per seed: the state adjoints (updated chunk by chunk) and the parameter sums
+    # per seed: the state adjoints (updated call by call) and the parameter sums
     lam = [[np.ascontiguousarray(lam_end[:, s]), np.zeros(ny), np.zeros(nc)]
            for s in range(q)]
     acc = [np.zeros((sz, q)) for sz in (nps, npm, ng)]
@@ -284,17 +311,19 @@ def sweep(ad: AdjointChunks, sizes, chunk_inputs, states, lam_end, dims, want_E:
     starts = np.cumsum([0, *sizes[:-1]])
     for J, j in zip(reversed(sizes), reversed(starts), strict=True):
         J, j = int(J), int(j)
-        f = ad.reverse[J]
-        fwd = [*states(j, J), *chunk_inputs(j, J)]
-        for s in range(q):
-            o = [np.empty(sz) for sz in (nx, ny, nc, nps, npm, ng, ne * n_sub * J)]
-            call(f, [*fwd, *lam[s]], o)
-            lam[s] = o[:3]
-            for a, b in zip(acc, o[3:6], strict=True):
-                a[:, s] += b
-            if want_E:
-                lamE[:, j * n_sub : (j + J) * n_sub, s] = o[6].reshape(ne, n_sub * J,
-                                                                      order="F")
-    out = [np.column_stack([lam[s][k] for s in range(q)]) if q else np.zeros((sz, 0))
-           for k, sz in enumerate((nx, ny, nc))]
+        st = states(j, J)
+        for o, P in reversed(pieces(J, ad.reverse)):
+            f = ad.reverse[P]
+            fwd = [*[a[:, o : o + P].reshape(-1, order="F") for a in st],
+                   *chunk_inputs(j + o, P)]
+            for s in range(q):
+                out = [np.empty(sz) for sz in (nx, ny, nc, nps, npm, ng, ne * n_sub * P)]
+                call(f, [*fwd, *lam[s]], out)
+                lam[s] = out[:3]
+                for a, b in zip(acc, out[3:6], strict=True):
+                    a[:, s] += b
+                if want_E:
+                    k0 = (j + o) * n_sub
+                    lamE[:, k0 : k0 + P * n_sub, s] = out[6].reshape(ne, n_sub * P, order="F")
+    out = [np.column_stack([lam[s][k] for s in range(q)]) for k in range(3)]
     return (*out, *acc, lamE)

@@ -287,6 +287,9 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
                 flat(r.noise[:, j + 1 : j + J + 1]), flat(r.drop[:, j + 1 : j + J + 1]),
                 r.Ps, r.Pm, r.g]
 
+    def inputs(j, J):
+        return chunk_inputs(j, J, None, None, None)[3:]
+
     # initial state and first measurement, and their derivatives
     jin = cfg.init.factory("mfdopt_init_jac", ["s0", "dir0", "Ps"], ["jac:X0:Ps"])
     dX0_dPs = _dense(jin(r.s0, r.dir0, r.Ps))
@@ -298,7 +301,7 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
     checkpoints = []
     failed = ""
     # the compiled reverse sweep (C); None: the virtual machine's chunk reverse
-    ad = adjoint.adjoint_chunks(cfg, r.law, r.law_key, c.size, sizes) \
+    ad = adjoint.adjoint_chunks(cfg, r.law, r.law_key, c.size) \
         if mode == "reverse" and cfg.jit and sweep == "auto" else None
     stored = None
     if ad is not None and adjoint.stores_states(r.n_ctrl, X.size + ny + c.size, store_bytes):
@@ -310,14 +313,15 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
     j = 0
     for J in sizes:
         # the values through the compiled loop (the same arithmetic as the "ad" chunk)
-        f = native_chunk(cfg, r.law, r.law_key, c.size, J, kind="lean", sizes=sizes)
         ins = chunk_inputs(j, J, X, y, c)
         X1, y1, c1 = np.empty(X.size), np.empty(ny), np.empty(c.size)
         if stored is not None:
-            call(ad.states[J], ins, [X1, y1, c1, *[flat(a[:, j : j + J]) for a in stored]])
+            X1, y1, c1 = adjoint.run_states(ad, inputs, j, J, X, y, c,
+                                            [a[:, j : j + J] for a in stored])
         else:
             if mode == "reverse":
                 checkpoints.append((X, y, c))
+            f = native_chunk(cfg, r.law, r.law_key, c.size, J, kind="lean", sizes=sizes)
             call(f, ins, [X1, y1, c1])
         if mode == "forward":
             ff, _ = _ad_chunk(r, J, "forward", nw)
@@ -355,18 +359,14 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
     elif ad is not None:
         Wt = np.eye(len(sel)) if seeds is None else seeds
 
-        def inputs(j, J):
-            return chunk_inputs(j, J, None, None, None)[3:]
-
         def states(j, J):
             if stored is not None:
-                return [flat(a[:, j : j + J]) for a in stored]
+                return [a[:, j : j + J] for a in stored]
             # re-run the chunk from its checkpoint, keeping every period's state
-            k = int(np.searchsorted(starts, j))
-            out = [np.empty(X.size), np.empty(ny), np.empty(c.size),
-                   *[np.empty(a.size * J) for a in (X, y, c)]]
-            call(ad.states[J], chunk_inputs(j, J, *checkpoints[k]), out)
-            return out[3:]
+            out = [np.empty((a.size, J), order="F") for a in (X, y, c)]
+            adjoint.run_states(ad, inputs, j, J, *checkpoints[int(np.searchsorted(starts, j))],
+                               out)
+            return out
 
         starts = np.cumsum([0, *sizes[:-1]])
         dims = (X.size, ny, c.size, r.Ps.size, r.Pm.size, r.g.size, r.E.shape[0], n_sub)
