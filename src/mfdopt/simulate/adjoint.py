@@ -199,9 +199,9 @@ def adjoint_chunks(cfg: Config, law: ca.Function, law_key: str, nc: int
 
     A period of one sub-step gets Functions of 100, 10 and 1 periods, a longer
     one of 10 and 1: CasADi builds a ``mapaccum`` in a time that grows with its
-    periods times the period's graph (for the tall building's period of 6
-    sub-steps, about 11 s for 100 periods of the reverse on the loaded development
-    machine, measured once), and a chunk of 100 is then swept in 10 calls.
+    periods times the period's graph (for the tall building's period of six
+    sub-steps, 100 periods of the reverse took most of a first gradient call whose
+    library was already compiled), and a chunk of 100 is then swept in 10 calls.
 
     Parameters
     ----------
