@@ -56,11 +56,9 @@ import numpy as np
 from mfdopt.simulate.compile import compile_functions
 from mfdopt.simulate.graph import CHUNKS, ChunkKey, Config, call, law_chunk
 
-__all__ = ["O3_LIMIT", "STORE_BYTES", "AdjointChunks", "adjoint_chunks", "pieces", "run_states",
+__all__ = ["STORE_BYTES", "AdjointChunks", "adjoint_chunks", "pieces", "run_states",
            "stores_states", "sweep"]
 
-#: largest SX period reverse (instructions) compiled at ``-O3`` (:func:`_flags`)
-O3_LIMIT = 60_000
 #: largest memory [bytes] of every period's stored forward state before the sweep
 #: falls back to re-running each chunk from its checkpoint
 STORE_BYTES = 64 * 2**20
@@ -222,19 +220,6 @@ def adjoint_chunks(cfg: Config, law: ca.Function, law_key: str, nc: int
     return CHUNKS.peek(key) or None
 
 
-def _flags(rstep: ca.Function) -> tuple[str, ...]:
-    """Compiler flags: ``-O3`` for an SX period reverse of at most :data:`O3_LIMIT`
-    instructions, else ``-O1``.
-
-    The straight-line SX reverse of the short building's period ran several times
-    faster at ``-O3`` than at ``-O1`` for several times the compilation (a
-    one-off measurement, see the 2026-12-18 adjoint row of bench/results/README.md);
-    larger codes would compile too long at ``-O3``.
-    """
-    small = rstep.is_a("SXFunction") and rstep.n_instructions() <= O3_LIMIT
-    return ("-O3",) if small else ("-O1",)
-
-
 def _build(cfg, law, law_key, nc) -> AdjointChunks | bool:
     src = cfg.source()
     try:
@@ -245,7 +230,9 @@ def _build(cfg, law, law_key, nc) -> AdjointChunks | bool:
         for J in blocks:
             fs.append(_states_chunk(step, J, f"mfdopt_states_chunk_{J}"))
             fs.append(_reverse_chunk(rstep, step, J, 1, f"mfdopt_reverse_chunk_{J}"))
-        compiled, ok = compile_functions(fs, flags=_flags(rstep))
+        # -O1 as the other chunks: -O2 and -O3 cost 3 and 5 times the compilation and
+        # made no difference beyond the run-to-run spread (bench/adjoint_flags.py)
+        compiled, ok = compile_functions(fs, flags=("-O1",))
     except RuntimeError as exc:  # a law CasADi generates no C for (e.g. a callback)
         warnings.warn(f"controller law {law.name()!r}: no C code for the compiled reverse "
                       f"sweep ({str(exc).splitlines()[0][:120]}); it runs through the "
