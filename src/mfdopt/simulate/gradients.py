@@ -25,6 +25,15 @@ one per chunk of at most ``EngineOptions.chunk`` or 100 control periods), then
 the chunks are swept backwards, each re-run by its ``reverse`` Function from
 its checkpoint. Memory is the checkpoints plus one chunk's intermediate
 values, whatever the run length; cost grows with the number of measures.
+With a compiled configuration the sweep runs through C generated for the
+reverse of one control period, looped over each chunk
+(:mod:`mfdopt.simulate.adjoint`, one seed at a time): the value pass then
+stores every period's loop state when they fit in ``store_bytes`` (then
+:attr:`GradientResult.checkpoints` counts those periods), else the chunk
+boundaries as above and each chunk is re-run, keeping its period states,
+just before it is swept. Without C (no compiler, a law CasADi generates no C
+for, ``sweep="vm"``) the chunks' ``reverse`` Functions run in CasADi's
+virtual machine; the results agree to round-off (tests/test_adjoint.py).
 
 Reversals and smoothness
 ------------------------
@@ -55,6 +64,7 @@ import casadi as ca
 import numpy as np
 
 from mfdopt.errors import InputError
+from mfdopt.simulate import adjoint
 from mfdopt.simulate.graph import (
     ChunkKey,
     call,
@@ -94,6 +104,7 @@ class GradientResult:
         Compiled calls per pass.
     wall_s : float [s]
     status, message : str
+        ``message`` says how a reverse sweep ran ("reverse sweep: compiled, ...").
     success : bool
     """
 
@@ -199,7 +210,8 @@ def _ad_chunk(r, J: int, what: str, n_seeds: int) -> ca.Function:
 
 
 def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = "reverse",
-             params=None, duration: float | None = None, seeds=None) -> GradientResult:
+             params=None, duration: float | None = None, seeds=None,
+             store_bytes: int | None = None, sweep: str = "auto") -> GradientResult:
     """Derivatives of response measures of one run with respect to engine inputs.
 
     Parameters
@@ -223,6 +235,17 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
         Reverse mode only: the Jacobian returned is that of ``seeds.T @ value``
         (q rows, one adjoint sweep each: a vector-Jacobian product) instead of
         one row per measure.
+    store_bytes : int [bytes], optional
+        Compiled reverse sweep only (:mod:`mfdopt.simulate.adjoint`): when every
+        control period's loop state fits in this many bytes (default
+        :data:`mfdopt.simulate.adjoint.STORE_BYTES`, 64 MiB) they are stored by
+        the value pass; beyond it, the state at each chunk boundary only and
+        each chunk is re-run from it before it is swept.
+    sweep : {"auto", "vm"}
+        Reverse mode: "auto" sweeps through C generated for the reverse of a
+        control period (:mod:`mfdopt.simulate.adjoint`) when the configuration
+        is compiled and C can be generated for the law, else through the
+        virtual machine's chunk reverse; "vm" always the latter (same results).
 
     Returns
     -------
@@ -237,6 +260,8 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
     t0 = _time.perf_counter()
     if mode not in ("reverse", "forward"):
         raise InputError(f"gradient mode {mode!r}: use 'reverse' or 'forward'")
+    if sweep not in ("auto", "vm"):
+        raise InputError(f"gradient sweep {sweep!r}: use 'auto' or 'vm'")
     if not engine.options.measures:
         raise InputError("gradients need the loop's measures: EngineOptions(measures=True)")
     wrt = [wrt] if isinstance(wrt, str) else list(wrt)
@@ -262,6 +287,9 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
                 flat(r.noise[:, j + 1 : j + J + 1]), flat(r.drop[:, j + 1 : j + J + 1]),
                 r.Ps, r.Pm, r.g]
 
+    def inputs(j, J):
+        return chunk_inputs(j, J, None, None, None)[3:]
+
     # initial state and first measurement, and their derivatives
     jin = cfg.init.factory("mfdopt_init_jac", ["s0", "dir0", "Ps"], ["jac:X0:Ps"])
     dX0_dPs = _dense(jin(r.s0, r.dir0, r.Ps))
@@ -272,6 +300,12 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
     X, y, c = r.X0, r.y0, r.c0
     checkpoints = []
     failed = ""
+    # the compiled reverse sweep (C); None: the virtual machine's chunk reverse
+    ad = adjoint.adjoint_chunks(cfg, r.law, r.law_key, c.size) \
+        if mode == "reverse" and cfg.jit and sweep == "auto" else None
+    stored = None
+    if ad is not None and adjoint.stores_states(r.n_ctrl, X.size + ny + c.size, store_bytes):
+        stored = [np.empty((a.size, r.n_ctrl), order="F") for a in (X, y, c)]
     if mode == "forward":
         dX = dX0_dPs @ np.column_stack([t["Ps"] for t in tans])
         dy = dy0_dX @ dX + dy0_dPm @ np.column_stack([t["Pm"] for t in tans]).reshape(-1, nw)
@@ -279,12 +313,16 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
     j = 0
     for J in sizes:
         # the values through the compiled loop (the same arithmetic as the "ad" chunk)
-        f = native_chunk(cfg, r.law, r.law_key, c.size, J, kind="lean", sizes=sizes)
         ins = chunk_inputs(j, J, X, y, c)
         X1, y1, c1 = np.empty(X.size), np.empty(ny), np.empty(c.size)
-        if mode == "reverse":
-            checkpoints.append((X, y, c))
-        call(f, ins, [X1, y1, c1])
+        if stored is not None:
+            X1, y1, c1 = adjoint.run_states(ad, inputs, j, J, X, y, c,
+                                            [a[:, j : j + J] for a in stored])
+        else:
+            if mode == "reverse":
+                checkpoints.append((X, y, c))
+            f = native_chunk(cfg, r.law, r.law_key, c.size, J, kind="lean", sizes=sizes)
+            call(f, ins, [X1, y1, c1])
         if mode == "forward":
             ff, _ = _ad_chunk(r, J, "forward", nw)
             k0, k1 = j * n_sub, (j + J) * n_sub
@@ -309,13 +347,34 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
             break
     value, dJ_dX, dJ_dPs = (_dense(a) for a in mf(X, r.Ps))
     value = value.ravel()
+    n_stored = r.n_ctrl if stored is not None else len(checkpoints)
     if failed:
         return GradientResult(labels, wrt, value, np.full((n_rows, nw), np.nan), mode,
-                              len(checkpoints), len(sizes), _time.perf_counter() - t0,
+                              n_stored, len(sizes), _time.perf_counter() - t0,
                               "nonfinite", failed, False)
     Tps = np.column_stack([t["Ps"] for t in tans])
+    want_E = any(t["E"] is not None for t in tans)
     if mode == "forward":
         jac = dJ_dX @ dX + dJ_dPs @ Tps
+    elif ad is not None:
+        Wt = np.eye(len(sel)) if seeds is None else seeds
+
+        def states(j, J):
+            if stored is not None:
+                return [a[:, j : j + J] for a in stored]
+            # re-run the chunk from its checkpoint, keeping every period's state
+            out = [np.empty((a.size, J), order="F") for a in (X, y, c)]
+            adjoint.run_states(ad, inputs, j, J, *checkpoints[int(np.searchsorted(starts, j))],
+                               out)
+            return out
+
+        starts = np.cumsum([0, *sizes[:-1]])
+        dims = (X.size, ny, c.size, r.Ps.size, r.Pm.size, r.g.size, r.E.shape[0], n_sub)
+        lamX, lamy, _, lamPs, lamPm, lamg, lamE = adjoint.sweep(ad, sizes, inputs, states,
+                                                         dJ_dX.T @ Wt, dims, want_E)
+        lamPs += dJ_dPs.T @ Wt
+        jac = _through_start(tans, lamX, lamy, lamPs, lamPm, lamg, lamE, dy0_dX, dy0_dPm,
+                             dX0_dPs)
     else:
         ns = n_rows
         Wt = np.eye(len(sel)) if seeds is None else seeds
@@ -323,8 +382,7 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
         lamPs = dJ_dPs.T @ Wt
         lamPm = np.zeros((cfg.layout.n_meas_params, ns))
         lamg = np.zeros((r.g.size, ns))
-        lamE = np.zeros((r.E.shape[0], r.K, ns)) if any(t["E"] is not None for t in tans) \
-            else None
+        lamE = np.zeros((r.E.shape[0], r.K, ns)) if want_E else None
         nxt = (X, y, c)
         starts = np.cumsum([0, *sizes[:-1]])
         for J, j, cp in zip(reversed(sizes), reversed(starts), reversed(checkpoints),
@@ -343,14 +401,29 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
             lamPm += adj[8]
             lamg += adj[9]
             nxt = cp
-        # through the first measurement and the initial state
-        lamX0 = lamX + dy0_dX.T @ lamy
-        lamPm += dy0_dPm.T @ lamy
-        lamPs += dX0_dPs.T @ lamX0
-        jac = np.zeros((ns, nw))
-        for q, t in enumerate(tans):
-            jac[:, q] = t["Ps"] @ lamPs + t["Pm"] @ lamPm + t["g"] @ lamg
-            if t["E"] is not None:
-                jac[:, q] += np.einsum("ik,iks->s", t["E"], lamE)
-    return GradientResult(labels, wrt, value, jac, mode, len(checkpoints), len(sizes),
-                          _time.perf_counter() - t0)
+        jac = _through_start(tans, lamX, lamy, lamPs, lamPm, lamg, lamE, dy0_dX, dy0_dPm,
+                             dX0_dPs)
+    if mode == "forward":
+        how = ""
+    elif ad is None:
+        how = f"reverse sweep: virtual machine, {n_stored} checkpoints"
+    else:
+        how = "reverse sweep: compiled, " + (f"{n_stored} period states stored"
+                                             if stored is not None else
+                                             f"{n_stored} checkpoints")
+    return GradientResult(labels, wrt, value, jac, mode, n_stored, len(sizes),
+                          _time.perf_counter() - t0, message=how)
+
+
+def _through_start(tans, lamX, lamy, lamPs, lamPm, lamg, lamE, dy0_dX, dy0_dPm, dX0_dPs):
+    """The Jacobian rows from the adjoints after the first period: through the first
+    measurement and the initial state, then onto each input's tangent."""
+    lamX0 = lamX + dy0_dX.T @ lamy
+    lamPm = lamPm + dy0_dPm.T @ lamy
+    lamPs = lamPs + dX0_dPs.T @ lamX0
+    jac = np.zeros((lamX.shape[1], len(tans)))
+    for q, t in enumerate(tans):
+        jac[:, q] = t["Ps"] @ lamPs + t["Pm"] @ lamPm + t["g"] @ lamg
+        if t["E"] is not None:
+            jac[:, q] += np.einsum("ik,iks->s", t["E"], lamE)
+    return jac
