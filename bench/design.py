@@ -14,13 +14,17 @@ drift-ratio limit of 0.004 and a peak absolute acceleration limit of 5.0 m/s^2
 on every floor (the drift binds in the lower stories, the acceleration in
 the upper floors), the gradient method with
 :attr:`~mfdopt.design.refine.RefineOptions.aggregate` (one KS aggregate per
-limit, one seeded adjoint sweep per gradient). ``--case tall``: the ``tall``
-building (39 stories), one dashpot of 1e7 N s/m per story at the start
-(feasible; the convex pass sizes nothing for this short record), the first
-``--tall-duration`` seconds (default 4 s), limits drift ratio 0.003 and
-2.7 m/s^2 (the start is at 0.85 and 0.94 of them), aggregated. ``--case
-all`` (default) runs viscous, uniform, friction and many; ``--case`` may be
-repeated.
+limit, one seeded adjoint sweep per gradient). ``--case tall`` (the headline
+when it runs): the ``tall`` building (39 stories), one dashpot per story (39
+sizes), 1e7 N s/m each at the start, El Centro 1940 NS scaled to the site's
+ASCE 7 design spectrum (factor in ``scale_factor``), the first
+``--tall-duration`` seconds (default 10 s, the strong motion), limits drift
+ratio 0.0012 and 1.15 m/s^2 on every story and floor (``start_max_ratio``:
+the start's largest smooth peak over its limit), aggregated like ``many``.
+``--case all`` (default) runs viscous, uniform, friction, many and tall;
+``--case`` may be repeated. Every case runs with ``--blas-threads`` (default
+1) BLAS threads: on the shared 2-core machine OpenBLAS's own threads made the
+complex matrix exponentials of a viscous gradient many times slower.
 Stages 1 and 2 of :func:`mfdopt.design.pipeline.run_design` give the counts
 and the start (``viscous``); both methods then solve the same problem from
 the same start:
@@ -41,13 +45,14 @@ warm-up run before either clock starts).
   which channel binds, and its optimum is at most the aggregated one, so the
   target is no harder to reach; every point costs one simulation per
   hazard), ``rhobeg`` 0.25, budget: ``--cobyla-maxiter`` evaluations
-  (default 600) or ``--cobyla-time-factor`` (default 20) times the gradient
-  method's wall time, whichever comes first (``cobyla_budget`` says which
-  stopped it).
+  (default 600) or a wall-clock cap ``cobyla_time_cap_s``, the smaller of
+  ``--cobyla-time-factor`` (default 20) times the gradient method's wall
+  time and ``--cobyla-cap-s`` (default 1200 s), whichever comes first
+  (``cobyla_budget`` says which stopped it).
 
 Keys of the ``--json`` line (one object per case under ``cases``; the
-``--headline`` case's keys (default ``many`` when it ran, else the first
-case) are repeated at the top level, ``headline`` names it):
+``--headline`` case's keys (default ``tall`` when it ran, else ``many``,
+else the first case) are repeated at the top level, ``headline`` names it):
 
 * ``speedup``: COBYLA's time to its first feasible point (every
   ``KS / limit <= 1 + 1e-4``) whose objective is within 0.5% of the gradient
@@ -63,7 +68,13 @@ case) are repeated at the top level, ``headline`` names it):
   aggregated cases it is the gradient the method uses, one seeded adjoint
   sweep of the aggregates (``aggregate_adjoint_s``), and
   ``row_adjoint_cost_ratio`` the per-channel one (not timed for ``tall``:
-  78 seeds).
+  78 seeds; nor its forward mode, 39 tangents; its finite differences are
+  timed ``--tall-repeat`` times, default 1).
+* ``first_run_s``, ``first_gradient_s``, ``second_run_s``,
+  ``second_gradient_s``: the warm-up (builds and compilations in the first
+  calls). ``gradient_time_split``: the gradient method's wall time split
+  into its runs and gradients at the per-call costs timed after it, and the
+  rest (IPOPT, Callbacks, Python).
   ``forward_cost_ratio``: the same for the engine's forward mode (what
   ``gradient_mode="auto"`` picks when there are fewer sizes than channels).
   ``gradient_fd_rel_diff``: the largest difference of the two Jacobians over
@@ -99,8 +110,12 @@ TARGET = 0.005  # within 0.5% of the gradient method's objective
 FEAS = 1e-4  # constr_viol_tol of RefineOptions
 
 
-ACCEL = 5.0  # m/s^2, cases many and tall
+ACCEL = 5.0  # m/s^2, case many
 AGGREGATED = ("many", "tall")
+# case tall: start and limits (the start's smooth peaks are recorded as start_max_ratio)
+TALL_C = 1.0e7  # N s/m, one dashpot per story at the start
+TALL_DRIFT = 0.0012  # drift ratio limit, every story
+TALL_ACCEL = 1.15  # m/s^2, every floor
 
 
 class _Budget(Exception):
@@ -119,8 +134,10 @@ def make_spec(case: str, duration: float) -> DesignSpec:
         return DesignSpec(kind="viscous", c_device=2.0e6, params="viscous", stroke=None,
                           limits=(Limits("*", drift_ratio=0.004),), **common)
     if case == "tall":
-        return DesignSpec(kind="viscous", c_device=1.0e7, params="viscous", stroke=None,
-                          limits=(Limits("*", drift_ratio=0.003, accel_m_s2=2.7),), **common)
+        common["scale"] = "design"
+        return DesignSpec(kind="viscous", c_device=TALL_C, params="viscous", stroke=None,
+                          limits=(Limits("*", drift_ratio=TALL_DRIFT, accel_m_s2=TALL_ACCEL),),
+                          **common)
     if case in AGGREGATED:
         return DesignSpec(kind="viscous", c_device=2.0e6, params="viscous", stroke=None,
                           limits=(Limits("*", drift_ratio=0.004, accel_m_s2=ACCEL),), **common)
@@ -138,7 +155,7 @@ def timed(f, repeat):
 
 
 def run_case(case: str, duration: float, maxiter: int, repeat: int, log,
-             time_factor: float = 20.0) -> dict:
+             time_factor: float = 20.0, cap_s: float = math.inf) -> dict:
     spec = make_spec(case, duration)
     agg = case in AGGREGATED
     b, _ = load_building(spec.building)
@@ -149,7 +166,7 @@ def run_case(case: str, duration: float, maxiter: int, repeat: int, log,
         raise SystemExit(f"{case}: stages 1-2 failed: {start.message}")
     if case == "viscous":
         st = build_structure(b, start.layout, viscous_c=start.viscous_c)
-    exc, T, _, _ = hazard_excitation(HAZARD, b, duration=duration)
+    exc, T, info, _ = hazard_excitation(HAZARD, b, duration=duration, scale=spec.scale)
     excs, durs = {HAZARD: exc}, {HAZARD: T}
     eopts = EngineOptions()
     ropts = RefineOptions(aggregate=True, gradient_mode="reverse") if agg else RefineOptions()
@@ -168,12 +185,27 @@ def run_case(case: str, duration: float, maxiter: int, repeat: int, log,
                  "aggregate": agg, "gradient_mode": ropts.gradient_mode,
                  "counts": [int(c) for c in st.layout.multiplicity],
                  "stories": [int(p.story) for p in st.layout.placements],
-                 "n_sizes": int(st.m)}
-    # warm-up: compile the loop and its AD chunks once, before either clock
+                 "n_sizes": int(st.m), "duration_s": float(T),
+                 "scale": spec.scale, "scale_factor": info.get("scale_factor")}
+    # warm-up: compile the loop and its AD chunks once, before either clock (timed: the
+    # first run and the first gradient hold the builds and compilations)
     warm = RefineProblem(st, excs, spec.limits, durations=durs, options=eopts,
                          gradient_mode=ropts.gradient_mode, aggregate=agg)
     warm.set_sharpness(ropts.sharpness[-1])
+    t0 = time.perf_counter()
+    warm._raw(np.ones(st.m))
+    t1 = time.perf_counter()
     warm.jacobian(np.ones(st.m))
+    t2 = time.perf_counter()
+    warm._cache.clear()
+    warm._raw(np.ones(st.m))
+    t3 = time.perf_counter()
+    warm.jacobian(np.ones(st.m))
+    t4 = time.perf_counter()
+    out.update(first_run_s=t1 - t0, first_gradient_s=t2 - t1, second_run_s=t3 - t2,
+               second_gradient_s=t4 - t3)
+    log(f"[{case}] warm-up: first run {t1 - t0:.2f} s, first gradient {t2 - t1:.2f} s; "
+        f"again: {t3 - t2:.2f} s, {t4 - t3:.2f} s")
     out["start_max_ratio"] = float(np.max(warm.ratios(np.ones(st.m))))
 
     # 1. gradient method
@@ -199,7 +231,7 @@ def run_case(case: str, duration: float, maxiter: int, repeat: int, log,
     target = rr.total / rr.total_start * (1 + TARGET)
     t0 = time.perf_counter()
     prob.t0 = t0
-    cap = time_factor * t_grad
+    cap = min(time_factor * t_grad, cap_s)
 
     def cons(x):
         if time.perf_counter() - t0 > cap:
@@ -221,12 +253,14 @@ def run_case(case: str, duration: float, maxiter: int, repeat: int, log,
         msg, xf = str(res.message), res.x
         budget = "evaluations" if "maximum" in msg.lower() else "converged"
     except _Budget:
-        msg, xf = f"stopped at the time budget ({time_factor:g} x the gradient method's)", None
+        msg, xf = (f"stopped at the wall-clock cap of {cap:.0f} s (the smaller of "
+                   f"{time_factor:g} x the gradient method's time and {cap_s:g} s)"), None
         budget = "time"
     t_dfo = time.perf_counter() - t0
     reached = best["t"] is not None
     out.update(cobyla_message=msg, cobyla_evaluations=int(prob.simulations),
-               cobyla_budget=budget, cobyla_time_cap_s=cap, cobyla_maxiter=maxiter,
+               cobyla_budget=budget, cobyla_time_cap_s=cap, cobyla_cap_limit_s=cap_s,
+               cobyla_maxiter=maxiter,
                cobyla_s=t_dfo, cobyla_best_feasible_objective=best["f"],
                cobyla_final_objective=float(w @ xf) if xf is not None else None,
                baseline_reached=reached,
@@ -269,8 +303,10 @@ def run_case(case: str, duration: float, maxiter: int, repeat: int, log,
         return np.column_stack(cols)
 
     t_fd, Jf = timed(fd, repeat)
-    out.update(fd_s=t_fd, simulation_s=t_fd / (st.m + 1), constrained_measures=len(gp.rows))
-    if case != "tall":
+    t_run = t_fd / (st.m + 1)
+    out.update(fd_s=t_fd, simulation_s=t_run, constrained_measures=len(gp.rows),
+               fd_repeat=repeat)
+    if case != "tall":  # tall: 78 seeds per-channel, 39 tangents forward (not timed)
         adjoint()
         t_adj, Ja = timed(adjoint, repeat)
         forward()
@@ -310,6 +346,20 @@ def run_case(case: str, duration: float, maxiter: int, repeat: int, log,
         log(f"[{case}] one seeded adjoint sweep ({len(ap.groups)} aggregates x {st.m} sizes, "
             f"including its run) {t_agg:.3f} s; forward differences {t_fd:.3f} s: ratio "
             f"{t_agg / t_fd:.3f}; differs by {out['aggregate_fd_rel_diff']:.1e}")
+    # where the gradient method's time went: its runs and gradients at the per-call costs
+    # measured above (one hazard), the rest is IPOPT, the Callbacks and the Python around
+    per_grad = (out["aggregate_adjoint_s"] - t_run if agg else
+                out.get("forward_mode_s") if out["gradient_modes_used"] == ["forward"]
+                else out.get("adjoint_s"))
+    if per_grad is not None:
+        runs_s, grads_s = rr.simulations * t_run, rr.gradients * per_grad
+        out["gradient_time_split"] = {
+            "runs_s": runs_s, "gradients_s": grads_s,
+            "rest_s": t_grad - runs_s - grads_s, "per_run_s": t_run, "per_gradient_s": per_grad,
+            "note": "estimates: counts of the gradient method x per-call costs timed after it"}
+        log(f"[{case}] gradient method's {t_grad:.1f} s: about {runs_s:.1f} s in "
+            f"{rr.simulations} runs, {grads_s:.1f} s in {rr.gradients} gradients, "
+            f"{t_grad - runs_s - grads_s:.1f} s elsewhere (IPOPT, Callbacks)")
     return out
 
 
@@ -318,29 +368,45 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true", help="print one JSON object last")
     ap.add_argument("--case", choices=("viscous", "uniform", "friction", "many", "tall", "all"),
                     action="append")
-    ap.add_argument("--headline", default="many")
+    ap.add_argument("--headline", default=None,
+                    help="case whose keys go to the top level (default tall if run, else many)")
     ap.add_argument("--duration", type=float, default=8.0, help="record length [s]")
-    ap.add_argument("--tall-duration", type=float, default=4.0, help="record length [s]")
+    ap.add_argument("--tall-duration", type=float, default=10.0, help="record length [s]")
     ap.add_argument("--cobyla-maxiter", type=int, default=600)
     ap.add_argument("--cobyla-time-factor", type=float, default=20.0)
+    ap.add_argument("--cobyla-cap-s", type=float, default=1200.0,
+                    help="wall-clock cap of every COBYLA run [s]")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--blas-threads", type=int, default=1,
+                    help="BLAS threads (threadpoolctl) for both methods; 0: the library's")
+    ap.add_argument("--tall-repeat", type=int, default=1,
+                    help="repeats of the gradient timings of case tall (40 runs each)")
     args = ap.parse_args(argv)
     log = print if not args.json else (lambda *a, **k: print(*a, file=sys.stderr, **k))
     up = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
     log(f"uptime: {up}")
+    if args.blas_threads > 0:
+        from threadpoolctl import threadpool_limits
+
+        threadpool_limits(limits=args.blas_threads)
     cases = []
     for c in args.case or ["all"]:
-        cases += ["viscous", "uniform", "friction", "many"] if c == "all" else [c]
+        cases += ["viscous", "uniform", "friction", "many", "tall"] if c == "all" else [c]
     results = {c: run_case(c, args.tall_duration if c == "tall" else args.duration,
-                           args.cobyla_maxiter, args.repeat, log, args.cobyla_time_factor)
+                           args.cobyla_maxiter, args.tall_repeat if c == "tall" else args.repeat,
+                           log, args.cobyla_time_factor, args.cobyla_cap_s)
                for c in cases}
-    head = args.headline if args.headline in results else cases[0]
+    head = args.headline or next((c for c in ("tall", "many") if c in results), cases[0])
+    head = head if head in results else cases[0]
     first = results[head]
     out = {k: first.get(k) for k in ("speedup", "speedup_is_lower_bound", "baseline_reached",
                                      "objective_ratio", "gradient_cost_ratio")}
     out.update(headline=head, cases=results, uptime=up, duration_s=args.duration,
                tall_duration_s=args.tall_duration, cobyla_maxiter=args.cobyla_maxiter,
-               cobyla_time_factor=args.cobyla_time_factor)
+               cobyla_time_factor=args.cobyla_time_factor, cobyla_cap_s=args.cobyla_cap_s,
+               blas_threads=args.blas_threads,
+               uptime_end=subprocess.run(["uptime"], capture_output=True,
+                                         text=True).stdout.strip())
     if args.json:
         print(json.dumps(out))
     return 0

@@ -14,6 +14,10 @@ file of each design (``*.layout.toml``, re-runnable with ``mfdopt simulate
     designs = ["viscous.design.toml", "mfd.design.toml"]
     description = "..."
 
+    [refine]                # optional, with refine = true: RefineOptions fields
+    max_iter = 15           # (mfdopt.design.refine), e.g. an iteration or wall budget
+    max_wall_s = 900.0
+
     [frame]                 # kind = "frame" only: the brute-force grid
     points = 61             # grid points per story coefficient
     refine_points = 41      # second grid around the best cell
@@ -85,7 +89,26 @@ def _spec(folder: Path, name: str):
     return spec
 
 
-def _design(spec, refine: bool) -> tuple[object, list[str], str]:
+def _refine_options(table: dict | None):
+    """RefineOptions from the config's ``[refine]`` table (its keys are the dataclass fields)."""
+    from dataclasses import fields
+
+    from mfdopt.design.refine import RefineOptions
+
+    table = dict(table or {})
+    known = {f.name for f in fields(RefineOptions)}
+    bad = sorted(set(table) - known)
+    if bad:
+        raise InputError(f"config.toml [refine]: unknown key {bad[0]!r}; use one of "
+                         f"{', '.join(sorted(known))}")
+    for k in ("sharpness", "continuation"):
+        if k in table:
+            table[k] = tuple(float(v) for v in table[k])
+    return RefineOptions(**table)
+
+
+def _design(spec, refine: bool, refine_table: dict | None = None
+            ) -> tuple[object, list[str], str]:
     """run_design with stage 3 when asked for and available; (result, stages, note)."""
     kw = {}
     stages = ["convex", "milp", "verify"]
@@ -95,6 +118,10 @@ def _design(spec, refine: bool) -> tuple[object, list[str], str]:
             kw["refine"] = True
             stages = ["convex", "milp", "refine", "verify"]
             note = "stages 1, 2, 3 (refinement, refine=True passed to run_design), 4"
+            kw["progress"] = _say
+            if refine_table:
+                kw["refine_options"] = _refine_options(refine_table)
+                note += f"; refine options {dict(sorted(refine_table.items()))}"
         else:
             note += "; refine = true was asked for but run_design has no stage 3 here"
     return run_design(spec, **kw), stages, note
@@ -179,6 +206,15 @@ def _summary(res, stages, note, wall) -> dict:
                     "estimates": {h: {k: _finite([np.max(v)])[0] for k, v in e.items()}
                                   for h, e in (res.sizing.estimates or {}).items()}},
          "devices": [], "total_devices": None}
+    rf = getattr(res, "refinement", None)
+    if rf is not None:  # stage 3's own outcome (what it did, or why it was not used)
+        d["refinement"] = {"status": rf.status, "solver_status": rf.solver_status,
+                           "message": rf.message, "feasible": rf.feasible,
+                           "used": bool(getattr(res, "refined", False)),
+                           "iterations": rf.iterations, "simulations": rf.simulations,
+                           "gradients": rf.gradients, "wall_s": rf.wall_s,
+                           "total_over_start": rf.total / rf.total_start,
+                           "stages": rf.stages}
     if res.placement is not None:
         d["placement"] = {"status": str(res.placement.status.status),
                           "message": res.placement.message,
@@ -211,7 +247,7 @@ def run_designs(folder: Path, cfg: dict, keep: list | None = None) -> dict:
         spec = _spec(folder, name)
         _say(f"{name}: {spec.building}, {len(spec.hazards)} hazard(s), {spec.kind}")
         t0 = time.perf_counter()
-        res, stages, note = _design(spec, cfg.get("refine", False))
+        res, stages, note = _design(spec, cfg.get("refine", False), cfg.get("refine_options"))
         s = _summary(res, stages, note, time.perf_counter() - t0)
         if res.layout is not None and res.layout.n_devices:
             s["layout_file"] = write_result(res, folder / f"{spec.name}.layout.toml").name
@@ -622,9 +658,15 @@ def main(argv=None) -> int:
         write_text_atomic(report(folder, cfg, results), folder / "report.md")
         return 0
     st.setdefault("refine", False)
+    # one BLAS thread: on a shared 2-core machine OpenBLAS's threads wait on each other (the
+    # complex matrix exponentials of a viscous gradient ran many times slower with them)
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1)
     t0 = time.perf_counter()
     results = KINDS[st["kind"]](folder, st | {"frame": cfg.get("frame", {}),
-                                              "robust": cfg.get("robust")})
+                                              "robust": cfg.get("robust"),
+                                              "refine_options": cfg.get("refine")})
     results["run"] = {"date": time.strftime("%Y-%m-%d", time.gmtime()),
                       "wall_s": time.perf_counter() - t0, "python": platform.python_version(),
                       "refine_requested": bool(st["refine"]),
