@@ -20,7 +20,11 @@ sizes), 1e7 N s/m each at the start, El Centro 1940 NS scaled to the site's
 ASCE 7 design spectrum (factor in ``scale_factor``), the first
 ``--tall-duration`` seconds (default 10 s, the strong motion), limits drift
 ratio 0.0012 and 1.15 m/s^2 on every story and floor (``start_max_ratio``:
-the start's largest smooth peak over its limit), aggregated like ``many``.
+the start's largest smooth peak over its limit), aggregated like ``many``;
+its gradient method makes one IPOPT solve (no continuation) that also stops
+after 5 consecutive iterations at IPOPT's acceptable level (``acceptable_iter``
+5, ``acceptable_tol`` 1e-3; a first run with the defaults went past 14 minutes
+on the shared machine and was stopped).
 ``--case all`` (default) runs viscous, uniform, friction, many and tall;
 ``--case`` may be repeated. Every case runs with ``--blas-threads`` (default
 1) BLAS threads: on the shared 2-core machine OpenBLAS's own threads made the
@@ -116,6 +120,7 @@ AGGREGATED = ("many", "tall")
 TALL_C = 1.0e7  # N s/m, one dashpot per story at the start
 TALL_DRIFT = 0.0012  # drift ratio limit, every story
 TALL_ACCEL = 1.15  # m/s^2, every floor
+TALL_ACCEPTABLE_ITER = 5  # IPOPT acceptable_iter of the gradient method, case tall
 
 
 class _Budget(Exception):
@@ -170,6 +175,8 @@ def run_case(case: str, duration: float, maxiter: int, repeat: int, log,
     excs, durs = {HAZARD: exc}, {HAZARD: T}
     eopts = EngineOptions()
     ropts = RefineOptions(aggregate=True, gradient_mode="reverse") if agg else RefineOptions()
+    if case == "tall":  # one solve, stopped at IPOPT's acceptable level (module docstring)
+        ropts = replace(ropts, continuation=(), ipopt={"acceptable_iter": TALL_ACCEPTABLE_ITER})
     if case == "friction":
         lay = uniform_layout(range(1, 8), 2, "toggle", angles=spec.angles, params="mfd-200kN",
                              name="bench-friction")
@@ -212,7 +219,10 @@ def run_case(case: str, duration: float, maxiter: int, repeat: int, log,
     t0 = time.perf_counter()
     rr = refine_sizes(st, excs, spec.limits, durations=durs, options=ropts, engine=eopts)
     t_grad = time.perf_counter() - t0
-    out.update(gradient_status=rr.status, gradient_solver_status=rr.solver_status,
+    out.update(gradient_options={"continuation": list(ropts.continuation),
+                                 "max_iter": ropts.max_iter, "tol": ropts.tol,
+                                 "acceptable_tol": ropts.acceptable_tol, "ipopt": ropts.ipopt},
+               gradient_status=rr.status, gradient_solver_status=rr.solver_status,
                gradient_iterations=rr.iterations, gradient_simulations=rr.simulations,
                gradient_gradients=rr.gradients, gradient_s=t_grad,
                gradient_objective=rr.total / rr.total_start, total_start=rr.total_start,
@@ -363,6 +373,50 @@ def run_case(case: str, duration: float, maxiter: int, repeat: int, log,
     return out
 
 
+def blas_check(duration: float, repeat: int, log) -> dict:
+    """One run and one aggregated gradient of case ``tall``'s start, BLAS threads default vs 1.
+
+    Alternating the two settings ``repeat`` times each; medians.
+    """
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    spec = make_spec("tall", duration)
+    b, _ = load_building(spec.building)
+    exc, T, _, _ = hazard_excitation(HAZARD, b, duration=duration, scale=spec.scale)
+    lay = uniform_layout(range(1, b.n_stories + 1), 1, "toggle", angles=spec.angles,
+                         params="viscous", name="bench-blas")
+    st = build_structure(b, lay, viscous_c=np.full(b.n_stories, spec.c_device))
+    p = RefineProblem(st, {HAZARD: exc}, spec.limits, durations={HAZARD: T},
+                      gradient_mode="reverse", aggregate=True)
+    p.set_sharpness(2000.0)
+    x = np.ones(st.m)
+    p.jacobian(x)  # builds and compilations
+    walls: dict = {"default": ([], []), "1": ([], [])}
+    for k in range(repeat):
+        for lim in (None, 1):
+            xk = x * (1 + 1e-3 * (k + 1))
+            with threadpool_limits(limits=lim):
+                t0 = time.perf_counter()
+                p._raw(xk)
+                t1 = time.perf_counter()
+                p.jacobian(xk)
+                t2 = time.perf_counter()
+            walls["default" if lim is None else "1"][0].append(t1 - t0)
+            walls["default" if lim is None else "1"][1].append(t2 - t1)
+    med = {k: (statistics.median(r), statistics.median(g)) for k, (r, g) in walls.items()}
+    threads = sorted({int(i["num_threads"]) for i in threadpool_info()
+                      if i.get("user_api") == "blas"})
+    out = {"case": "tall start (39 sizes), one run and one seeded adjoint sweep",
+           "duration_s": float(T), "repeat": repeat, "blas_default_threads": threads,
+           "run_s_blas_default": med["default"][0], "run_s_blas_1": med["1"][0],
+           "gradient_s_blas_default": med["default"][1], "gradient_s_blas_1": med["1"][1],
+           "gradient_slowdown_blas_default": med["default"][1] / med["1"][1]}
+    log(f"[blas] run {med['default'][0]:.2f} s vs {med['1'][0]:.2f} s, gradient "
+        f"{med['default'][1]:.2f} s vs {med['1'][1]:.2f} s (BLAS default {threads} vs 1 "
+        "thread)")
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true", help="print one JSON object last")
@@ -381,10 +435,19 @@ def main(argv=None) -> int:
                     help="BLAS threads (threadpoolctl) for both methods; 0: the library's")
     ap.add_argument("--tall-repeat", type=int, default=1,
                     help="repeats of the gradient timings of case tall (40 runs each)")
+    ap.add_argument("--blas-check", action="store_true",
+                    help="only time one tall gradient with the default BLAS threads and with 1")
     args = ap.parse_args(argv)
     log = print if not args.json else (lambda *a, **k: print(*a, file=sys.stderr, **k))
     up = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
     log(f"uptime: {up}")
+    if args.blas_check:
+        out = blas_check(args.tall_duration, args.repeat, log)
+        out.update(uptime=up, uptime_end=subprocess.run(["uptime"], capture_output=True,
+                                                        text=True).stdout.strip())
+        if args.json:
+            print(json.dumps(out))
+        return 0
     if args.blas_threads > 0:
         from threadpoolctl import threadpool_limits
 
