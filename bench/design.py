@@ -65,6 +65,10 @@ else the first case) are repeated at the top level, ``headline`` names it):
   bound**: COBYLA's whole wall time over the gradient method's.
 * ``objective_ratio``: the gradient method's final total over COBYLA's best
   feasible total (goal <= 1).
+* Both are null (and ``speedup_is_lower_bound`` too) when the gradient
+  method does not end ``optimal`` or ``feasible_not_optimal`` (e.g. at its
+  iteration limit); ``cobyla_time_to_target_s`` is then still COBYLA's time
+  to within 0.5% of the objective the gradient method stopped at.
 * ``gradient_cost_ratio``: wall time of one adjoint gradient of every
   constrained measure with respect to every size (one ``Engine.gradient``
   call per hazard, reverse mode) over that of forward finite differences of
@@ -277,7 +281,7 @@ def run_case(case: str, duration: float, maxiter: int, repeat: int, log,
                cobyla_time_to_target_s=best["t"])
     # without a feasible gradient result there is no objective to reach
     out["speedup"] = (best["t"] if reached else t_dfo) / t_grad if rr.success else None
-    out["speedup_is_lower_bound"] = not reached
+    out["speedup_is_lower_bound"] = (not reached) if rr.success else None
     out["objective_ratio"] = (rr.total / rr.total_start) / best["f"] if math.isfinite(
         best["f"]) and rr.success else None
     log(f"[{case}] COBYLA: {msg} {prob.simulations} runs, {t_dfo:.1f} s, best feasible "
@@ -394,7 +398,7 @@ def blas_check(duration: float, repeat: int, log) -> dict:
     walls: dict = {"default": ([], []), "1": ([], [])}
     for k in range(repeat):
         for lim in (None, 1):
-            xk = x * (1 + 1e-3 * (k + 1))
+            xk = x * (1 + 1e-3 * (2 * k + (lim == 1) + 1))  # a new point: no cache hit
             with threadpool_limits(limits=lim):
                 t0 = time.perf_counter()
                 p._raw(xk)
