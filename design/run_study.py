@@ -662,11 +662,11 @@ def main(argv=None) -> int:
     # complex matrix exponentials of a viscous gradient ran many times slower with them)
     from threadpoolctl import threadpool_limits
 
-    threadpool_limits(limits=1)
     t0 = time.perf_counter()
-    results = KINDS[st["kind"]](folder, st | {"frame": cfg.get("frame", {}),
-                                              "robust": cfg.get("robust"),
-                                              "refine_options": cfg.get("refine")})
+    with threadpool_limits(limits=1):
+        results = KINDS[st["kind"]](folder, st | {"frame": cfg.get("frame", {}),
+                                                  "robust": cfg.get("robust"),
+                                                  "refine_options": cfg.get("refine")})
     results["run"] = {"date": time.strftime("%Y-%m-%d", time.gmtime()),
                       "wall_s": time.perf_counter() - t0, "python": platform.python_version(),
                       "refine_requested": bool(st["refine"]),
