@@ -27,8 +27,9 @@ after 5 consecutive iterations at IPOPT's acceptable level (``acceptable_iter``
 on the shared machine and was stopped).
 ``--case all`` (default) runs viscous, uniform, friction, many and tall;
 ``--case`` may be repeated. Every case runs with ``--blas-threads`` (default
-1) BLAS threads: on the shared 2-core machine OpenBLAS's own threads made the
-complex matrix exponentials of a viscous gradient many times slower.
+1) BLAS threads: on the shared 2-core machine OpenBLAS's own two threads made
+one gradient of the tall case about 3 times slower (``--blas-check`` times
+it both ways).
 Stages 1 and 2 of :func:`mfdopt.design.pipeline.run_design` give the counts
 and the start (``viscous``); both methods then solve the same problem from
 the same start:
@@ -265,7 +266,8 @@ def run_case(case: str, duration: float, maxiter: int, repeat: int, log,
             bounds=[(ropts.min_scale, ropts.max_scale)] * st.m,
             options={"maxiter": maxiter, "rhobeg": 0.25, "tol": 1e-6})
         msg, xf = str(res.message), res.x
-        budget = "evaluations" if "maximum" in msg.lower() else "converged"
+        budget = ("evaluations" if any(w in msg.lower() for w in ("maximum", "maxfun"))
+                  else "converged")
     except _Budget:
         msg, xf = (f"stopped at the wall-clock cap of {cap:.0f} s (the smaller of "
                    f"{time_factor:g} x the gradient method's time and {cap_s:g} s)"), None

@@ -658,8 +658,9 @@ def main(argv=None) -> int:
         write_text_atomic(report(folder, cfg, results), folder / "report.md")
         return 0
     st.setdefault("refine", False)
-    # one BLAS thread: on a shared 2-core machine OpenBLAS's threads wait on each other (the
-    # complex matrix exponentials of a viscous gradient ran many times slower with them)
+    # one BLAS thread: on a shared 2-core machine OpenBLAS's threads wait on each other (one
+    # viscous gradient of the tall building: about 3x slower with two, bench/design.py
+    # --blas-check)
     from threadpoolctl import threadpool_limits
 
     t0 = time.perf_counter()
