@@ -62,9 +62,11 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from mfdopt.errors import InputError
 from mfdopt.simulate import adjoint
+from mfdopt.simulate.compile import LRUCache
 from mfdopt.simulate.graph import (
     ChunkKey,
     call,
@@ -145,7 +147,27 @@ def _selection(measures, n: int, m: int) -> list[tuple[str, int]]:
     return out
 
 
+#: Functions derived per configuration (measure Jacobians, initial-state Jacobians): built
+#: once, not per gradient call; keys ``(what, ConfigKey, ...)``
+DERIVED = LRUCache(32)
+
+
 def _measure_function(cfg, sel, n: int, m: int, T: float) -> ca.Function:
+    return DERIVED.get(("measures", cfg.key, tuple(sel), n, m, float(T)),
+                       lambda: _build_measure_function(cfg, sel, n, m, T))
+
+
+def _start_jacobians(cfg) -> tuple[ca.Function, ca.Function]:
+    """Jacobians of the initial state (wrt Ps) and of the first measurement (wrt X0, Pm)."""
+    def build():
+        meas0 = cfg.measure0
+        return (cfg.init.factory("mfdopt_init_jac", ["s0", "dir0", "Ps"], ["jac:X0:Ps"]),
+                meas0.factory("mfdopt_meas_jac", meas0.name_in(), ["jac:o0:i0", "jac:o0:i6"]))
+
+    return DERIVED.get(("start", cfg.key), build)
+
+
+def _build_measure_function(cfg, sel, n: int, m: int, T: float) -> ca.Function:
     X = ca.SX.sym("X", cfg.n_x)
     Ps = ca.SX.sym("Ps", cfg.layout.n_sub_params)
     a, b = cfg.layout.offsets["rho"]
@@ -156,6 +178,14 @@ def _measure_function(cfg, sel, n: int, m: int, T: float) -> ca.Function:
 
 def _tangents(eng, r, exc, wrt) -> list[dict]:
     """Per parameter: its tangent in ``Ps``, ``Pm``, ``g`` and ``E`` (None when zero)."""
+    # one BLAS thread: the complex matrix exponentials of the dashpot tangents are small,
+    # and two OpenBLAS threads made them several times slower on a loaded 2-core machine
+    # (bench/design.py --blas-check)
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _tangents_serial(eng, r, exc, wrt)
+
+
+def _tangents_serial(eng, r, exc, wrt) -> list[dict]:
     lay = r.cfg.layout
     off = lay.offsets
     out = []
@@ -291,10 +321,8 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
         return chunk_inputs(j, J, None, None, None)[3:]
 
     # initial state and first measurement, and their derivatives
-    jin = cfg.init.factory("mfdopt_init_jac", ["s0", "dir0", "Ps"], ["jac:X0:Ps"])
+    jin, jm = _start_jacobians(cfg)
     dX0_dPs = _dense(jin(r.s0, r.dir0, r.Ps))
-    meas0 = cfg.measure0
-    jm = meas0.factory("mfdopt_meas_jac", meas0.name_in(), ["jac:o0:i0", "jac:o0:i6"])
     args0 = [r.X0, r.p[0], r.ag[0], np.zeros(ny), r.noise[:, 0], r.drop[:, 0], r.Pm]
     dy0_dX, dy0_dPm = (_dense(a) for a in jm(*args0))
     X, y, c = r.X0, r.y0, r.c0
