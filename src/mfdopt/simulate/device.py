@@ -56,10 +56,16 @@ from mfdopt.models.parameters import ParameterSet
 N_STEP_INPUTS = 9
 
 
-def _phi(y):
-    """``(1 - exp(-y)) / y`` with its series near 0."""
-    ysafe = ca.fmax(y, 1e-12)
-    return ca.if_else(y > 1e-8, -ca.expm1(-ysafe) / ysafe, 1 - 0.5 * y)
+def _decay(y):
+    """``(exp(-y), phi(y))`` with ``phi(y) = (1 - exp(-y)) / y`` (its series near 0).
+
+    One transcendental call: ``exp(-y) = 1 + expm1(-y)``, equal to the
+    exponential to round-off (``y >= 0``), and ``expm1`` keeps ``phi`` accurate
+    for small ``y``.
+    """
+    em1 = ca.expm1(-y)
+    phi = ca.if_else(y > 1e-8, -em1 / ca.fmax(y, 1e-12), 1 - 0.5 * y)
+    return 1 + em1, phi
 
 
 def bristle_advance(model: DeviceModel, z, v_mid, theta, actuation, tau):
@@ -72,7 +78,8 @@ def bristle_advance(model: DeviceModel, z, v_mid, theta, actuation, tau):
         return z
     a = model.decay_rate(v_mid, theta, actuation)
     y = a * tau
-    return z * ca.exp(-y) + v_mid * tau * _phi(y)
+    decay, phi = _decay(y)
+    return z * decay + v_mid * tau * phi
 
 
 def build_step(model: DeviceModel, detect: str = "flags") -> ca.Function:

@@ -117,7 +117,6 @@ and a message naming the time, the story or device and the excitation; with
 
 from __future__ import annotations
 
-import hashlib
 import math
 import time as _time
 from collections.abc import Callable
@@ -125,7 +124,6 @@ from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
-import scipy.sparse
 
 from mfdopt.errors import InputError, SolverError
 from mfdopt.models.building import modal_analysis
@@ -145,9 +143,9 @@ from mfdopt.simulate.loads import Excitation, load_increments
 from mfdopt.simulate.loop_law import (
     LoopLaw,
     actuator_function,
+    cached_loop_law,
     lag_factors,
     law_with_gains,
-    loop_law,
 )
 from mfdopt.simulate.measures import MeasureOptions, measures_from_state
 from mfdopt.simulate.reference import reference_response
@@ -466,9 +464,11 @@ class Engine:
         Ps, Pm = cfg.layout.pack(params, rho, Phi, Cy)
         v_dev = st.S[st.nonlinear] @ s0[n:]
         dir0 = np.where(v_dev < 0, -1.0, 1.0)
-        X0 = np.asarray(cfg.init(s0, dir0, Ps)).ravel()
-        y0 = np.asarray(cfg.measure0(X0, p[0], ag[0], np.zeros(ny), noise[:, 0], drop[:, 0],
-                                     Pm)).ravel()
+        # through reusable buffers: a DM round trip costs more than these small Functions
+        X0, y0 = np.empty(cfg.n_x), np.empty(ny)
+        call(cfg.init, [s0, dir0, Ps], [X0])
+        call(cfg.measure0, [X0, p[0], np.array([ag[0]]), np.zeros(ny), noise[:, 0],
+                            drop[:, 0], Pm], [y0])
         lag = self.lag_factors(h)
         law = law_key = None
         loop = None
@@ -479,10 +479,10 @@ class Engine:
                 law0, c0 = _zero_law(mm, ny), np.zeros(0)
             else:
                 law0, c0 = controller.build_law(mm, ny, dtc)
-            loop = loop_law(law0, c0, n_devices=mm, dt_control=dtc, h=h, n_sub=n_sub,
-                            delay=o.computation_delay, lag=lag, rate_limit=o.rate_limit)
+            loop, law_key = cached_loop_law(law0, c0, n_devices=mm, dt_control=dtc, h=h,
+                                            n_sub=n_sub, delay=int(o.computation_delay),
+                                            lag=lag, rate_limit=float(o.rate_limit))
             law, c0 = loop.law, loop.c0
-            law_key = hashlib.sha1(law.serialize().encode()).hexdigest()
             ng = law.size1_in(2)
             g = np.asarray(params.gains, dtype=float).ravel()
             if g.size != ng:
@@ -561,7 +561,10 @@ class Engine:
         E, W, noise, drop, Ps, Pm = r.E, r.W, r.noise, r.drop, r.Ps, r.Pm
         X, y = r.X0, r.y0
         ny = cfg.ny
-        rec = np.empty((cfg.n_rec, K), order="F")
+        # column k = sample k (column 0, the initial sample, is filled after the loop): the
+        # chunks write columns 1..K in place and the history's rows are views of its transpose
+        rec_all = np.empty((cfg.n_rec, K + 1), order="F")
+        rec = rec_all[:, 1:]
         cmds = np.zeros((n_ctrl, mm))
         meas = np.zeros((n_ctrl, ny))
         umax = np.asarray(r.params.actuation_max, dtype=float)
@@ -570,14 +573,17 @@ class Engine:
 
         a0 = cfg.n_x - cfg.na  # running drift-ratio maxima of the loop (measures on)
 
+        lim = o.drift_ratio_limit
+
         def check(k0: int, k1: int) -> _Failure | None:
-            # cheap screen first (a sum is NaN/inf if any entry is); locate only on a hit
+            # cheap screen first (a sum is NaN/inf if any entry is; an overflowing sum of
+            # finite entries is caught by the full check below); locate only on a hit
             seg = rec[:, k0:k1]
+            if cfg.na and math.isfinite(seg.sum()) and X[a0 : a0 + n].max() <= lim:
+                return None
             x = seg[:n]
             with np.errstate(over="ignore", invalid="ignore"):
                 finite = bool(np.isfinite(np.sum(seg)))
-                if finite and cfg.na and float(X[a0 : a0 + n].max()) <= o.drift_ratio_limit:
-                    return None
                 dr = np.abs(np.diff(x, axis=0, prepend=0.0)) * inv_h[:, None]
                 if finite and float(dr.max(initial=0.0)) <= o.drift_ratio_limit:
                     return None
@@ -691,23 +697,28 @@ class Engine:
         t, p, ff, ag = r.t[: k_end + 1], r.p[: k_end + 1], r.ff[: k_end + 1], r.ag[: k_end + 1]
         acc0 = st.absolute_acceleration(r.s0[None, :n], r.s0[None, n:], p[:1],
                                         np.zeros((1, mm)), ag[:1])[0]
-        first = np.concatenate([r.s0, np.zeros(mm), u0, acc0])
-        # row = sample; the accelerations come from the loop (recorded in rec)
-        full = np.empty((k_end + 1, cfg.n_rec))
-        full[0] = first
-        full[1:] = rec[:, :k_end].T
+        rec_all[:, 0] = np.concatenate([r.s0, np.zeros(mm), u0, acc0])
+        # row = sample (a view, no copy); the accelerations come from the loop (recorded)
+        full = rec_all[:, : k_end + 1].T
         x = full[:, :n]
         xd = full[:, n : 2 * n]
         f_nl = full[:, 2 * n : 2 * n + mm]
         u_nl = full[:, 2 * n + mm : 2 * n + 2 * mm]
         acc = full[:, 2 * n + 2 * mm :]
-        S = self._sparse_S()
-        stroke = (S @ x.T).T
-        stroke_rate = (S @ xd.T).T
+        # one product for strokes and rates (BLAS reads the row-strided views in place)
+        St = self._dense_St()
+        stroke = x @ St
+        stroke_rate = xd @ St
         force = st.device_forces(f_nl, stroke_rate)
-        act = np.zeros((k_end + 1, st.m))
-        if mm:
-            act[:, st.nonlinear] = u_nl
+        if np.array_equal(st.nonlinear, np.arange(st.m)):  # model devices only
+            act = u_nl
+        else:
+            act = np.zeros((k_end + 1, st.m))
+            if mm:
+                act[:, st.nonlinear] = u_nl
+        drift = np.empty_like(x)
+        drift[:, 0] = x[:, 0]
+        np.subtract(x[:, 1:], x[:, :-1], out=drift[:, 1:])
         if fail is None:
             status, message = "ok", f"{K} steps of {h:.4g} s, {n_ctrl} control periods"
         else:
@@ -719,7 +730,7 @@ class Engine:
             time=t,
             displacement=x,
             velocity=xd,
-            drift=np.diff(x, axis=1, prepend=0.0),
+            drift=drift,
             acceleration=acc,
             device_force=force,
             stroke=stroke,
@@ -768,11 +779,12 @@ class Engine:
         return run_batch(self, excitations, controller, params=params, duration=duration,
                          threads=threads)
 
-    def _sparse_S(self):
-        S = getattr(self, "_S_sparse", None)
-        if S is None:
-            S = self._S_sparse = scipy.sparse.csr_matrix(self.structure.S)
-        return S
+    def _dense_St(self) -> np.ndarray:
+        """``S^T`` (n, m), C-contiguous: strokes of the row-sample histories are ``x @ S^T``."""
+        St = getattr(self, "_St", None)
+        if St is None:
+            St = self._St = np.ascontiguousarray(np.asarray(self.structure.S, dtype=float).T)
+        return St
 
     def _device_label(self, j: int) -> str:
         """1-based device block number (and its story) of model device ``j``."""

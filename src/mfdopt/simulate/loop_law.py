@@ -52,6 +52,7 @@ recompiles the law, not the configuration).
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass
 
@@ -59,6 +60,7 @@ import casadi as ca
 import numpy as np
 
 from mfdopt.errors import InputError
+from mfdopt.simulate.compile import LRUCache
 
 __all__ = [
     "LAW_INPUTS",
@@ -297,3 +299,31 @@ def loop_law(law: ca.Function, c0, *, n_devices: int, dt_control: float, h: floa
                     ["y", "c", "g", "u_applied", "umax"], ["U", "c_next", "cmd", "z"])
     c_ext0 = np.concatenate([np.zeros(nt), c0, np.zeros(D * mm)])
     return LoopLaw(f, c_ext0, nc, internals, D, lagged)
+
+
+#: loop laws built, by their inner law, loop settings and initial state
+_LOOP_LAWS = LRUCache(32)
+
+
+def cached_loop_law(law: ca.Function, c0, **settings) -> tuple[LoopLaw, str]:
+    """:func:`loop_law` (same arguments) and its key, built once per law and settings.
+
+    The key is a hash of the inner law's serialisation and the settings that
+    shape the loop law (devices, control period, sub-steps, delay, lag,
+    rate limit): the same key means the same loop Function, so the engine's
+    compiled chunks are found again. Hashing the (small) inner law instead of
+    building and serialising the loop law every run keeps this off each run's
+    set-up.
+    """
+    c0 = np.asarray(c0, dtype=float).ravel()
+    lag = settings.pop("lag", None)
+    a = np.zeros(0) if lag is None else np.asarray(lag, dtype=float).ravel()
+    h = hashlib.sha1(law.serialize().encode())
+    h.update(repr(sorted(settings.items())).encode())
+    h.update(a.tobytes())
+    key = h.hexdigest()
+    entry = key + ":" + hashlib.sha1(c0.tobytes()).hexdigest()
+    loop = _LOOP_LAWS.peek(entry)
+    if loop is None:
+        loop = _LOOP_LAWS.put(entry, loop_law(law, c0, lag=lag, **settings))
+    return loop, key

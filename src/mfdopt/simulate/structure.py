@@ -239,9 +239,12 @@ class Structure:
     def device_forces(self, f_nl: np.ndarray, stroke_rate: np.ndarray) -> np.ndarray:
         """Forces of all device blocks [N], (nt, m): model forces and dashpots."""
         nt = stroke_rate.shape[0]
-        f = np.zeros((nt, self.m))
-        if self.n_nonlinear:
-            f[:, self.nonlinear] = f_nl
+        if np.array_equal(self.nonlinear, np.arange(self.m)):  # model devices only
+            f = np.array(f_nl, dtype=float)
+        else:
+            f = np.zeros((nt, self.m))
+            if self.n_nonlinear:
+                f[:, self.nonlinear] = f_nl
         if np.any(self.viscous_c != 0):
             f += stroke_rate * self.viscous_c[None, :]
         return f
