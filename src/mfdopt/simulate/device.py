@@ -56,6 +56,27 @@ from mfdopt.models.parameters import ParameterSet
 N_STEP_INPUTS = 9
 
 
+def select_max(a, b):
+    """``fmax(a, b)`` written as branch-free selects, for ``a`` that may be NaN, ``b`` not.
+
+    Same value and derivatives as CasADi's ``fmax``: a NaN ``a`` gives ``b``,
+    and at a tie the derivative is split half and half. In the generated C
+    these selects are a few inline instructions where ``fmax`` is a call into
+    libm, and the engine's sub-step has hundreds of them per step.
+    """
+    return ca.if_else(a > b, a, ca.if_else(a == b, 0.5 * (a + b), b))
+
+
+def select_min(a, b):
+    """``fmin(a, b)`` as branch-free selects (see :func:`select_max`; a NaN ``a`` gives ``b``)."""
+    return ca.if_else(a < b, a, ca.if_else(a == b, 0.5 * (a + b), b))
+
+
+def select_clip(x, lo, hi):
+    """``fmin(fmax(x, lo), hi)`` as selects (a NaN ``x`` gives ``lo``), same derivatives."""
+    return select_min(select_max(x, lo), hi)
+
+
 def _decay(y):
     """``(exp(-y), phi(y))`` with ``phi(y) = (1 - exp(-y)) / y`` (its series near 0).
 
@@ -64,7 +85,9 @@ def _decay(y):
     for small ``y``.
     """
     em1 = ca.expm1(-y)
-    phi = ca.if_else(y > 1e-8, -em1 / ca.fmax(y, 1e-12), 1 - 0.5 * y)
+    big = y > 1e-8
+    # the divisor of the branch not taken is 1, so that no 0/0 reaches a derivative
+    phi = ca.if_else(big, -em1 / ca.if_else(big, y, 1.0), 1 - 0.5 * y)
     return 1 + em1, phi
 
 
@@ -114,7 +137,7 @@ def build_step(model: DeviceModel, detect: str = "flags") -> ca.Function:
         d_r = latch0[d_idx]
         flag = ca.if_else(d_r * v1 < 0, 1, 0)
         frac = ca.if_else(flag > 0, v0 / ca.if_else(v0 - v1 == 0, 1, v0 - v1), 1)
-        frac = ca.fmin(ca.fmax(frac, 0), 1)
+        frac = select_clip(frac, 0, 1)
         new_dir = -d_r
     elif detect != "flags":
         raise ValueError("detect must be 'flags' or 'velocity'")

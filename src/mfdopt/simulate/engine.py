@@ -697,18 +697,18 @@ class Engine:
         t, p, ff, ag = r.t[: k_end + 1], r.p[: k_end + 1], r.ff[: k_end + 1], r.ag[: k_end + 1]
         acc0 = st.absolute_acceleration(r.s0[None, :n], r.s0[None, n:], p[:1],
                                         np.zeros((1, mm)), ag[:1])[0]
-        rec_all[:, 0] = np.concatenate([r.s0, np.zeros(mm), u0, acc0])
+        S = st.S
+        rec_all[:, 0] = np.concatenate([r.s0, np.zeros(mm), u0, acc0, S @ r.s0[:n],
+                                        S @ r.s0[n:]])
         # row = sample (a view, no copy); the accelerations come from the loop (recorded)
         full = rec_all[:, : k_end + 1].T
         x = full[:, :n]
         xd = full[:, n : 2 * n]
         f_nl = full[:, 2 * n : 2 * n + mm]
         u_nl = full[:, 2 * n + mm : 2 * n + 2 * mm]
-        acc = full[:, 2 * n + 2 * mm :]
-        # one product for strokes and rates (BLAS reads the row-strided views in place)
-        St = self._dense_St()
-        stroke = x @ St
-        stroke_rate = xd @ St
+        acc = full[:, 2 * n + 2 * mm : 3 * n + 2 * mm]
+        stroke = full[:, 3 * n + 2 * mm : 3 * n + 2 * mm + st.m]  # recorded by the loop
+        stroke_rate = full[:, 3 * n + 2 * mm + st.m :]
         force = st.device_forces(f_nl, stroke_rate)
         if np.array_equal(st.nonlinear, np.arange(st.m)):  # model devices only
             act = u_nl
@@ -779,13 +779,6 @@ class Engine:
         return run_batch(self, excitations, controller, params=params, duration=duration,
                          threads=threads)
 
-    def _dense_St(self) -> np.ndarray:
-        """``S^T`` (n, m), C-contiguous: strokes of the row-sample histories are ``x @ S^T``."""
-        St = getattr(self, "_St", None)
-        if St is None:
-            St = self._St = np.ascontiguousarray(np.asarray(self.structure.S, dtype=float).T)
-        return St
-
     def _device_label(self, j: int) -> str:
         """1-based device block number (and its story) of model device ``j``."""
         st = self.structure
@@ -808,8 +801,12 @@ class Engine:
                 what = f"force of device {self._device_label(r - 2 * n)}"
             elif r < 2 * n + 2 * mm:
                 what = f"actuation of device {self._device_label(r - 2 * n - mm)}"
-            else:
+            elif r < 3 * n + 2 * mm:
                 what = f"acceleration of floor {r - 2 * n - 2 * mm + 1}"
+            else:
+                j = (r - 3 * n - 2 * mm) % st.m
+                kind = "stroke" if r < 3 * n + 2 * mm + st.m else "stroke rate"
+                what = f"{kind} of device block {j + 1}"
             status, event = "nonfinite", f"the state became non-finite ({what} first)"
         else:
             i = int(np.argmax(drift_ratio))

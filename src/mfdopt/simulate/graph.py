@@ -50,6 +50,7 @@ import scipy.linalg
 from mfdopt.errors import InputError, SolverError
 from mfdopt.models.friction import DeviceModel
 from mfdopt.simulate.compile import LRUCache, compile_functions, find_compiler
+from mfdopt.simulate.device import select_clip
 from mfdopt.simulate.devices import engine_device_functions
 from mfdopt.simulate.inputs import EngineParameters, capacity_mask
 from mfdopt.simulate.measures import accumulate, n_accumulators
@@ -352,8 +353,11 @@ def substep_function(st: Structure, h: float, rate_limit: float, measures: bool 
         load's contribution (:func:`mfdopt.simulate.loads.load_increments`),
         ``w = [p; ag]`` (n+1) the floor load [N] and ground acceleration
         [m/s^2] at the end of the sub-step, ``cmd`` the held commands, ``Ps``
-        the parameters (:class:`ParamLayout`); ``rec = [s; F; u; a]`` at the end
-        of the sub-step.
+        the parameters (:class:`ParamLayout`); ``rec = [s; F; u; a; d; d_dot]`` at
+        the end of the sub-step (``a`` the absolute floor accelerations, ``d`` and
+        ``d_dot`` the strokes and stroke rates of all device blocks: the loop
+        computes them anyway, and recording them is cheaper than a product over
+        the history afterwards).
     Phi, G0, G1 : ndarray
         :func:`discretize` at ``h`` of the structure as built.
     nd, na : int
@@ -397,12 +401,13 @@ def substep_function(st: Structure, h: float, rate_limit: float, measures: bool 
     else:
         Lam = st.lam_nl
         Snl = st.S[st.nonlinear]
-        cmd_c = ca.fmin(ca.fmax(cmd, 0), umax_in)
+        # selects, not fmin/fmax: inline in the generated C (a NaN command gives 0, as before)
+        cmd_c = select_clip(cmd, 0, umax_in)
         if math.isinf(rate_limit):
             u1 = cmd_c
         else:
             du = rate_limit * h
-            u1 = u + ca.fmin(ca.fmax(cmd_c - u, -du), du)
+            u1 = u + select_clip(cmd_c - u, -du, du)
         base = ca.mtimes(PhiM, s) + e + ca.mtimes(_mat(G0 @ Lam), F)
         G1L = G1 @ Lam
         Sx = _mat(Snl)
@@ -449,6 +454,7 @@ def substep_function(st: Structure, h: float, rate_limit: float, measures: bool 
     Pnl[st.nonlinear, np.arange(mm)] = 1.0
     x1, v1 = s1[:n], s1[n:]
     sr0, sr1 = ca.mtimes(Sm, s[n:]), ca.mtimes(Sm, v1)
+    d1 = ca.mtimes(Sm, x1)
     f_all1 = ca.mtimes(_mat(Pnl), fk) + vc * sr1 if mm else vc * sr1
     # absolute floor accelerations, recorded (sparse constants here beat a dense
     # product in numpy after the run)
@@ -458,10 +464,10 @@ def substep_function(st: Structure, h: float, rate_limit: float, measures: bool 
     if measures:
         f_all0 = ca.mtimes(_mat(Pnl), F) + vc * sr0 if mm else vc * sr0
         dr = ca.mtimes(_mat(st.drift_matrix / b.heights[:, None]), x1)
-        parts.append(accumulate(Acc, dr, acc, f_all1, ca.mtimes(Sm, x1), f_all0 * sr0,
+        parts.append(accumulate(Acc, dr, acc, f_all1, d1, f_all0 * sr0,
                                 f_all1 * sr1, rho, h))
     Xn = ca.vertcat(*parts)
-    rec = ca.vertcat(s1, fk, u1, acc)
+    rec = ca.vertcat(s1, fk, u1, acc, d1, sr1)
     outs = ca.cse(ca.vertcat(Xn, rec))
     nx = X.size1()
     sub = ca.Function("mfdopt_substep", [X, e, w, cmd, Ps], [outs[:nx], outs[nx:]],

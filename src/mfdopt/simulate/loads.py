@@ -21,6 +21,7 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg.blas
 
 from mfdopt.errors import InputError
 from mfdopt.simulate.graph import discretize
@@ -217,7 +218,12 @@ def load_increments(structure: Structure, excitation: Excitation, h: float, K: i
     p = st.floor_load(ff, ag, K + 1)
     r = int(math.ceil(h / excitation.dt - 1e-9))
     if r <= 1:
-        # transposed product: the result is column-major, as the engine reads it
+        # E = G0 p[:-1]^T + G1 p[1:]^T, column-major as the engine reads it: the second
+        # product is accumulated into the first by BLAS (no temporary, no extra pass)
+        if np.isrealobj(p) and np.isrealobj(G0) and np.isrealobj(G1):
+            E = scipy.linalg.blas.dgemm(1.0, G0, p[:-1].T)
+            return p, ff, ag, scipy.linalg.blas.dgemm(1.0, G1, p[1:].T, beta=1.0, c=E,
+                                                      overwrite_c=True)
         return p, ff, ag, (p[:-1] @ G0.T + p[1:] @ G1.T).T
     tf0 = t[:-1]
     E = np.zeros((2 * n, K))
