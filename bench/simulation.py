@@ -108,7 +108,10 @@ Usage: ``python bench/simulation.py [--json] [--repeat N] [--quick]``
 for it in both cases) and the floor only, no OpenSees, timed alternately
 ``--repeat`` times in this process; medians and minima. On a shared machine
 the minimum is the run least disturbed by other jobs (a run of the engine
-lasts longer than one of the floor and is preempted more often). Also timed
+lasts longer than one of the floor and is preempted more often); the ratio of
+the median CPU times of this process (``time.process_time``, not counting the
+time other jobs hold the core), ``ratio_to_floor_cpu``, is the steadier figure
+on a loaded machine (BLAS threads of the engine's load products count in it). Also timed
 alongside: the engine with its chunks run by CasADi's virtual machine around
 the compiled sub-step and period (the method before
 :func:`mfdopt.simulate.graph.native_chunk`), ``interpreted_loop``.
@@ -256,11 +259,13 @@ def time_floor(structure, exc, h, steps, block, repeat):
         return out
 
     run()  # warm-up
-    walls = []
+    walls, cpus = [], []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         run()
         walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    time_floor.cpu_s = statistics.median(cpus)  # CPU time of this process (see ratio_only)
     return statistics.median(walls), how
 
 
@@ -423,33 +428,40 @@ def ratio_only(case: str, args, log) -> dict:
         return graph.law_chunk(cfg, law, key, nc, J, kind, **options)
 
     walls = {"engine": [], "interpreted_loop": [], "floor": []}
+    cpus = {"engine": [], "floor": []}
     for i in range(args.repeat + 1):
         for name in ("engine", "interpreted_loop"):
             engine_mod.native_chunk = native if name == "engine" else interpreted
             try:
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 eng.run(exc, ctrl, duration=T)
-                w = time.perf_counter() - t0
+                w, c = time.perf_counter() - t0, time.process_time() - c0
             finally:
                 engine_mod.native_chunk = native
             if i:  # the first round warms up
                 walls[name].append(w)
+                if name in cpus:
+                    cpus[name].append(c)
         w, _ = time_floor(st, exc, res.dt, steps, block, 1)
         if i:
             walls["floor"].append(w)
+            cpus["floor"].append(time_floor.cpu_s)
     med = {k: statistics.median(v) for k, v in walls.items()}
     low = {k: min(v) for k, v in walls.items()}
+    cpu = {k: statistics.median(v) for k, v in cpus.items()}
     out = {"description": desc, "dt_s": res.dt, "steps": steps, "walls_s": walls,
            "median_s": med, "min_s": low, "floor_method": how,
            "ratio_to_floor": med["engine"] / med["floor"],
            "ratio_to_floor_min": low["engine"] / low["floor"],
+           "cpu_median_s": cpu, "ratio_to_floor_cpu": cpu["engine"] / cpu["floor"],
            "interpreted_loop_ratio_to_floor": med["interpreted_loop"] / med["floor"],
            "native_over_interpreted": med["engine"] / med["interpreted_loop"],
            "native_over_interpreted_min": low["engine"] / low["interpreted_loop"]}
     log(f"{case}: engine {med['engine']:.4f} s (min {low['engine']:.4f}), interpreted loop "
         f"{med['interpreted_loop']:.4f} s (min {low['interpreted_loop']:.4f}), floor "
         f"{med['floor']:.5f} s (min {low['floor']:.5f}); ratio_to_floor "
-        f"{out['ratio_to_floor']:.2f} (of minima {out['ratio_to_floor_min']:.2f})")
+        f"{out['ratio_to_floor']:.2f} (of minima {out['ratio_to_floor_min']:.2f}, of CPU times "
+        f"{out['ratio_to_floor_cpu']:.2f})")
     return out
 
 
@@ -472,6 +484,7 @@ def main(argv=None) -> int:
         cases = {c: ratio_only(c, args, log) for c in ("short_elcentro", "tall_wind")}
         out = {"ratio_to_floor": {c: v["ratio_to_floor"] for c, v in cases.items()},
                "ratio_to_floor_min": {c: v["ratio_to_floor_min"] for c, v in cases.items()},
+               "ratio_to_floor_cpu": {c: v["ratio_to_floor_cpu"] for c, v in cases.items()},
                "native_over_interpreted": {c: v["native_over_interpreted"]
                                            for c, v in cases.items()},
                "repeat": args.repeat, "quick": bool(args.quick), "cases": cases}

@@ -9,7 +9,9 @@ predictor and corrector products and the device steps). Counts, not times:
 they do not depend on the machine's load. An instruction is not a unit of
 time: an exponential, square root, hyperbolic tangent or division costs
 tens of multiplications, so these are counted apart (``transcendental``:
-``exp``, ``expm1``, ``log``, ``sqrt``, ``tanh``, ``pow`` and divisions).
+``exp``, ``expm1``, ``log``, ``sqrt``, ``tanh``, ``pow`` and divisions), and so are
+``fmin``/``fmax`` (``minmax``): in the generated C each is a call into libm,
+where a select (``if_else``) is a few inline instructions.
 """
 
 from __future__ import annotations
@@ -27,9 +29,17 @@ SLOW = {getattr(ca, f"OP_{k}") for k in ("EXP", "EXPM1", "LOG", "SQRT", "TANH", 
                                          "CONSTPOW")}
 
 
+MINMAX = {ca.OP_FMIN, ca.OP_FMAX}
+
+
 def slow_ops(f) -> int:
     """Transcendental operations and divisions of an SX Function."""
     return sum(f.instruction_id(k) in SLOW for k in range(f.n_instructions()))
+
+
+def minmax_ops(f) -> int:
+    """``fmin`` and ``fmax`` operations of an SX Function (libm calls in the generated C)."""
+    return sum(f.instruction_id(k) in MINMAX for k in range(f.n_instructions()))
 
 
 def main(argv=None) -> int:
@@ -43,16 +53,20 @@ def main(argv=None) -> int:
               for s, m in ((st, True), (st, False), (bare, False))]
         full, nomeas, b = (f.n_instructions() for f in fs)
         tf, tn, tb = (slow_ops(f) for f in fs)
+        mf, mn, mb = (minmax_ops(f) for f in fs)
         n2 = 2 * st.n
         out[case] = {"substep": full, "measures": full - nomeas, "devices_and_coupling":
                      nomeas - b, "bare_building": b, "dense_state_update": 2 * n2 * n2,
                      "transcendental": {"substep": tf, "measures": tf - tn,
                                         "devices_and_coupling": tn - tb, "bare_building": tb},
+                     "minmax": {"substep": mf, "measures": mf - mn,
+                                "devices_and_coupling": mn - mb, "bare_building": mb},
                      "devices": st.n_nonlinear, "stories": st.n}
         print(f"{case}: {full} instructions per sub-step = building {b} (of which the dense "
               f"Phi s {2 * n2 * n2}) + devices and coupling {nomeas - b} + measures "
               f"{full - nomeas}; transcendental and divisions {tf} = building {tb} + devices "
-              f"{tn - tb} + measures {tf - tn}", file=sys.stderr if args.json else sys.stdout)
+              f"{tn - tb} + measures {tf - tn}; fmin/fmax {mf}",
+              file=sys.stderr if args.json else sys.stdout)
     if args.json:
         print(json.dumps(out))
     return 0
