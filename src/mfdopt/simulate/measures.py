@@ -36,7 +36,6 @@ import casadi as ca
 import numpy as np
 
 from mfdopt.errors import InputError
-from mfdopt.simulate.device import select_max
 
 __all__ = ["MEASURE_NAMES", "QUANTITIES", "MeasureOptions", "ResponseMeasures",
            "accumulate", "measures_from_state", "n_accumulators"]
@@ -126,7 +125,7 @@ def accumulate(A, drift_ratio, accel, force, stroke, power0, power1, rho, h: flo
         M, S, Q = A[off : off + k], A[off + k : off + 2 * k], A[off + 2 * k : off + 3 * k]
         off += 3 * k
         a = ca.fabs(v)
-        M1 = select_max(a, M)  # M is never NaN: a NaN sample leaves it (as fmax does)
+        M1 = ca.fmax(M, a)
         r = rho[q]
         # S exp(r (M - M1)) + exp(r (a - M1)) (1 + exp(-2 r a)) with two exponentials
         # instead of three: one of M - M1 and a - M1 is zero, the other is -|M - a|
