@@ -512,5 +512,16 @@ def main(argv=None) -> int:
     return 0
 
 
+def _quiet_exit() -> None:
+    """Send what OpenSees prints at interpreter exit ("Process 0 Terminating") to stderr.
+
+    The ``--json`` object must stay the last line of stdout.
+    """
+    sys.stdout.flush()
+    os.dup2(sys.stderr.fileno(), sys.stdout.fileno())
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    code = main()
+    _quiet_exit()
+    sys.exit(code)
