@@ -1,0 +1,467 @@
+"""Stage 3 of the design, the solve: IPOPT on :class:`~mfdopt.design.refine_problem.RefineProblem`.
+
+The NLP, in the sizes ``x`` (module :mod:`mfdopt.design.refine_problem`)::
+
+    minimise    sum_j w_j x_j / sum_j w_j x0_j        (total capacity / start)
+    subject to  KS_h,k,i(x) / L_h,k <= 1              every hazard h, limit k, channel i
+                (or, with ``aggregate``, one row per h, k)
+                lower_j <= x_j <= upper_j
+                sum_j count_j x_j <= budget           (when a budget is given)
+
+with ``w_j = count_j unit_j`` (viscous: the total coefficient
+``sum_j count_j c_j``; friction: the number of catalogue devices) and ``x0``
+the start (default 1: the structure as given; the design pipeline starts
+from stage 2's counts with empty stories at their lower bound). The bounds
+default to :attr:`RefineOptions.min_scale` and :attr:`RefineOptions.max_scale`.
+
+Simulations
+-----------
+The constraints are one :class:`casadi.Callback` (:class:`_Responses`) whose
+Jacobian is another Callback calling
+:meth:`mfdopt.simulate.engine.Engine.gradient` (reverse mode, one checkpoint
+per chunk, or forward mode when there are fewer sizes than constrained
+channels: :attr:`RefineOptions.gradient_mode`). IPOPT runs with a
+limited-memory Hessian (the exact one would need second derivatives of the
+loop). Continuation on the sharpness, as needed: when the solve at
+:attr:`RefineOptions.sharpness` does not end optimal, smoother problems
+(:attr:`RefineOptions.continuation`) are solved first, each from the
+previous solution, and then the sharp one again.
+
+Status (:class:`RefineResult`)
+-----------------------------
+``optimal`` (IPOPT ``Solve_Succeeded`` at the last sharpness),
+``feasible_not_optimal`` (stopped elsewhere, e.g. at its acceptable
+tolerance or on a failed step, at a point that meets every smooth limit),
+``max_iterations`` (iteration or time budget), ``infeasible`` (the largest
+allowed sizes miss a drift or stroke limit, responses that fall as the
+devices grow, or IPOPT reports infeasibility; the binding limit and hazard
+are named), ``failed`` (anything else, e.g. a simulation
+that diverged). IPOPT's own return status is kept in ``solver_status``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from mfdopt.design.limits import Limits
+from mfdopt.design.refine_problem import Binding, RefineProblem
+from mfdopt.errors import InputError
+from mfdopt.simulate.engine import EngineOptions, Excitation
+from mfdopt.simulate.structure import Structure
+
+__all__ = ["RefineOptions", "RefineResult", "refine_sizes"]
+
+#: IPOPT return statuses that mean "stopped at a budget"
+_BUDGET = {"Maximum_Iterations_Exceeded", "Maximum_CpuTime_Exceeded",
+           "Maximum_WallTime_Exceeded"}
+#: IPOPT return statuses that mean "no feasible point found"
+_INFEASIBLE = {"Infeasible_Problem_Detected", "Restoration_Failed"}
+
+@dataclass(frozen=True)
+class RefineOptions:
+    """Options of :func:`refine_sizes` (the IPOPT options are :meth:`solver_options`).
+
+    Parameters
+    ----------
+    sharpness : tuple of float [-]
+        KS sharpness (``rho * scale``,
+        :class:`mfdopt.simulate.measures.MeasureOptions`) of the solves: one
+        IPOPT solve per value, each from the previous solution; the last one
+        defines the problem solved.
+    continuation : tuple of float [-]
+        Smoother sharpness values tried, in order and then the last of
+        ``sharpness`` again, only when the solves of ``sharpness`` do not end
+        optimal or infeasible (empty: never).
+    min_scale, max_scale : float [-]
+        Bounds of each size relative to its start (stage 2).
+    max_iter : int
+        IPOPT iterations per sharpness value.
+    tol : float
+        IPOPT ``tol`` (scaled problem: objective and constraints are O(1)).
+    constr_viol_tol : float
+        IPOPT ``constr_viol_tol``: allowed excess of ``KS / limit`` over 1.
+    acceptable_tol : float
+        IPOPT ``acceptable_tol``.
+    max_wall_s : float [s]
+        IPOPT ``max_wall_time`` per sharpness value.
+    gradient_mode : {"auto", "reverse", "forward"}
+        :meth:`Engine.gradient` mode. Reverse (adjoint, one checkpoint per
+        chunk): cost grows with the number of constrained channels of a
+        hazard; forward: with the number of sizes. ``"auto"`` takes reverse
+        unless there are fewer sizes than constrained channels. Both are
+        exact (tests/test_design_refine.py compares them).
+    print_level : int
+        IPOPT ``print_level`` (0 silent; its output goes to stdout).
+    aggregate : bool
+        One constraint per hazard and limit (the KS aggregate of its
+        channels' ratios, module docstring) instead of one per channel; its
+        gradient is one seeded adjoint sweep per hazard (reverse mode unless
+        ``gradient_mode`` is ``"forward"``).
+    aggregate_sharpness : float [-]
+        ``a`` of the aggregate (on ratios to the limit): the aggregate exceeds
+        the largest ratio by at most ``log(n_channels) / a``.
+    round_tolerance : float [devices]
+        Rounding of continuous device counts to whole devices by the design
+        pipeline, ``ceil(x - round_tolerance)`` (:func:`mfdopt.design.refine.whole_devices`).
+    ipopt : dict
+        Further IPOPT options, over the ones above.
+    """
+
+    sharpness: tuple[float, ...] = (2000.0,)
+    continuation: tuple[float, ...] = (250.0, 1000.0)
+    min_scale: float = 0.05
+    max_scale: float = 4.0
+    max_iter: int = 40
+    tol: float = 1e-4
+    constr_viol_tol: float = 1e-4
+    acceptable_tol: float = 1e-3
+    max_wall_s: float = 1800.0
+    gradient_mode: str = "auto"
+    print_level: int = 0
+    aggregate: bool = False
+    aggregate_sharpness: float = 500.0
+    round_tolerance: float = 0.05
+    ipopt: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for name in ("sharpness", "continuation"):
+            v = getattr(self, name)
+            if (name == "sharpness" and not v) or any(not (math.isfinite(s) and s > 0)
+                                                      for s in v):
+                raise InputError(f"refine {name} {v!r}: give positive numbers")
+        if not (0 < self.min_scale < 1 <= self.max_scale < math.inf):
+            raise InputError(f"refine bounds min_scale = {self.min_scale!r}, max_scale = "
+                             f"{self.max_scale!r}: need 0 < min_scale < 1 <= max_scale")
+        if self.max_iter < 1:
+            raise InputError(f"refine max_iter = {self.max_iter!r} must be >= 1")
+        if self.gradient_mode not in ("auto", "reverse", "forward"):
+            raise InputError(f"refine gradient_mode {self.gradient_mode!r}: use 'auto', "
+                             "'reverse' or 'forward'")
+        if not (math.isfinite(self.aggregate_sharpness) and self.aggregate_sharpness > 0):
+            raise InputError(f"refine aggregate_sharpness {self.aggregate_sharpness!r}: give "
+                             "a positive number")
+        for name in ("tol", "constr_viol_tol", "acceptable_tol", "max_wall_s"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise InputError(f"refine {name} {v!r}: give a positive number")
+        if not (0 <= self.round_tolerance < 1):
+            raise InputError(f"refine round_tolerance {self.round_tolerance!r}: need "
+                             "0 <= round_tolerance < 1 [devices]")
+
+    def solver_options(self) -> dict:
+        """The options given to ``casadi.nlpsol(..., "ipopt", options)``."""
+        ip = {"hessian_approximation": "limited-memory", "tol": self.tol,
+              "constr_viol_tol": self.constr_viol_tol, "acceptable_tol": self.acceptable_tol,
+              "max_iter": int(self.max_iter), "max_wall_time": float(self.max_wall_s),
+              "print_level": int(self.print_level), "sb": "yes",
+              "nlp_scaling_method": "none",  # the problem is scaled by construction
+              "mu_strategy": "adaptive"}
+        ip.update(self.ipopt)
+        return {"ipopt": ip, "print_time": False}
+
+
+
+@dataclass(frozen=True, eq=False)
+class RefineResult:
+    """Outcome of :func:`refine_sizes`.
+
+    Attributes
+    ----------
+    x : ndarray (m,) [-]
+        Sizes over their start.
+    sizes : ndarray (m,)
+        One device's coefficient [N s/m] (viscous) or capacity scale [-] (friction).
+    total, total_start : float
+        ``sum count_j size_j`` at the end and at the start [N s/m or devices].
+    ratios : ndarray
+        ``KS / limit`` of every row (channel) at ``x`` (last sharpness; not the aggregates).
+    binding : Binding or None
+        Largest of ``ratios``.
+    feasible : bool
+        Every smooth limit met at ``x`` (within ``constr_viol_tol``).
+    status : str
+        ``optimal``, ``feasible_not_optimal``, ``max_iterations``,
+        ``infeasible`` or ``failed`` (module docstring).
+    solver_status : str
+        IPOPT's return status of the last solve ("" when IPOPT did not run).
+    message : str
+    success : bool
+        ``status`` is optimal or feasible_not_optimal.
+    iterations : int
+        IPOPT iterations over every sharpness value.
+    simulations, gradients : int
+        Engine runs and gradient calls (each a run per hazard).
+    wall_s : float [s]
+    stages : list of dict
+        Per sharpness: ``sharpness``, ``solver_status``, ``iterations``, ``total``.
+    trace : list of tuple
+        ``(wall_s, total, max ratio)`` at every new point simulated.
+    x0 : ndarray (m,) or None [-]
+        The start.
+    problem : RefineProblem or None
+        The problem solved (at the last sharpness), to evaluate other points
+        such as a rounded design (:meth:`RefineProblem.ratios`).
+    """
+
+    x: np.ndarray
+    sizes: np.ndarray
+    total: float
+    total_start: float
+    ratios: np.ndarray
+    binding: Binding | None
+    feasible: bool
+    status: str
+    solver_status: str
+    message: str
+    success: bool
+    iterations: int
+    simulations: int
+    gradients: int
+    wall_s: float
+    stages: list
+    trace: list
+    x0: np.ndarray | None = None
+    problem: RefineProblem | None = None
+
+
+
+class _ResponsesJacobian(ca.Callback):
+    """Jacobian of :class:`_Responses` (inputs: x and the nominal output)."""
+
+    def __init__(self, name: str, problem: RefineProblem, opts: dict) -> None:
+        ca.Callback.__init__(self)
+        self.problem = problem
+        self.construct(name, opts)
+
+    def get_n_in(self) -> int:
+        return 2
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        p = self.problem
+        return ca.Sparsity.dense(p.n, 1) if i == 0 else ca.Sparsity.dense(p.n_g, 1)
+
+    def get_sparsity_out(self, i: int) -> ca.Sparsity:
+        return ca.Sparsity.dense(self.problem.n_g, self.problem.n)
+
+    def eval(self, arg):
+        return [ca.DM(self.problem.jacobian(np.asarray(arg[0]).ravel()))]
+
+
+class _Responses(ca.Callback):
+    """``g(x)``: the scaled smooth peaks, simulated by the engine."""
+
+    def __init__(self, name: str, problem: RefineProblem, opts: dict | None = None) -> None:
+        ca.Callback.__init__(self)
+        self.problem = problem
+        self._jac = None  # CasADi does not own Python callbacks: keep a reference
+        self.construct(name, opts or {})
+
+    def get_n_in(self) -> int:
+        return 1
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        return ca.Sparsity.dense(self.problem.n, 1)
+
+    def get_sparsity_out(self, i: int) -> ca.Sparsity:
+        return ca.Sparsity.dense(self.problem.n_g, 1)
+
+    def eval(self, arg):
+        return [ca.DM(self.problem.constraints(np.asarray(arg[0]).ravel()))]
+
+    def has_jacobian(self) -> bool:
+        return True
+
+    def get_jacobian(self, name, inames, onames, opts):
+        self._jac = _ResponsesJacobian(name, self.problem, opts)
+        return self._jac
+
+
+def _classify(ipopt_status: str, feasible: bool) -> str:
+    if ipopt_status == "Solve_Succeeded" and feasible:
+        return "optimal"
+    if ipopt_status in _BUDGET:
+        return "max_iterations"
+    if feasible:
+        return "feasible_not_optimal"
+    if ipopt_status in _INFEASIBLE:
+        return "infeasible"
+    return "failed"
+
+
+def refine_sizes(
+    structure: Structure,
+    excitations: Mapping[str, Excitation],
+    limits: Sequence[Limits],
+    *,
+    durations: Mapping[str, float] | None = None,
+    budget: int | None = None,
+    options: RefineOptions | None = None,
+    engine: EngineOptions | None = None,
+    progress=None,
+    x0: Sequence[float] | np.ndarray | None = None,
+    lower: Sequence[float] | np.ndarray | None = None,
+    upper: Sequence[float] | np.ndarray | None = None,
+) -> RefineResult:
+    """Least total capacity meeting the smooth peak limits of every hazard (module docstring).
+
+    Parameters
+    ----------
+    structure : Structure
+        The placed design at its start sizes: dashpots
+        (:func:`~mfdopt.simulate.structure.build_structure` with ``viscous_c``)
+        or model devices held at full actuation.
+    excitations : mapping of str to Excitation
+        Hazard spec -> loads.
+    limits : sequence of Limits
+    durations : mapping of str to float [s], optional
+    budget : int, optional
+        Most catalogue devices: ``sum count_j x_j <= budget``, for sizes
+        ``x`` that count catalogue devices (friction blocks at capacity scale
+        ``x``; viscous blocks whose unit is one catalogue device's
+        coefficient, as the design pipeline builds them).
+    options : RefineOptions, optional
+    engine : EngineOptions, optional
+    progress : callable, optional
+        ``progress(text)`` after each sharpness value.
+    x0 : array (m,), optional [-]
+        Start (default 1 for every block: the structure's own sizes).
+    lower, upper : array (m,), optional [-]
+        Bounds of ``x`` (default :attr:`RefineOptions.min_scale` and
+        :attr:`RefineOptions.max_scale`). ``lower`` may be 0 for dashpots
+        (an empty block); friction blocks need
+        :data:`~mfdopt.design.refine_problem.FRICTION_FLOOR` or more.
+
+    Returns
+    -------
+    RefineResult
+    """
+    o = options or RefineOptions()
+    t0 = time.perf_counter()
+    prob = RefineProblem(structure, excitations, limits, durations=durations, options=engine,
+                         gradient_mode=o.gradient_mode, aggregate=o.aggregate,
+                         aggregate_sharpness=o.aggregate_sharpness)
+    n = prob.n
+    lbx, ubx, x = _bounds(prob, o, x0, lower, upper)
+    x_start = x.copy()
+    total0 = prob.total(x)
+    stages: list[dict] = []
+    iters = 0
+
+    def result(x, g, status, solver_status, message, binding=None):
+        feas = bool(np.all(np.isfinite(g)) and np.max(g) <= 1.0 + o.constr_viol_tol)
+        return RefineResult(np.asarray(x, float), prob.sizes(x), prob.total(x), total0, g,
+                            binding or prob.binding(x, g), feas, status, solver_status, message,
+                            status in ("optimal", "feasible_not_optimal"), iters,
+                            prob.simulations, prob.gradients, time.perf_counter() - t0,
+                            stages, prob.trace, x_start, prob)
+
+    # the largest sizes allowed: a drift or stroke limit they miss (responses that fall as the
+    # devices grow) is taken as out of reach; accelerations and forces may rise with the
+    # sizes, so their limits are left to IPOPT
+    prob.set_sharpness(o.sharpness[-1])
+    g_hi = prob.ratios(ubx)
+    if not np.all(np.isfinite(g_hi)):
+        return result(ubx, g_hi, "failed", "",
+                      "stage 3: the simulation at the largest allowed sizes failed")
+    falls = np.array([r[1] in ("drift_ratio", "stroke_m") for r in prob.rows])
+    if np.any(falls & (g_hi > 1.0 + o.constr_viol_tol)):
+        bd = prob.binding(ubx, np.where(falls, g_hi, -1.0))
+        return result(ubx, g_hi, "infeasible", "",
+                      f"infeasible: {bd.key} under {bd.hazard} ({bd.channel}) stays at "
+                      f"{bd.ratio:.3f} x its limit (smooth peak) with every size at its upper "
+                      f"bound ({_describe(prob, ubx)}); relax the limit or allow more devices",
+                      bd)
+    X = ca.MX.sym("x", n)
+    w = prob.weights / (total0 if total0 > 0 else prob.total(ubx))
+    f = ca.dot(ca.DM(w), X)
+    status, solver_status = "failed", ""
+
+    def solve(s: float, x: np.ndarray):
+        nonlocal iters
+        prob.set_sharpness(s)
+        cb = _Responses(f"mfdopt_refine_g_{len(stages)}", prob)
+        gx = cb(X)
+        lbg, ubg = [-np.inf] * prob.n_g, [1.0] * prob.n_g
+        if budget is not None:
+            gx = ca.vertcat(gx, ca.dot(ca.DM(prob.counts), X) / float(budget))
+            lbg.append(-np.inf)
+            ubg.append(1.0)
+        solver = ca.nlpsol(f"mfdopt_refine_{len(stages)}", "ipopt", {"x": X, "f": f, "g": gx},
+                           o.solver_options())
+        sol = solver(x0=x, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        st = solver.stats()
+        solver_status = str(st.get("return_status", ""))
+        it = int(st.get("iter_count", 0))
+        iters += it
+        xs = np.clip(np.asarray(sol["x"], dtype=float).ravel(), lbx, ubx)
+        g = prob.ratios(xs)
+        feas = bool(np.all(np.isfinite(g)) and np.max(g) <= 1.0 + o.constr_viol_tol)
+        status = _classify(solver_status, feas)
+        stages.append({"sharpness": s, "solver_status": solver_status, "iterations": it,
+                       "total": prob.total(xs), "max_ratio": float(np.max(g)),
+                       "status": status})
+        if progress is not None:
+            progress(f"stage 3, sharpness {s:g}: {solver_status}, {it} iterations, total "
+                     f"{prob.total(xs):.4g} ({_percent(prob.total(xs), total0)} of the start),"
+                     f" largest KS/limit {np.max(g):.4f}")
+        keep = np.all(np.isfinite(xs)) and (feas or status != "failed")
+        return (xs if keep else x), status, solver_status
+
+    for s in o.sharpness:
+        x, status, solver_status = solve(s, x)
+    if status not in ("optimal", "infeasible") and o.continuation:
+        # as needed: the smoother problems first, each from the previous solution
+        for s in (*o.continuation, o.sharpness[-1]):
+            x, status, solver_status = solve(s, x)
+    g = prob.ratios(x)  # cached: the last sharpness's value at the point kept
+    bd = prob.binding(x, g)
+    head = {"optimal": "optimal", "feasible_not_optimal": "feasible, not optimal",
+            "max_iterations": "stopped at the iteration or time budget",
+            "infeasible": "infeasible", "failed": "failed"}[status]
+    msg = (f"{head} (IPOPT {solver_status}); total {prob.total(x):.4g} = "
+           f"{_percent(prob.total(x), total0)} of the start; binding {bd.key} under "
+           f"{bd.hazard} ({bd.channel}) at {100 * bd.ratio:.1f}% of its limit (smooth peak)")
+    return result(x, g, status, solver_status, msg)
+
+
+def _percent(total: float, start: float) -> str:
+    return f"{100 * total / start:.1f}%" if start > 0 else "no devices at"
+
+
+def _describe(prob: RefineProblem, ubx: np.ndarray) -> str:
+    if np.allclose(ubx, ubx[0]):
+        return f"{ubx[0]:g} x its unit on every block"
+    return "x = " + ", ".join(f"{u:g}" for u in ubx)
+
+
+def _bounds(prob: RefineProblem, o: RefineOptions, x0, lower, upper):
+    """Checked ``(lower, upper, start)`` of the sizes (defaults: options' scales, 1)."""
+    from mfdopt.design.refine_problem import FRICTION_FLOOR
+
+    n = prob.n
+
+    def vec(v, default, name):
+        a = np.full(n, float(default)) if v is None else np.asarray(v, dtype=float).ravel()
+        if a.shape != (n,) or not np.all(np.isfinite(a)):
+            raise InputError(f"stage 3 {name}: give {n} finite values (one per device block)")
+        return a
+
+    lo, hi = vec(lower, o.min_scale, "lower"), vec(upper, o.max_scale, "upper")
+    x = vec(x0, 1.0, "x0")
+    floor = 0.0 if prob.viscous else FRICTION_FLOOR
+    if np.any(lo < floor) or np.any(hi <= lo):
+        raise InputError(f"stage 3 bounds: need {floor:g} <= lower < upper per block "
+                         f"({'dashpots' if prob.viscous else 'friction devices fail at 0'})")
+    return lo, hi, np.clip(x, lo, hi)
