@@ -6,9 +6,14 @@
    viscous sizing on the linear model);
 2. :func:`mfdopt.design.placement.place_devices`: whole device counts per
    story under the budget;
-3. :func:`mfdopt.design.refine.refine_sizes` (skipped with ``refine=False``):
-   the counts of stage 2 stay fixed and one continuous size per placed block
-   is refined on the time histories of every hazard with the real devices
+3. :func:`mfdopt.design.refine.refine_sizes` (skipped with ``refine=False``
+   or ``[refine] enabled = false``): one continuous size per ALLOWED story
+   (every candidate story, placed by stage 2 or not), ``x_i`` catalogue
+   devices, ``0 <= x_i <= max_per_story`` (friction: from
+   :data:`~mfdopt.design.refine.FRICTION_FLOOR`, as the device model has no
+   force at 0), ``sum x_i <= budget``, started from stage 2's counts (empty
+   stories at their lower bound, which IPOPT's bound push moves inside), is
+   refined on the time histories of every hazard with the real devices
    (IPOPT, engine gradients);
 4. :func:`mfdopt.design.verify.verify_design` on the engine (viscous designs
    as dashpots; friction designs as their model devices at full actuation):
@@ -17,27 +22,36 @@
 and :func:`write_result` writes the layout file of
 :mod:`mfdopt.design.layout_io`.
 
+Starting empty stories at their bound keeps the start at stage 2's design
+(its total is the reference of stage 3's objective); the constraint
+gradients there tell IPOPT whether capacity in such a story pays.
+
 How counts and sizes combine
 ----------------------------
-*Viscous designs*: the refined coefficient of one device per block is the
-design (written as ``[viscous] c_N_s_m``); the counts are stage 2's.
-*Friction designs*: a layout holds catalogue devices only (a parameter set
-such as ``mfd-200kN``), so the refined capacity scale ``x_j`` of the
-``count_j`` devices of a block is turned back into whole devices,
-``ceil(count_j x_j - 0.05)`` (:func:`mfdopt.design.refine.round_counts`);
-a block rounded to zero is dropped, and a rounded design over the budget
-is not used. Stage 4 verifies the rounded design.
-The refined design replaces stage 2's only when it meets every smooth limit
-(:attr:`RefineResult.feasible`); otherwise stage 2's design is verified and
-the refinement's status says why.
+Stage 3 simulates one block per allowed story: a dashpot of ``c0 x_i``
+[N s/m] (viscous, ``c0`` = ``c_N_s_m``; equal to ``x_i`` devices of ``c0``
+in parallel in the same brace) or a model device at capacity scale ``x_i``
+(friction: ``x_i`` catalogue devices at full actuation).
+:func:`mfdopt.design.refine.whole_devices` makes whole devices of it,
+``ceil(x_i - round_tolerance)`` per story within ``max_per_story``, and
+meets the budget (module :mod:`mfdopt.design.refine`); *viscous* devices
+share their story's coefficient, *friction* stories hold whole catalogue
+devices (a layout holds parameter sets such as ``mfd-200kN`` only). The
+smooth peaks are evaluated again at the rounded design: the refined design
+replaces stage 2's only when the NLP's point and the rounded design meet
+every smooth limit and the rounded one meets the budget; otherwise stage
+2's design is verified and the refinement's status says why (a budget the
+whole devices cannot meet makes it ``infeasible``). Stage 4 verifies the
+design used.
 
 Status
 ------
 ``optimal``: verified feasible, and the refinement converged (IPOPT
-``Solve_Succeeded``) to the design that was verified (viscous; a rounded
-friction design is at best ``feasible``). It is a local optimum of the
-continuous sizes at stage 2's counts for the smooth peaks, not a global one
-over counts. ``feasible``: verified, not shown optimal. ``infeasible``:
+``Solve_Succeeded``) to the design that was verified (viscous, when no
+story with capacity was emptied by the rounding; a rounded friction design
+is at best ``feasible``). It is a local optimum of the continuous story
+sizes for the smooth peaks, not a global one over whole devices.
+``feasible``: verified, not shown optimal. ``infeasible``:
 verification misses a limit (the binding one is named).
 ``sizing_failed``, ``placement_failed``, ``verification_failed``: a stage
 failed.
@@ -53,7 +67,15 @@ import numpy as np
 from mfdopt.design.convex import ConvexOptions, SizingResult, size_viscous
 from mfdopt.design.layout_io import write_design
 from mfdopt.design.placement import PlacementResult, friction_device_coefficients, place_devices
-from mfdopt.design.refine import RefineOptions, RefineResult, refine_sizes, round_counts
+from mfdopt.design.refine import (
+    FRICTION_FLOOR,
+    Binding,
+    RefineOptions,
+    RefineResult,
+    WholeDevices,
+    refine_sizes,
+    whole_devices,
+)
 from mfdopt.design.spec import DesignSpec
 from mfdopt.design.verify import Verification, verify_design
 from mfdopt.errors import InputError
@@ -61,7 +83,7 @@ from mfdopt.models.layout import Layout, uniform_layout
 from mfdopt.simulate.engine import EngineOptions
 from mfdopt.simulate.structure import build_structure
 
-__all__ = ["DesignResult", "candidate_layout", "run_design", "write_result"]
+__all__ = ["DesignResult", "Rounding", "candidate_layout", "run_design", "write_result"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -93,6 +115,9 @@ class DesignResult:
         Stage 3 (None when skipped or not reached).
     refined : bool
         ``layout`` and ``viscous_c`` are stage 3's.
+    rounding : Rounding or None
+        Stage 3's design in whole devices (None when stage 3 did not reach a
+        feasible point).
     """
 
     spec: DesignSpec
@@ -108,6 +133,7 @@ class DesignResult:
     success: bool
     refinement: RefineResult | None = None
     refined: bool = False
+    rounding: Rounding | None = None
 
     @property
     def stage_status(self) -> dict[str, str]:
@@ -145,7 +171,7 @@ def candidate_layout(spec: DesignSpec, n_stories: int) -> Layout:
 
 
 def run_design(spec: DesignSpec, *, convex: ConvexOptions | None = None,
-               engine: EngineOptions | None = None, refine: bool = True,
+               engine: EngineOptions | None = None, refine: bool | None = None,
                refine_options: RefineOptions | None = None, progress=None) -> DesignResult:
     """Stages 1 to 4 of a design file (see the module docstring).
 
@@ -154,9 +180,11 @@ def run_design(spec: DesignSpec, *, convex: ConvexOptions | None = None,
     spec : DesignSpec
     convex : ConvexOptions, optional
     engine : EngineOptions, optional
-    refine : bool
-        Run stage 3.
+    refine : bool, optional
+        Run stage 3 (default: the design file's ``[refine] enabled``, true
+        unless it says otherwise).
     refine_options : RefineOptions, optional
+        Default: the design file's ``[refine]`` table (:attr:`DesignSpec.refine`).
     progress : callable, optional
         ``progress(text)`` during stage 3.
 
@@ -193,40 +221,124 @@ def run_design(spec: DesignSpec, *, convex: ConvexOptions | None = None,
                     description=f"mfdopt design {spec.name}: {pl.total_devices} devices")
     placed = pl.counts > 0
     vc = cdev[placed] if spec.kind == "viscous" else None
-    rr, refined = None, False
-    if refine and lay.n_devices:
-        st0 = build_structure(b, lay, viscous_c=vc)
-        rr = refine_sizes(st0, exc, spec.limits, durations=dur, options=refine_options,
-                          engine=engine, budget=spec.budget if vc is None else None,
-                          progress=progress)
-        k = round_counts(lay.multiplicity, rr.x) if vc is None else None
-        over = k is not None and spec.budget is not None and int(k.sum()) > spec.budget
-        if rr.feasible and not over:
+    ro = refine_options if refine_options is not None else spec.refine
+    run3 = spec.refine_enabled if refine is None else bool(refine)
+    rr, rd, refined, note = None, None, False, ""
+    if run3 and lay.n_devices:
+        rr, rd = _refine(spec, b, cand, pl.counts, exc, dur, ro, engine, progress)
+        if rd is not None and rd.feasible and not rd.whole.over_budget:
             refined = True
-            if vc is not None:
-                vc = rr.sizes
-                lay = replace(lay, description=f"mfdopt design {spec.name}: "
-                              f"{lay.total_devices} devices, sizes refined on time histories")
-            else:
-                keep = [replace(p, count=int(c)) for p, c in zip(lay.placements, k, strict=True)
-                        if c > 0]
-                lay = replace(lay, placements=tuple(keep),
-                              description=f"mfdopt design {spec.name}: {int(k.sum())} devices "
-                              "(refined on time histories, rounded up to whole devices)")
+            lay, vc = _layout(spec, cand, rd.whole)
+        rr, note = _rounding_status(rr, rd, spec)
     ver = verify_design(b, lay, exc, spec.limits, viscous_c=vc, durations=dur, options=engine)
     if ver.status == "failed":
         status = "verification_failed"
-    elif ver.status == "feasible" and refined and vc is not None and rr.status == "optimal":
+    elif (ver.status == "feasible" and refined and vc is not None and rr.status == "optimal"
+          and rd.unmoved):
         status = "optimal"
     else:
         status = ver.status
-    s3 = "" if rr is None else f"; refinement: {rr.status}"
+    s3 = "" if rr is None else f"; refinement: {rr.status}{note}"
     if rr is not None and not refined:
-        s3 += (f" (rounded up to {int(k.sum())} devices, over the budget of {spec.budget}:"
-               " stage 2 verified)" if over and rr.feasible else " (not used: stage 2 verified)")
+        s3 += " (not used: stage 2 verified)"
     return DesignResult(spec, cand, cdev, sz, pl, lay, vc, ver, status,
                         f"{lay.total_devices} devices{s3}; verification: {ver.message}",
-                        ver.feasible, rr, refined)
+                        ver.feasible, rr, refined, rd)
+
+
+#: a rounded viscous design within this of stage 3's point [devices per story] is that
+#: point: IPOPT leaves a size on its lower bound 0 within about its ``tol`` of it
+SAME_POINT = 1e-4
+
+
+@dataclass(frozen=True, eq=False)
+class Rounding:
+    """Stage 3's continuous devices per story made whole, and their smooth peaks.
+
+    Attributes
+    ----------
+    whole : WholeDevices
+        Counts per allowed story (:func:`mfdopt.design.refine.whole_devices`).
+    x : ndarray (m,) [devices]
+        Capacity per allowed story simulated for ``ratios`` (a friction story
+        left empty is simulated at :data:`~mfdopt.design.refine.FRICTION_FLOOR`).
+    ratios : ndarray [-]
+        ``KS / limit`` of every row at ``x`` (stage 3's last sharpness).
+    feasible : bool
+        Every smooth limit met at ``x`` (within ``constr_viol_tol``).
+    binding : Binding or None
+    unmoved : bool
+        ``x`` is stage 3's point (within :data:`SAME_POINT` device per story): no viscous
+        story with capacity was emptied; never for friction (rounded).
+    """
+
+    whole: WholeDevices
+    x: np.ndarray
+    ratios: np.ndarray
+    feasible: bool
+    binding: Binding | None
+    unmoved: bool
+
+
+def _refine(spec: DesignSpec, b, cand: Layout, counts: np.ndarray, exc, dur,
+            ro: RefineOptions, engine, progress) -> tuple[RefineResult, Rounding | None]:
+    """Stage 3 on every allowed story, and its design rounded to whole devices."""
+    viscous = spec.kind == "viscous"
+    # one block per allowed story whose size x counts catalogue devices
+    st = build_structure(b, cand, viscous_c=np.full(cand.n_devices, float(spec.c_device))
+                         if viscous else None)
+    lower = np.full(cand.n_devices, 0.0 if viscous else FRICTION_FLOOR)
+    upper = np.full(cand.n_devices, float(spec.max_per_story))
+    rr = refine_sizes(st, exc, spec.limits, durations=dur, options=ro, engine=engine,
+                      budget=spec.budget, progress=progress,
+                      x0=np.asarray(counts, dtype=float), lower=lower, upper=upper)
+    if not rr.feasible:
+        return rr, None
+    w = whole_devices(rr.x, tolerance=ro.round_tolerance, max_count=spec.max_per_story,
+                      budget=spec.budget, viscous=viscous, max_scale=ro.max_scale)
+    # the smooth peaks of the rounded design (cached: no run when it did not move)
+    xr = np.maximum(w.devices, lower)
+    g = rr.problem.ratios(xr)
+    ok = bool(np.all(np.isfinite(g)) and np.max(g) <= 1.0 + ro.constr_viol_tol)
+    same = viscous and bool(np.max(np.abs(xr - rr.x)) <= SAME_POINT)
+    return rr, Rounding(w, xr, g, ok, rr.problem.binding(xr, g), same)
+
+
+def _layout(spec: DesignSpec, cand: Layout, w: WholeDevices) -> tuple[Layout, np.ndarray | None]:
+    """The rounded design as a layout (and one device's coefficient per block, viscous)."""
+    k = w.counts
+    keep = [replace(p, count=int(c)) for p, c in zip(cand.placements, k, strict=True) if c > 0]
+    viscous = spec.kind == "viscous"
+    how = ("sizes refined on time histories" if viscous
+           else "refined on time histories, rounded to whole devices")
+    lay = replace(cand, placements=tuple(keep), name=spec.name,
+                  description=f"mfdopt design {spec.name}: {int(k.sum())} devices ({how})")
+    vc = float(spec.c_device) * w.devices[k > 0] / k[k > 0] if viscous else None
+    return lay, vc
+
+
+def _rounding_status(rr: RefineResult, rd: Rounding | None,
+                     spec: DesignSpec) -> tuple[RefineResult, str]:
+    """The refinement after rounding (a budget the whole devices cannot meet: infeasible)."""
+    if rd is None:
+        return rr, ""
+    w = rd.whole
+    n = int(w.counts.sum())
+    cut = f", {w.budget_reduced} taken off for the budget" if w.budget_reduced else ""
+    if w.over_budget:
+        return replace(rr, status="infeasible", success=False, message=(
+            f"infeasible: in whole devices the design needs {n}, over the budget of "
+            f"{spec.budget} ([placement] budget); raise it or allow more per story")), ""
+    if rd.feasible:
+        return rr, f" (rounded to {n} whole devices{cut}; largest KS/limit " \
+                   f"{np.max(rd.ratios):.4f})"
+    bd = rd.binding
+    miss = (f"rounded to {n} whole devices{cut}, the design misses {bd.key} under "
+            f"{bd.hazard} ({bd.channel}) at {bd.ratio:.3f} x its limit (smooth peak)")
+    if w.budget_reduced:
+        return replace(rr, status="infeasible", success=False, binding=bd, message=(
+            f"infeasible within the budget of {spec.budget} devices: {miss}")), ""
+    return replace(rr, message=f"{rr.message}; {miss}"), ""
 
 
 def write_result(result: DesignResult, path: str | Path) -> Path:

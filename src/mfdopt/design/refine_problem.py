@@ -211,7 +211,9 @@ class RefineProblem:
         return float(self.weights @ np.asarray(x, dtype=float).ravel())
 
     def _params(self, x):
-        s = self.sizes(x)
+        # IPOPT relaxes its bounds by its bound_relax_factor (1e-8): a dashpot on its bound 0
+        # may be asked for at -1e-8 x its unit, simulated at 0
+        s = np.maximum(self.sizes(x), 0.0)
         if self.viscous:
             return replace(self.params0, viscous_c=s)
         return replace(self.params0, capacity=s)

@@ -31,6 +31,19 @@ A design TOML file (all quantities SI, every key carries its unit)::
     hazard = "*"
     drift_ratio = 0.004
 
+    [refine]                          # optional: stage 3 (mfdopt.design.refine.RefineOptions)
+    enabled = true                    # run stage 3 (the CLI's --no-refine wins)
+    max_iter = 40                     # IPOPT iterations per sharpness (--refine-max-iter wins)
+    sharpness = [2000.0]              # KS sharpness of the solves, the last defines the problem
+    continuation = [250.0, 1000.0]    # smoother solves tried when the last is not optimal
+    aggregate = false                 # one KS aggregate per hazard and limit
+    aggregate_sharpness = 500.0
+    tol = 1e-4                        # IPOPT tol; constr_viol_tol, acceptable_tol alike
+    max_wall_s = 1800.0               # IPOPT wall time per sharpness [s]
+    gradient_mode = "auto"            # "auto", "reverse" or "forward"
+    max_scale = 4.0                   # viscous: most c of one device / c_N_s_m when merging
+    round_tolerance = 0.05            # whole devices per story: ceil(x - round_tolerance)
+
 :func:`read_design_spec` checks every key and raises
 :class:`mfdopt.errors.InputError` with one line naming the file, the table
 and the key.
@@ -39,11 +52,12 @@ and the key.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from mfdopt.design.limits import Limits, read_limits
 from mfdopt.design.placement import OBJECTIVES
+from mfdopt.design.refine import RefineOptions
 from mfdopt.errors import InputError
 from mfdopt.models.layout import BRACES
 from mfdopt.textio import finite_number, read_toml
@@ -55,6 +69,9 @@ _KEYS = {
     "device": {"kind", "c_N_s_m", "params", "stroke_m", "brace", "theta1_deg", "theta2_deg",
                "theta1_rad", "theta2_rad", "theta_deg", "theta_rad"},
     "placement": {"stories", "max_per_story", "budget", "objective", "modes"},
+    "refine": {"enabled", "max_iter", "sharpness", "continuation", "aggregate",
+               "aggregate_sharpness", "tol", "constr_viol_tol", "acceptable_tol", "max_wall_s",
+               "gradient_mode", "max_scale", "round_tolerance"},
 }
 
 
@@ -87,6 +104,10 @@ class DesignSpec:
     limits : tuple of Limits
     source : str
         The file.
+    refine : RefineOptions
+        Stage 3's options (the ``[refine]`` table; defaults without it).
+    refine_enabled : bool
+        ``[refine] enabled``.
     """
 
     name: str
@@ -109,6 +130,8 @@ class DesignSpec:
     modes: int | None
     limits: tuple[Limits, ...]
     source: str = ""
+    refine: RefineOptions = field(default_factory=RefineOptions)
+    refine_enabled: bool = True
 
 
 def _pos(v, key: str, unit: str, where: str) -> float:
@@ -156,7 +179,7 @@ def read_design_spec(path: str | Path) -> DesignSpec:
     for k in doc:
         if k not in (*_KEYS, "limit"):
             raise InputError(f"{p}: unknown table {k!r}; expected design, device, placement, "
-                             "limit")
+                             "limit, refine")
     tabs = {}
     for t, keys in _KEYS.items():
         tbl = doc.get(t, {})
@@ -168,6 +191,7 @@ def read_design_spec(path: str | Path) -> DesignSpec:
                                  f"{', '.join(sorted(keys))}")
         tabs[t] = tbl
     d, dv, pl = tabs["design"], tabs["device"], tabs["placement"]
+    enabled, ropts = _refine_options(tabs["refine"], f"{p}: [refine]")
     w = f"{p}: [design]"
     if "building" not in d or not isinstance(d["building"], str) or not d["building"]:
         raise InputError(f"{w}: building = NAME_OR_PATH is missing; e.g. building = \"short\"")
@@ -241,4 +265,51 @@ def read_design_spec(path: str | Path) -> DesignSpec:
         raise InputError(f"{p}: [design] name = {name!r} must be a string")
     return DesignSpec(name, d["building"], tuple(hz), scale, dur, seed, kind, c, params, stroke,
                       brace, angles, th if brace == "diagonal" else None, stories, mx, budget,
-                      obj, modes, limits, str(p))
+                      obj, modes, limits, str(p), ropts, enabled)
+
+
+def _refine_options(tbl: dict, where: str) -> tuple[bool, RefineOptions]:
+    """``(enabled, RefineOptions)`` of the ``[refine]`` table (checked key by key)."""
+    kw: dict = {}
+    enabled = tbl.get("enabled", True)
+    for key in ("enabled", "aggregate"):
+        if key in tbl and not isinstance(tbl[key], bool):
+            raise InputError(f"{where}: {key} = {tbl[key]!r} must be true or false")
+    if "aggregate" in tbl:
+        kw["aggregate"] = tbl["aggregate"]
+    if "max_iter" in tbl:
+        kw["max_iter"] = _int(tbl["max_iter"], "max_iter", where, 1)
+    for key in ("sharpness", "continuation"):
+        if key in tbl:
+            v = tbl[key]
+            v = [v] if key == "sharpness" and not isinstance(v, list) else v
+            if not isinstance(v, list) or (key == "sharpness" and not v):
+                raise InputError(f"{where}: {key} must be a list of positive numbers, e.g. "
+                                 f"{key} = [250.0, 2000.0]" + (" (or [] for none)"
+                                                               if key == "continuation" else ""))
+            kw[key] = tuple(_pos(x, key, "-", where) for x in v)
+    for key, unit in (("aggregate_sharpness", "-"), ("tol", "-"), ("constr_viol_tol", "-"),
+                      ("acceptable_tol", "-"), ("max_wall_s", "s")):
+        if key in tbl:
+            kw[key] = _pos(tbl[key], key, unit, where)
+    if "max_scale" in tbl:
+        kw["max_scale"] = _pos(tbl["max_scale"], "max_scale", "-", where)
+        if kw["max_scale"] < 1:
+            raise InputError(f"{where}: max_scale = {tbl['max_scale']!r} must be >= 1 (one "
+                             "device's coefficient over c_N_s_m)")
+    if "round_tolerance" in tbl:
+        v = finite_number(tbl["round_tolerance"])
+        if v is None or not 0 <= v < 1:
+            raise InputError(f"{where}: round_tolerance = {tbl['round_tolerance']!r} must be a "
+                             "number in [0, 1) [devices]")
+        kw["round_tolerance"] = v
+    if "gradient_mode" in tbl:
+        gm = tbl["gradient_mode"]
+        if gm not in ("auto", "reverse", "forward"):
+            raise InputError(f"{where}: gradient_mode = {gm!r}: use \"auto\", \"reverse\" or "
+                             "\"forward\"")
+        kw["gradient_mode"] = gm
+    try:
+        return enabled, RefineOptions(**kw)
+    except InputError as e:  # combinations (e.g. max_scale against min_scale)
+        raise InputError(f"{where}: {e}") from None

@@ -219,14 +219,15 @@ def cmd_design(args: argparse.Namespace) -> int:
     if bad:  # before any progress line: bad input is one line
         raise InputError(f"--stories: story {bad[0]} is out of range; building "
                          f"{spec.building!r} has stories 1..{n}")
-    ropts = None
+    ropts = spec.refine  # the design file's [refine] table; the flags override it
     if args.refine_max_iter is not None:
-        from mfdopt.design.refine import RefineOptions
+        from dataclasses import replace
 
         if args.refine_max_iter < 1:
             raise InputError(f"--refine-max-iter {args.refine_max_iter}: give an integer >= 1")
-        ropts = RefineOptions(max_iter=args.refine_max_iter)
-    stages = [s for s in STAGES if s != "refine" or not args.no_refine]
+        ropts = replace(ropts, max_iter=args.refine_max_iter)
+    run3 = spec.refine_enabled and not args.no_refine
+    stages = [s for s in STAGES if s != "refine" or run3]
     robust = None  # --robust: checked before the design runs (mfdopt.design.robust)
     if args.robust is not None:
         from mfdopt.design.robust import prepare_robust
@@ -235,7 +236,7 @@ def cmd_design(args: argparse.Namespace) -> int:
         raise InputError("--robust-fit needs --robust N, the number of draws")
     _say(f"{spec.building}, {len(spec.hazards)} hazard(s), {spec.kind} devices "
          f"({spec.params}) in {spec.brace} braces; stages {', '.join(stages)}")
-    res = run_design(spec, refine=not args.no_refine, refine_options=ropts, progress=_say)
+    res = run_design(spec, refine=run3, refine_options=ropts, progress=_say)
     _say(f"stage 1 (convex sizing): {res.sizing.message}")
     if res.placement is not None:
         _say(f"stage 2 (MILP placement): {res.placement.message}")
@@ -375,7 +376,8 @@ def add_parsers(subparsers) -> None:
     p.add_argument("--no-refine", action="store_true",
                    help="skip stage 3 (the sizes refined on time histories by IPOPT)")
     p.add_argument("--refine-max-iter", type=int, default=None, metavar="N",
-                   help="IPOPT iterations per smoothing step of stage 3 (default 40)")
+                   help="IPOPT iterations per smoothing step of stage 3 (default: the design "
+                        "file's [refine] max_iter, else 40)")
     p.add_argument("--name", default=None, help="design name (default the --out stem)")
     p.add_argument("--robust", type=int, default=None, metavar="N",
                    help="friction designs: re-run the design for N device sets drawn from "
