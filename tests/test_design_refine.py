@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import scipy.signal
@@ -14,6 +16,7 @@ from mfdopt.design.refine import (
     _classify,
     refine_sizes,
     round_counts,
+    whole_devices,
 )
 from mfdopt.design.spec import read_design_spec
 from mfdopt.hazards.ground_motion import load_shipped
@@ -213,7 +216,11 @@ def test_a_refined_design_meets_its_limits_in_the_verification(tmp_path):
     res = run_design(spec)
     rf = res.refinement
     assert res.stage_status["refine"] == rf.status and rf.feasible and res.refined
-    assert np.array_equal(res.viscous_c, rf.sizes)
+    # one size per allowed story; the layout's devices share their story's coefficient
+    assert rf.x.size == 3 and np.array_equal(rf.x0, res.placement.counts)
+    kept = res.rounding.whole.counts > 0
+    assert np.allclose(res.layout.multiplicity * res.viscous_c, rf.sizes[kept], rtol=1e-12)
+    assert np.all(rf.sizes[~kept] <= 1e-4 * spec.c_device)
     ver = res.verification
     assert ver.feasible and ver.status == "feasible"
     assert res.status == ("optimal" if rf.status == "optimal" else "feasible")
@@ -281,3 +288,91 @@ def test_an_aggregated_refinement_meets_every_channel(frame):
     assert res.ratios.max() <= 1 + o.constr_viol_tol and res.total < 0.95 * res.total_start
     # the true peaks (scipy lsim) meet the limit too
     assert _true_peaks(b, res.sizes, exc).max() <= LIMIT * 1.002
+
+
+def _lsim_story_peaks(b, story_c, exc, T):
+    """Peak drift ratio per story of a shear building with a dashpot per story (scipy lsim)."""
+    n = b.n_stories
+    S = np.eye(n) - np.eye(n, k=-1)  # story drifts from floor displacements
+    C = b.C + S.T @ np.diag(story_c) @ S
+    Minv = np.linalg.inv(b.M)
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ b.K, -Minv @ C]])
+    B = np.vstack([np.zeros((n, 1)), -np.ones((n, 1))])
+    Cout = np.hstack([S, np.zeros((n, n))])
+    t = np.arange(0.0, T + 1e-9, 1e-3)
+    ag = np.interp(t, exc.time, exc.ground_accel)
+    _, y, _ = scipy.signal.lsim((A, B, Cout, np.zeros((n, 1))), ag, t)
+    return np.max(np.abs(y), axis=0) / b.heights
+
+
+def _three_story_spec(tmp_path, *, limit, max_per_story, extra="", kind="viscous"):
+    bp = tmp_path / "three.toml"
+    bp.write_text(BUILDING)
+    text = SPEC.replace("BUILDING", str(bp)).replace("drift_ratio = 0.004",
+                                                     f"drift_ratio = {limit}")
+    text = text.replace("max_per_story = 4", f"max_per_story = {max_per_story}") + extra
+    if kind == "friction":
+        text = text.replace('kind = "viscous"\nc_N_s_m = 1.0e6',
+                            'kind = "friction"\nparams = "mfd-200kN"\nstroke_m = 0.01')
+    sp = tmp_path / "three.design.toml"
+    sp.write_text(text)
+    return read_design_spec(sp)
+
+
+def test_stage3_places_devices_in_a_story_stage2_left_empty(tmp_path):
+    from mfdopt.models.building_io import load_building
+    from mfdopt.simulate.scenarios import hazard_excitation
+
+    # at 3 per story the MILP skips story 1 (its SRSS model), whose re-simulated drift misses
+    spec = _three_story_spec(tmp_path, limit=0.005, max_per_story=3)
+    s2 = run_design(spec, refine=False)
+    assert list(s2.placement.counts) == [0, 3, 1]
+    assert s2.status == "infeasible" and s2.verification.binding.where == "story 1"
+    res = run_design(spec)
+    rf = res.refinement
+    assert rf.status == "optimal" and res.refined and res.status == "optimal"
+    assert rf.x[0] > 1.0 and 1 in [p.story for p in res.layout.placements]
+    assert res.verification.feasible
+    assert res.layout.total_devices <= 3 * 3
+    assert all(p.count <= 3 for p in res.layout.placements)
+    # independent check: scipy lsim at 1 ms with the layout's dashpots
+    b, _ = load_building(spec.building)
+    exc, T, _, _ = hazard_excitation("eq:elcentro1940_ns", b, duration=4.0)
+    c = np.zeros(3)
+    for p, cj in zip(res.layout.placements, res.viscous_c, strict=True):
+        c[p.story - 1] += p.count * cj
+    pk = _lsim_story_peaks(b, c, exc, T)
+    assert pk.max() <= 0.005 * 1.002 and pk.max() >= 0.005 * 0.97
+    c2 = np.zeros(3)
+    c2[1:] = np.array([3, 1]) * spec.c_device  # stage 2's design misses the limit in lsim too
+    assert _lsim_story_peaks(b, c2, exc, T)[0] > 0.005
+
+
+def test_whole_devices_respect_max_per_story_and_the_budget():
+    w = whole_devices(np.array([2.3, 1.04, 0.03, 7.9]), max_count=7)
+    assert list(w.counts) == [3, 1, 0, 7] and not w.over_budget and w.budget_reduced == 0
+    # friction: over the budget, the story rounded up the most gives up a device
+    w = whole_devices(np.array([1.2, 1.7]), budget=3)
+    assert list(w.counts) == [1, 2] and w.budget_reduced == 1 and not w.over_budget
+    assert list(w.devices) == [1.0, 2.0]
+    # viscous: devices merged (same coefficient per story) while one stays within max_scale c0
+    w = whole_devices(np.array([2.1, 0.7]), budget=2, viscous=True, max_scale=4.0)
+    assert list(w.counts) == [1, 1] and np.allclose(w.devices, [2.1, 0.7])
+    w = whole_devices(np.array([2.1, 0.7]), budget=2, viscous=True, max_scale=1.0)
+    assert w.over_budget and list(w.counts) == [3, 1]
+
+
+def test_a_budget_the_design_cannot_meet_is_reported(tmp_path):
+    # one mfd-200kN (stage 2) misses 0.006 in story 1; whole devices need 3 (2.08 continuous)
+    spec = _three_story_spec(tmp_path, limit=0.006, max_per_story=8, kind="friction",
+                             extra="")
+    free = run_design(spec)
+    assert free.refined and free.layout.total_devices == 3 and free.verification.feasible
+    assert free.status == "feasible"  # rounded: never optimal
+    tight = run_design(replace(spec, budget=2))
+    rf = tight.refinement
+    assert rf.status == "infeasible" and not rf.success and not tight.refined
+    assert rf.binding.key == "drift_ratio" and "drift_ratio under" in rf.message
+    assert "the budget of 2 devices binds" in rf.message
+    # stage 2's design (within the budget) is the one verified, not exceeded
+    assert tight.layout.total_devices <= 2 and tight.status == "infeasible"

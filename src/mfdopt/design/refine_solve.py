@@ -433,6 +433,9 @@ def refine_sizes(
     msg = (f"{head} (IPOPT {solver_status}); total {prob.total(x):.4g} = "
            f"{_percent(prob.total(x), total0)} of the start; binding {bd.key} under "
            f"{bd.hazard} ({bd.channel}) at {100 * bd.ratio:.1f}% of its limit (smooth peak)")
+    if budget is not None and float(prob.counts @ x) >= budget * (1 - 1e-3):
+        msg += (f"; the budget of {budget} devices binds ({float(prob.counts @ x):.4g} "
+                "devices)")
     return result(x, g, status, solver_status, msg)
 
 
