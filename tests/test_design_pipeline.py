@@ -92,3 +92,69 @@ def test_bad_design_files(tmp_path, old, new, match):
     with pytest.raises(InputError, match=match) as err:
         read_design_spec(p)
     assert str(p) in str(err.value) and "\n" not in str(err.value)
+
+
+REFINE = """
+[refine]
+enabled = false
+max_iter = 7
+sharpness = [500.0, 3000.0]
+continuation = []
+aggregate = true
+aggregate_sharpness = 80.0
+tol = 2e-4
+constr_viol_tol = 3e-4
+acceptable_tol = 5e-3
+max_wall_s = 60.0
+gradient_mode = "reverse"
+max_scale = 2.0
+round_tolerance = 0.1
+"""
+
+
+def test_the_refine_table_reaches_the_options(tmp_path):
+    p = tmp_path / "r.design.toml"
+    p.write_text(SPEC.replace("BUDGET", "30") + REFINE)
+    spec = read_design_spec(p)
+    o = spec.refine
+    assert spec.refine_enabled is False
+    assert (o.max_iter, o.sharpness, o.continuation, o.aggregate) == (7, (500.0, 3000.0), (),
+                                                                       True)
+    assert (o.aggregate_sharpness, o.tol, o.constr_viol_tol, o.acceptable_tol) == (
+        80.0, 2e-4, 3e-4, 5e-3)
+    assert (o.max_wall_s, o.gradient_mode, o.max_scale, o.round_tolerance) == (
+        60.0, "reverse", 2.0, 0.1)
+    assert o.solver_options()["ipopt"]["max_iter"] == 7
+    # without the table: the defaults, stage 3 on
+    p.write_text(SPEC.replace("BUDGET", "30"))
+    spec = read_design_spec(p)
+    assert spec.refine_enabled and spec.refine == type(o)()
+    # enabled = false skips stage 3 unless run_design is told otherwise
+    p.write_text(SPEC.replace("BUDGET", "30").replace("duration_s = 6.0", "duration_s = 2.0")
+                 + "[refine]\nenabled = false\n")
+    res = run_design(read_design_spec(p))
+    assert res.refinement is None and res.stage_status["refine"] == "skipped"
+
+
+@pytest.mark.parametrize("text, match", [
+    ("[refine]\nmax_itr = 3", "unknown key 'max_itr'"),
+    ("[refine]\nmax_iter = 0", r"\[refine\]: max_iter = 0 must be an integer >= 1"),
+    ("[refine]\nmax_iter = 2.5", "max_iter = 2.5"),
+    ("[refine]\nsharpness = []", "sharpness must be a list of positive numbers"),
+    ("[refine]\nsharpness = [100.0, -1.0]", "sharpness = -1.0 must be a positive number"),
+    ("[refine]\ncontinuation = \"none\"", "continuation must be a list"),
+    ("[refine]\naggregate = 1", "aggregate = 1 must be true or false"),
+    ("[refine]\nenabled = \"yes\"", "enabled = 'yes' must be true or false"),
+    ("[refine]\ntol = 0", "tol = 0 must be a positive number"),
+    ("[refine]\ngradient_mode = \"adjoint\"", "gradient_mode = 'adjoint'"),
+    ("[refine]\nmax_scale = 0.5", "max_scale = 0.5 must be >= 1"),
+    ("[refine]\nround_tolerance = 1.0", "round_tolerance = 1.0 must be a number in"),
+    ("refine = 3", "refine must be a table"),
+])
+def test_bad_refine_tables(tmp_path, text, match):
+    p = tmp_path / "bad.toml"
+    base = SPEC.replace("BUDGET", "30")
+    p.write_text(base + text + "\n" if text.startswith("[") else text + "\n" + base)
+    with pytest.raises(InputError, match=match) as err:
+        read_design_spec(p)
+    assert str(p) in str(err.value) and "\n" not in str(err.value)
