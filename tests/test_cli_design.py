@@ -153,3 +153,70 @@ def test_no_devices_needed_writes_nothing(tmp_path):
     assert code == 0 and doc["total"] == 0 and doc["devices"] == []
     assert doc["peak_drift_ratio"] <= 0.01
     assert not path.exists() and "no devices needed" in err
+
+
+THREE = """
+[building]
+name = "three"
+target_T1_s = 0.45
+
+[damping]
+type = "rayleigh"
+ratio = 0.02
+modes = [1, 2]
+
+[stories]
+masses_kg = [2.0e5, 2.0e5, 1.5e5]
+story_heights_m = [3.5, 3.5, 3.5]
+stiffness_profile = [3.0, 2.5, 1.5]
+"""
+
+THREE_SPEC = """
+[design]
+building = "BUILDING"
+hazards = ["eq:elcentro1940_ns"]
+duration_s = 4.0
+
+[device]
+kind = "viscous"
+c_N_s_m = 1.0e6
+brace = "chevron"
+
+[placement]
+max_per_story = 3
+
+[[limit]]
+hazard = "*"
+drift_ratio = 0.005
+
+[refine]
+max_iter = 1
+continuation = []
+"""
+
+
+def test_the_refine_table_and_the_flags_that_override_it(tmp_path):
+    (tmp_path / "three.toml").write_text(THREE)
+    spec = tmp_path / "three.design.toml"
+    spec.write_text(THREE_SPEC.replace("BUILDING", str(tmp_path / "three.toml")))
+    base = ["design", "--spec", str(spec), "--out", str(tmp_path / "d.toml"), "--json"]
+    # the file's max_iter = 1 (no continuation): stage 3 stops at its iteration budget
+    code, out, err = _run(base)
+    doc = json.loads(out.strip().splitlines()[-1])
+    assert doc["stage_status"]["refine"] == "max_iterations", err
+    assert doc["refine"]["iterations"] == 1 and not doc["refine"]["used"]
+    # --refine-max-iter wins over the file: converged, and story 1 (empty after stage 2) used
+    code, out, err = _run([*base, "--refine-max-iter", "40"])
+    doc = json.loads(out.strip().splitlines()[-1])
+    assert code == 0 and doc["status"] == "optimal", err
+    assert doc["refine"]["stories"] == [1, 2, 3] and doc["refine"]["devices_continuous"][0] > 1
+    assert 1 in [d["story"] for d in doc["devices"]]
+    # --no-refine wins over the file's default (enabled)
+    code, out, err = _run([*base, "--no-refine"])
+    doc = json.loads(out.strip().splitlines()[-1])
+    assert doc["stage_status"]["refine"] == "skipped" and doc["status"] == "infeasible"
+    # enabled = false in the file
+    spec.write_text(spec.read_text() + "enabled = false\n")
+    code, out, err = _run(base)
+    doc = json.loads(out.strip().splitlines()[-1])
+    assert doc["stages"] == ["convex", "milp", "verify"] and doc["refine"] is None

@@ -311,6 +311,8 @@ def cmd_design(args: argparse.Namespace) -> int:
                 "key": rf.binding.key, "hazard": rf.binding.hazard,
                 "where": rf.binding.channel, "smooth_ratio": rf.binding.ratio},
             "sharpness": [st["sharpness"] for st in rf.stages], "wall_s": rf.wall_s,
+            "stories": [int(p.story) for p in res.candidates.placements],
+            "devices_continuous": [float(v) for v in rf.x],
             "message": rf.message}
         print(jsonout.dumps({
             "status": res.status,
