@@ -129,7 +129,10 @@ def test_friction_design_reruns_as_passive_on(tmp_path):
     code, out, err = _run(["design", "--building", "short", "--hazard", "eq:elcentro1940_ns",
                            "--duration", "8", "--device", "mfd-200kN", "--stroke-m", "0.02",
                            "--brace", "toggle", "--theta1-deg", "31.9", "--theta2-deg", "43.2",
-                           "--limit", "drift_ratio=0.006", "--out", str(path), "--json"])
+                           "--limit", "drift_ratio=0.006", "--out", str(path), "--json",
+                           # stage 3 on ten friction stories takes minutes; a friction
+                           # refinement is in tests/test_design_refine.py
+                           "--no-refine"])
     doc = json.loads(out.strip().splitlines()[-1])
     assert code in (0, 1) and path.is_file(), err
     assert all(set(d) == {"story", "count", "brace", "params", "capacity_N"}
