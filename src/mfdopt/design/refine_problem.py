@@ -11,9 +11,12 @@ for a block of model devices):
   (engine input ``capacity[j]``, :data:`mfdopt.simulate.inputs.CAPACITY_SCALED`:
   forces and stiffnesses scale, travels and rates do not). A block of
   ``count_j`` devices at scale ``x_j`` stands for ``count_j x_j`` catalogue
-  devices. The device model has no force at all at scale 0 (its bristle
-  rate is 0/0: the engine's run fails), so a friction block is kept at
-  :data:`FRICTION_FLOOR` or more.
+  devices. The engine's run fails at scale 0 (NaN), so a friction block is
+  kept at :data:`FRICTION_FLOOR` or more. Near that floor a
+  ``force_ratio`` row is dominated by the KS excess, which is absolute
+  [N] and divided by ``x_j``: a nearly empty friction story can look as if
+  its device were over a force limit it does not reach. Drift, acceleration
+  and stroke rows are not divided.
 
 The constraint rows are ``KS_h,k,i(x) / L_h,k`` for every hazard h, limit k
 and channel i. ``KS`` are the smooth peaks of the engine
