@@ -68,7 +68,9 @@ def test_stages_not_run_and_recorded(viscous, tmp_path):
     # stage 3 as the design command reported it
     assert stages["3 time-history refinement (NLP)"]["status"] == doc["stage_status"]["refine"]
     assert stages["robustness (parameter draws)"]["status"] == "not run"
-    assert stages["4 verification (re-simulation)"]["status"] in ("feasible", "infeasible")
+    # the row shows the design's status; "optimal" when stage 3 converged and was verified
+    assert stages["4 verification (re-simulation)"]["status"] == doc["status"]
+    assert doc["status"] in ("optimal", "feasible", "infeasible")
     # a file with a refinement status and a [robust] table (written by later stages)
     text = "".join(line for line in path.read_text().splitlines(keepends=True)
                    if not line.startswith("refine_"))
