@@ -136,8 +136,9 @@ CLI = ["design", "--building", "short", "--hazard", "eq:elcentro1940_ns", "--dur
 def test_cli_robust(tmp_path):
     fit = tmp_path / "fit.json"
     save_parameter_set(_fit(0.1, name="mfd-200kN"), fit)
+    # --no-refine: stage 3 on ten friction stories takes a minute; the draws do not need it
     code, out, err = _run([*CLI, "--device", str(fit), "--robust", "4", "--robust-seed", "2",
-                           "--out", str(tmp_path / "d.toml"), "--json"])
+                           "--out", str(tmp_path / "d.toml"), "--json", "--no-refine"])
     assert code in (0, 1), err
     doc = json.loads(out.strip().splitlines()[-1])
     rob = doc["robust"]
