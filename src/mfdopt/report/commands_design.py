@@ -6,7 +6,9 @@ The arguments make a :class:`mfdopt.design.spec.DesignSpec` (or ``--spec
 FILE`` reads one and the arguments given override its values), and
 :func:`mfdopt.design.pipeline.run_design` runs the stages: convex sizing
 (1), MILP placement (2), refinement of the sizes on time histories (3,
-IPOPT on the engine's gradients; ``--no-refine`` skips it) and
+IPOPT on the engine's gradients; the design file's ``[refine]`` table sets
+its options, ``--refine-max-iter`` overrides its ``max_iter`` and
+``--no-refine`` skips it) and
 re-simulation against the limits (4, the verdict). The layout file goes to
 ``--out`` through :func:`mfdopt.design.pipeline.write_result` (atomic);
 ``mfdopt simulate --layout FILE --control viscous`` (viscous designs) or
@@ -15,7 +17,8 @@ re-simulation against the limits (4, the verdict). The layout file goes to
 ``--json`` prints one last line: ``status`` (``optimal``, ``feasible``,
 ``infeasible``, ``*_failed``), ``stages`` (the stages that ran, in order),
 ``stage_status`` (per stage), ``refine`` (stage 3: status, IPOPT status,
-iterations, simulations, gradients, start and final totals), ``devices``
+iterations, simulations, gradients, start and final totals, the allowed
+``stories`` and their ``devices_continuous``), ``devices``
 (``{story, count, brace, c_N_s_m}`` per block of a viscous design,
 ``{story, count, brace, params, capacity_N}`` of a friction design),
 ``total`` and ``total_unit`` (``sum count c`` in N s/m for a viscous design,
