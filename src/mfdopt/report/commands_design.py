@@ -6,7 +6,9 @@ The arguments make a :class:`mfdopt.design.spec.DesignSpec` (or ``--spec
 FILE`` reads one and the arguments given override its values), and
 :func:`mfdopt.design.pipeline.run_design` runs the stages: convex sizing
 (1), MILP placement (2), refinement of the sizes on time histories (3,
-IPOPT on the engine's gradients; ``--no-refine`` skips it) and
+IPOPT on the engine's gradients; the design file's ``[refine]`` table sets
+its options, ``--refine-max-iter`` overrides its ``max_iter`` and
+``--no-refine`` skips it) and
 re-simulation against the limits (4, the verdict). The layout file goes to
 ``--out`` through :func:`mfdopt.design.pipeline.write_result` (atomic);
 ``mfdopt simulate --layout FILE --control viscous`` (viscous designs) or
@@ -15,7 +17,8 @@ re-simulation against the limits (4, the verdict). The layout file goes to
 ``--json`` prints one last line: ``status`` (``optimal``, ``feasible``,
 ``infeasible``, ``*_failed``), ``stages`` (the stages that ran, in order),
 ``stage_status`` (per stage), ``refine`` (stage 3: status, IPOPT status,
-iterations, simulations, gradients, start and final totals), ``devices``
+iterations, simulations, gradients, start and final totals, the allowed
+``stories`` and their ``devices_continuous``), ``devices``
 (``{story, count, brace, c_N_s_m}`` per block of a viscous design,
 ``{story, count, brace, params, capacity_N}`` of a friction design),
 ``total`` and ``total_unit`` (``sum count c`` in N s/m for a viscous design,
@@ -219,14 +222,15 @@ def cmd_design(args: argparse.Namespace) -> int:
     if bad:  # before any progress line: bad input is one line
         raise InputError(f"--stories: story {bad[0]} is out of range; building "
                          f"{spec.building!r} has stories 1..{n}")
-    ropts = None
+    ropts = spec.refine  # the design file's [refine] table; the flags override it
     if args.refine_max_iter is not None:
-        from mfdopt.design.refine import RefineOptions
+        from dataclasses import replace
 
         if args.refine_max_iter < 1:
             raise InputError(f"--refine-max-iter {args.refine_max_iter}: give an integer >= 1")
-        ropts = RefineOptions(max_iter=args.refine_max_iter)
-    stages = [s for s in STAGES if s != "refine" or not args.no_refine]
+        ropts = replace(ropts, max_iter=args.refine_max_iter)
+    run3 = spec.refine_enabled and not args.no_refine
+    stages = [s for s in STAGES if s != "refine" or run3]
     robust = None  # --robust: checked before the design runs (mfdopt.design.robust)
     if args.robust is not None:
         from mfdopt.design.robust import prepare_robust
@@ -235,7 +239,7 @@ def cmd_design(args: argparse.Namespace) -> int:
         raise InputError("--robust-fit needs --robust N, the number of draws")
     _say(f"{spec.building}, {len(spec.hazards)} hazard(s), {spec.kind} devices "
          f"({spec.params}) in {spec.brace} braces; stages {', '.join(stages)}")
-    res = run_design(spec, refine=not args.no_refine, refine_options=ropts, progress=_say)
+    res = run_design(spec, refine=run3, refine_options=ropts, progress=_say)
     _say(f"stage 1 (convex sizing): {res.sizing.message}")
     if res.placement is not None:
         _say(f"stage 2 (MILP placement): {res.placement.message}")
@@ -310,6 +314,8 @@ def cmd_design(args: argparse.Namespace) -> int:
                 "key": rf.binding.key, "hazard": rf.binding.hazard,
                 "where": rf.binding.channel, "smooth_ratio": rf.binding.ratio},
             "sharpness": [st["sharpness"] for st in rf.stages], "wall_s": rf.wall_s,
+            "stories": [int(p.story) for p in res.candidates.placements],
+            "devices_continuous": [float(v) for v in rf.x],
             "message": rf.message}
         print(jsonout.dumps({
             "status": res.status,
@@ -375,7 +381,8 @@ def add_parsers(subparsers) -> None:
     p.add_argument("--no-refine", action="store_true",
                    help="skip stage 3 (the sizes refined on time histories by IPOPT)")
     p.add_argument("--refine-max-iter", type=int, default=None, metavar="N",
-                   help="IPOPT iterations per smoothing step of stage 3 (default 40)")
+                   help="IPOPT iterations per smoothing step of stage 3 (default: the design "
+                        "file's [refine] max_iter, else 40)")
     p.add_argument("--name", default=None, help="design name (default the --out stem)")
     p.add_argument("--robust", type=int, default=None, metavar="N",
                    help="friction designs: re-run the design for N device sets drawn from "
