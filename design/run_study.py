@@ -91,21 +91,10 @@ def _spec(folder: Path, name: str):
 
 
 def _refine_options(table: dict | None):
-    """RefineOptions from the config's ``[refine]`` table (its keys are the dataclass fields)."""
-    from dataclasses import fields
+    """RefineOptions of the config's ``[refine]`` table (the design file's table format)."""
+    from mfdopt.design.spec import refine_table
 
-    from mfdopt.design.refine import RefineOptions
-
-    table = dict(table or {})
-    known = {f.name for f in fields(RefineOptions)}
-    bad = sorted(set(table) - known)
-    if bad:
-        raise InputError(f"config.toml [refine]: unknown key {bad[0]!r}; use one of "
-                         f"{', '.join(sorted(known))}")
-    for k in ("sharpness", "continuation"):
-        if k in table:
-            table[k] = tuple(float(v) for v in table[k])
-    return RefineOptions(**table)
+    return refine_table(dict(table or {}), "config.toml [refine]")[1]
 
 
 def _design(spec, refine: bool, refine_table: dict | None = None

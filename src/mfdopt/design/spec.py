@@ -62,7 +62,7 @@ from mfdopt.errors import InputError
 from mfdopt.models.layout import BRACES
 from mfdopt.textio import finite_number, read_toml
 
-__all__ = ["DesignSpec", "read_design_spec"]
+__all__ = ["DesignSpec", "read_design_spec", "refine_table"]
 
 _KEYS = {
     "design": {"name", "building", "hazards", "scale", "duration_s", "seed"},
@@ -191,7 +191,7 @@ def read_design_spec(path: str | Path) -> DesignSpec:
                                  f"{', '.join(sorted(keys))}")
         tabs[t] = tbl
     d, dv, pl = tabs["design"], tabs["device"], tabs["placement"]
-    enabled, ropts = _refine_options(tabs["refine"], f"{p}: [refine]")
+    enabled, ropts = refine_table(tabs["refine"], f"{p}: [refine]")
     w = f"{p}: [design]"
     if "building" not in d or not isinstance(d["building"], str) or not d["building"]:
         raise InputError(f"{w}: building = NAME_OR_PATH is missing; e.g. building = \"short\"")
@@ -268,8 +268,25 @@ def read_design_spec(path: str | Path) -> DesignSpec:
                       obj, modes, limits, str(p), ropts, enabled)
 
 
-def _refine_options(tbl: dict, where: str) -> tuple[bool, RefineOptions]:
-    """``(enabled, RefineOptions)`` of the ``[refine]`` table (checked key by key)."""
+def refine_table(tbl: dict, where: str) -> tuple[bool, RefineOptions]:
+    """``(enabled, RefineOptions)`` of a ``[refine]`` table, checked key by key.
+
+    Parameters
+    ----------
+    tbl : dict
+        The table as read from TOML.
+    where : str
+        Where it was read (file and table), for the messages.
+
+    Raises
+    ------
+    InputError
+        Unknown keys or bad values, one line naming the key.
+    """
+    bad = sorted(set(tbl) - set(_KEYS["refine"]))
+    if bad:
+        raise InputError(f"{where}: unknown key {bad[0]!r}; expected one of "
+                         f"{', '.join(sorted(_KEYS['refine']))}")
     kw: dict = {}
     enabled = tbl.get("enabled", True)
     for key in ("enabled", "aggregate"):
