@@ -32,3 +32,29 @@ def lab_structure():
     """dyke3 with one scaled MFD on a chevron brace at story 1."""
     b, _ = load_building("dyke3")
     return build_structure(b, uniform_layout([1], brace="chevron"), params={0: _lab_device()})
+
+
+#: a three-story shear building whose first story is the weak one (design tests)
+THREE_STORY_BUILDING = """
+[building]
+name = "three"
+target_T1_s = 0.45
+
+[damping]
+type = "rayleigh"
+ratio = 0.02
+modes = [1, 2]
+
+[stories]
+masses_kg = [2.0e5, 2.0e5, 1.5e5]
+story_heights_m = [3.5, 3.5, 3.5]
+stiffness_profile = [3.0, 2.5, 1.5]
+"""
+
+
+@pytest.fixture
+def three_story_building(tmp_path):
+    """Path of :data:`THREE_STORY_BUILDING` written to a temporary folder."""
+    p = tmp_path / "three.toml"
+    p.write_text(THREE_STORY_BUILDING)
+    return p

@@ -158,22 +158,6 @@ def test_no_devices_needed_writes_nothing(tmp_path):
     assert not path.exists() and "no devices needed" in err
 
 
-THREE = """
-[building]
-name = "three"
-target_T1_s = 0.45
-
-[damping]
-type = "rayleigh"
-ratio = 0.02
-modes = [1, 2]
-
-[stories]
-masses_kg = [2.0e5, 2.0e5, 1.5e5]
-story_heights_m = [3.5, 3.5, 3.5]
-stiffness_profile = [3.0, 2.5, 1.5]
-"""
-
 THREE_SPEC = """
 [design]
 building = "BUILDING"
@@ -198,10 +182,9 @@ continuation = []
 """
 
 
-def test_the_refine_table_and_the_flags_that_override_it(tmp_path):
-    (tmp_path / "three.toml").write_text(THREE)
+def test_the_refine_table_and_the_flags_that_override_it(tmp_path, three_story_building):
     spec = tmp_path / "three.design.toml"
-    spec.write_text(THREE_SPEC.replace("BUILDING", str(tmp_path / "three.toml")))
+    spec.write_text(THREE_SPEC.replace("BUILDING", str(three_story_building)))
     base = ["design", "--spec", str(spec), "--out", str(tmp_path / "d.toml"), "--json"]
     # the file's max_iter = 1 (no continuation): stage 3 stops at its iteration budget
     code, out, err = _run(base)

@@ -171,22 +171,6 @@ def test_round_counts():
     assert list(round_counts([2, 1], [1.2, 2.5])) == [3, 3]
 
 
-BUILDING = """
-[building]
-name = "three"
-target_T1_s = 0.45
-
-[damping]
-type = "rayleigh"
-ratio = 0.02
-modes = [1, 2]
-
-[stories]
-masses_kg = [2.0e5, 2.0e5, 1.5e5]
-story_heights_m = [3.5, 3.5, 3.5]
-stiffness_profile = [3.0, 2.5, 1.5]
-"""
-
 SPEC = """
 [design]
 building = "BUILDING"
@@ -207,9 +191,8 @@ drift_ratio = 0.004
 """
 
 
-def test_a_refined_design_meets_its_limits_in_the_verification(tmp_path):
-    bp = tmp_path / "three.toml"
-    bp.write_text(BUILDING)
+def test_a_refined_design_meets_its_limits_in_the_verification(tmp_path, three_story_building):
+    bp = three_story_building
     sp = tmp_path / "three.design.toml"
     sp.write_text(SPEC.replace("BUILDING", str(bp)))
     spec = read_design_spec(sp)
@@ -305,9 +288,9 @@ def _lsim_story_peaks(b, story_c, exc, T):
     return np.max(np.abs(y), axis=0) / b.heights
 
 
-def _three_story_spec(tmp_path, *, limit, max_per_story, extra="", kind="viscous"):
-    bp = tmp_path / "three.toml"
-    bp.write_text(BUILDING)
+def _three_story_spec(bp, *, limit, max_per_story, extra="", kind="viscous"):
+    """Design spec next to the building file ``bp`` (the ``three_story_building`` fixture)."""
+    tmp_path = bp.parent
     text = SPEC.replace("BUILDING", str(bp)).replace("drift_ratio = 0.004",
                                                      f"drift_ratio = {limit}")
     text = text.replace("max_per_story = 4", f"max_per_story = {max_per_story}") + extra
@@ -319,12 +302,12 @@ def _three_story_spec(tmp_path, *, limit, max_per_story, extra="", kind="viscous
     return read_design_spec(sp)
 
 
-def test_stage3_places_devices_in_a_story_stage2_left_empty(tmp_path):
+def test_stage3_places_devices_in_a_story_stage2_left_empty(three_story_building):
     from mfdopt.models.building_io import load_building
     from mfdopt.simulate.scenarios import hazard_excitation
 
     # at 3 per story the MILP skips story 1 (its SRSS model), whose re-simulated drift misses
-    spec = _three_story_spec(tmp_path, limit=0.005, max_per_story=3)
+    spec = _three_story_spec(three_story_building, limit=0.005, max_per_story=3)
     s2 = run_design(spec, refine=False)
     assert list(s2.placement.counts) == [0, 3, 1]
     assert s2.status == "infeasible" and s2.verification.binding.where == "story 1"
@@ -362,9 +345,9 @@ def test_whole_devices_respect_max_per_story_and_the_budget():
     assert w.over_budget and list(w.counts) == [3, 1]
 
 
-def test_a_budget_the_design_cannot_meet_is_reported(tmp_path):
+def test_a_budget_the_design_cannot_meet_is_reported(three_story_building):
     # one mfd-200kN (stage 2) misses 0.006 in story 1; whole devices need 3 (2.08 continuous)
-    spec = _three_story_spec(tmp_path, limit=0.006, max_per_story=8, kind="friction",
+    spec = _three_story_spec(three_story_building, limit=0.006, max_per_story=8, kind="friction",
                              extra="")
     free = run_design(spec)
     assert free.refined and free.layout.total_devices == 3 and free.verification.feasible
