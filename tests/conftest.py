@@ -4,11 +4,13 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+import numpy as np
 import pytest
 
 from mfdopt.models.building_io import load_building
 from mfdopt.models.layout import uniform_layout
 from mfdopt.models.parameters import load_parameter_set
+from mfdopt.simulate.engine import Excitation
 from mfdopt.simulate.structure import build_structure
 
 
@@ -58,3 +60,19 @@ def three_story_building(tmp_path):
     p = tmp_path / "three.toml"
     p.write_text(THREE_STORY_BUILDING)
     return p
+
+
+def _broadband(T=1.0, seed=3, amp=4.0):
+    """Ground acceleration [m/s^2]: 12 sines of 2-25 Hz, random phases, 0.1 s ramp, 1 ms."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(0, T, 0.001)
+    a = np.zeros(t.size)
+    for f in rng.uniform(2.0, 25.0, 12):
+        a += np.sin(2 * np.pi * f * t + rng.uniform(0, 2 * np.pi))
+    return Excitation(t, ground_accel=amp * a / 3 * np.minimum(t / 0.1, 1), name="broadband")
+
+
+@pytest.fixture(scope="session")
+def broadband():
+    """``broadband(T=1.0, seed=3, amp=4.0)``: a broadband ground motion with many reversals."""
+    return _broadband

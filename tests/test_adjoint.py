@@ -20,15 +20,6 @@ MEASURES = ["ks_drift_ratio[0]", "ks_acceleration[2]", "ks_device_force[0]", "en
 WRT = ["theta[0].sigma0_0", "capacity[0]", "gains[0]"]
 
 
-def _broadband(T=1.0, seed=3, amp=4.0):
-    rng = np.random.default_rng(seed)
-    t = np.arange(0, T, 0.001)
-    a = np.zeros(t.size)
-    for f in rng.uniform(2.0, 25.0, 12):
-        a += np.sin(2 * np.pi * f * t + rng.uniform(0, 2 * np.pi))
-    return Excitation(t, ground_accel=amp * a / 3 * np.minimum(t / 0.1, 1), name="broadband")
-
-
 def _keys(st, kind):
     return [k for k in graph.CHUNKS._data if k.kind.startswith(kind) and k.config.h == 0.002
             and k.config.shape == graph.shape_key(st)]
@@ -43,9 +34,10 @@ def engines(lab_structure):
 
 
 def test_compiled_sweep_matches_the_virtual_machine_stored_and_checkpointed(engines,
-                                                                            lab_structure):
+                                                                            lab_structure,
+                                                                            broadband):
     ec, ev = engines
-    exc, ctrl = _broadband(1.0), PassiveController(3e5)
+    exc, ctrl = broadband(1.0), PassiveController(3e5)
     gv = gradient(ev, exc, ctrl, measures=MEASURES, wrt=WRT)
     sizes = graph.chunk_sizes(100, 7)
     assert gv.checkpoints == len(sizes) == 15
@@ -77,9 +69,9 @@ def test_compiled_sweep_matches_the_virtual_machine_stored_and_checkpointed(engi
         np.testing.assert_allclose(gs.jacobian[:, q], fd, rtol=1e-4)
 
 
-def test_compiled_sweep_with_seeds(engines):
+def test_compiled_sweep_with_seeds(engines, broadband):
     ec, ev = engines
-    exc, ctrl = _broadband(0.6, seed=5), PassiveController(2e5)
+    exc, ctrl = broadband(0.6, seed=5), PassiveController(2e5)
     W = np.array([[1.0, 0.5], [0.0, -2.0], [3.0, 0.0], [0.25, 1.0]])
     gs = gradient(ec, exc, ctrl, measures=MEASURES, wrt=WRT, seeds=W, store_bytes=0)
     gv = gradient(ev, exc, ctrl, measures=MEASURES, wrt=WRT)
@@ -104,9 +96,10 @@ def test_compiled_sweep_of_dashpot_coefficients_under_wind(lab_structure):
     np.testing.assert_allclose(out[0].jacobian, out[1].jacobian, rtol=1e-9)
 
 
-def test_without_c_the_virtual_machine_sweeps(engines, lab_structure, monkeypatch):
+def test_without_c_the_virtual_machine_sweeps(engines, lab_structure, monkeypatch,
+                                                broadband):
     ec, ev = engines
-    exc, ctrl = _broadband(0.3, seed=7), PassiveController(3e5)
+    exc, ctrl = broadband(0.3, seed=7), PassiveController(3e5)
     ref = gradient(ev, exc, ctrl, measures=MEASURES[:2], wrt=WRT)
     for k in _keys(lab_structure, "adjoint"):
         del graph.CHUNKS._data[k]

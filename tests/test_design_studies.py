@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 import scipy.integrate
 
+from mfdopt.errors import InputError
 from mfdopt.models.building_io import load_building
 from mfdopt.models.layout import uniform_layout
 
@@ -86,3 +87,22 @@ def test_frame_study_runs_and_checks_itself(tmp_path):
     assert c["placed_feasible_lsim"] == (c["placed_lsim_peak_drift_ratio"] <= 0.005)
     assert s["stages"][0] == "convex" and "gap to brute force" in (folder / "report.md") \
         .read_text()
+
+
+# the [refine] table of a study's config.toml
+
+
+def test_refine_table_becomes_refine_options():
+    rs = _runner()
+    o = rs._refine_options({"max_wall_s": 60.0, "continuation": [], "aggregate": True,
+                            "sharpness": [500, 2000]})
+    assert o.max_wall_s == 60.0 and o.continuation == () and o.aggregate
+    assert o.sharpness == (500.0, 2000.0)
+    assert o.solver_options()["ipopt"]["max_wall_time"] == 60.0
+    assert rs._refine_options(None) == rs._refine_options({})
+
+
+def test_unknown_refine_key_is_an_input_error():
+    rs = _runner()
+    with pytest.raises(InputError, match="max_iters"):
+        rs._refine_options({"max_iters": 3})

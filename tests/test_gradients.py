@@ -15,15 +15,6 @@ MEASURES = ["ks_drift_ratio[0]", "ks_acceleration[2]", "ks_device_force[0]", "ks
             "rms_drift_ratio[0]", "energy[0]"]
 
 
-def _broadband(T=1.0, seed=3, amp=4.0):
-    rng = np.random.default_rng(seed)
-    t = np.arange(0, T, 0.001)
-    a = np.zeros(t.size)
-    for f in rng.uniform(2.0, 25.0, 12):
-        a += np.sin(2 * np.pi * f * t + rng.uniform(0, 2 * np.pi))
-    return Excitation(t, ground_accel=amp * a / 3 * np.minimum(t / 0.1, 1), name="broadband")
-
-
 def _fd(eng, exc, ctrl, measures, wrt, rel=1e-6):
     p0 = eng.parameters(ctrl)
     st = eng.structure
@@ -45,9 +36,9 @@ def _rel(a, b):
 
 
 @pytest.fixture(scope="module")
-def mfd_case(lab_structure):
+def mfd_case(lab_structure, broadband):
     eng = Engine(lab_structure, EngineOptions(jit=False, dt=0.001))
-    return eng, _broadband(2.0), PassiveController(3e5)
+    return eng, broadband(2.0), PassiveController(3e5)
 
 
 def test_reverse_gradient_matches_finite_differences_through_many_reversals(mfd_case):
@@ -91,7 +82,7 @@ def test_viscous_gradient_under_wind(lab_structure):
     np.testing.assert_allclose(gf.jacobian, g.jacobian, rtol=1e-9)
 
 
-def test_checkpoints_bound_the_memory_of_a_long_reverse_run(lab_structure):
+def test_checkpoints_bound_the_memory_of_a_long_reverse_run(lab_structure, broadband):
     """Checkpoints grow with the run, the work memory of one reverse chunk does not."""
     from mfdopt.simulate import graph
 
@@ -99,7 +90,7 @@ def test_checkpoints_bound_the_memory_of_a_long_reverse_run(lab_structure):
     ctrl = PassiveController(3e5)
     counts = []
     for T in (0.4, 2.0):
-        g = eng.gradient(_broadband(T), ctrl, measures=["ks_drift_ratio[0]"],
+        g = eng.gradient(broadband(T), ctrl, measures=["ks_drift_ratio[0]"],
                          wrt=["capacity[0]"])
         counts.append(g.checkpoints)
         assert g.checkpoints == g.chunks == int(np.ceil(round(T / 0.01) / 20))
