@@ -758,15 +758,20 @@ class Engine:
 
     def gradient(self, excitation: Excitation, controller=None, *, measures, wrt,
                  mode: str = "reverse", params: EngineParameters | None = None,
-                 duration: float | None = None):
+                 duration: float | None = None, seeds=None, store_bytes: int | None = None,
+                 sweep: str = "auto"):
         """Derivatives of response measures with respect to engine inputs.
 
-        See :func:`mfdopt.simulate.gradients.gradient` (same arguments).
+        See :func:`mfdopt.simulate.gradients.gradient` (same arguments):
+        ``seeds`` (reverse mode: a vector-Jacobian product), ``store_bytes``
+        (memory [bytes] for every period's stored state in the compiled
+        reverse sweep) and ``sweep`` ("auto" or "vm") are passed on unchanged.
         """
         from mfdopt.simulate.gradients import gradient
 
         return gradient(self, excitation, controller, measures=measures, wrt=wrt, mode=mode,
-                        params=params, duration=duration)
+                        params=params, duration=duration, seeds=seeds,
+                        store_bytes=store_bytes, sweep=sweep)
 
     def run_batch(self, excitations, controller=None, *, params=None,
                   duration: float | None = None, threads: int | None = None):

@@ -62,9 +62,10 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
+import scipy.sparse
 from threadpoolctl import threadpool_limits
 
-from mfdopt.errors import InputError
+from mfdopt.errors import InputError, SolverError
 from mfdopt.simulate import adjoint
 from mfdopt.simulate.compile import LRUCache
 from mfdopt.simulate.graph import (
@@ -222,8 +223,64 @@ def _tangents_serial(eng, r, exc, wrt) -> list[dict]:
     return out
 
 
-def _dense(a) -> np.ndarray:
-    return np.asarray(ca.densify(a), dtype=float)
+#: per Function evaluated by :func:`_evaluate`: ``(f, FunctionBuffer, eval, input
+#: nonzero positions, output sparsities)``, keyed by ``id(f)`` (the entry keeps ``f`` alive)
+_BUFFERS = LRUCache(64)
+
+
+def _evaluate(f: ca.Function, ins: list) -> list[tuple[np.ndarray, tuple]]:
+    """Evaluate ``f`` through a FunctionBuffer: per output its nonzeros (column-major order)
+    and ``(shape, row, colind)`` of its sparsity.
+
+    No DM is made: converting a DM to numpy goes element by element through Python
+    lists (``DM.full``), which cost more than the Functions here. Inputs are numpy
+    arrays of the inputs' full shapes; a sparse input is read at its nonzeros only.
+    """
+    def build():
+        pos = [None if f.sparsity_in(i).is_dense() else np.asarray(f.sparsity_in(i).find(),
+                                                                   dtype=np.int64)
+               for i in range(f.n_in())]
+        sps = []
+        for i in range(f.n_out()):
+            sp = f.sparsity_out(i)
+            sps.append((sp.shape, np.asarray(sp.row(), dtype=np.int64),
+                        np.asarray(sp.colind(), dtype=np.int64)))
+        return (f, *f.buffer(), pos, sps)
+
+    _, fb, ev, pos, sps = _BUFFERS.get(id(f), build)
+    keep = []
+    for i, a in enumerate(ins):
+        v = np.ascontiguousarray(np.asarray(a, dtype=float).reshape(-1, order="F"))
+        if pos[i] is not None:
+            v = np.ascontiguousarray(v[pos[i]])
+        keep.append(v)
+        if v.size:
+            fb.set_arg(i, memoryview(v))
+    outs = [np.empty(f.nnz_out(i)) for i in range(f.n_out())]
+    for i, o in enumerate(outs):
+        if o.size:
+            fb.set_res(i, memoryview(o))
+    ev()
+    if fb.ret() != 0:
+        raise SolverError(f"evaluation of {f.name()} failed (return code {fb.ret()})")
+    return list(zip(outs, sps, strict=True))
+
+
+def _dense(out: tuple[np.ndarray, tuple]) -> np.ndarray:
+    """An output of :func:`_evaluate` as a dense array (no copy when it is dense)."""
+    nz, (shape, row, colind) = out
+    if nz.size == shape[0] * shape[1]:
+        return nz.reshape(shape, order="F")
+    full = np.zeros(shape, order="F")
+    full[row, np.repeat(np.arange(shape[1]), np.diff(colind))] = nz
+    return full
+
+
+def _sparse(out: tuple[np.ndarray, tuple]) -> scipy.sparse.csc_array:
+    """An output of :func:`_evaluate` as a sparse matrix (the Jacobians wrt ``Ps``, ``Pm``
+    and ``X`` have few nonzeros among millions of entries)."""
+    nz, (shape, row, colind) = out
+    return scipy.sparse.csc_array((nz, row, colind), shape=shape)
 
 
 def _ad_chunk(r, J: int, what: str, n_seeds: int) -> ca.Function:
@@ -322,9 +379,9 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
 
     # initial state and first measurement, and their derivatives
     jin, jm = _start_jacobians(cfg)
-    dX0_dPs = _dense(jin(r.s0, r.dir0, r.Ps))
+    (dX0_dPs,) = (_sparse(a) for a in _evaluate(jin, [r.s0, r.dir0, r.Ps]))
     args0 = [r.X0, r.p[0], r.ag[0], np.zeros(ny), r.noise[:, 0], r.drop[:, 0], r.Pm]
-    dy0_dX, dy0_dPm = (_dense(a) for a in jm(*args0))
+    dy0_dX, dy0_dPm = (_sparse(a) for a in _evaluate(jm, args0))
     X, y, c = r.X0, r.y0, r.c0
     checkpoints = []
     failed = ""
@@ -373,8 +430,8 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
         if not np.all(np.isfinite(X)):
             failed = f"the state became non-finite before t = {j * r.dtc:.4g} s"
             break
-    value, dJ_dX, dJ_dPs = (_dense(a) for a in mf(X, r.Ps))
-    value = value.ravel()
+    value, dJ_dX, dJ_dPs = _evaluate(mf, [X, r.Ps])
+    value, dJ_dX, dJ_dPs = _dense(value).ravel(), _sparse(dJ_dX), _sparse(dJ_dPs)
     n_stored = r.n_ctrl if stored is not None else len(checkpoints)
     if failed:
         return GradientResult(labels, wrt, value, np.full((n_rows, nw), np.nan), mode,
@@ -417,8 +474,10 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
                             strict=True):
             fr, _ = _ad_chunk(r, int(J), "reverse", ns)
             ins = chunk_inputs(int(j), int(J), *cp)
-            outs = [np.empty(a.size * ns) for a in ins]
-            call(fr, [*ins, *nxt, flat(lamX), flat(lamy), flat(lamc)], outs)
+            # the reverse's nominal outputs are structurally zero (not read): _evaluate
+            # skips them, where call() would fall back to DM conversions
+            outs = [_dense(o).reshape(-1, order="F")
+                    for o in _evaluate(fr, [*ins, *nxt, flat(lamX), flat(lamy), flat(lamc)])]
             sz = [a.size for a in ins]
             adj = [o.reshape(s, ns, order="F") for o, s in zip(outs, sz, strict=True)]
             lamX, lamy, lamc = adj[0], adj[1], adj[2]
