@@ -56,12 +56,14 @@ changes); use the KS measures for optimisation.
 
 from __future__ import annotations
 
+import math
 import re
 import time as _time
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
+import scipy.linalg
 import scipy.sparse
 from threadpoolctl import threadpool_limits
 
@@ -177,19 +179,25 @@ def _build_measure_function(cfg, sel, n: int, m: int, T: float) -> ca.Function:
     return ca.Function("mfdopt_measures", [X, Ps], [J, ca.jacobian(J, X), ca.jacobian(J, Ps)])
 
 
-def _tangents(eng, r, exc, wrt) -> list[dict]:
-    """Per parameter: its tangent in ``Ps``, ``Pm``, ``g`` and ``E`` (None when zero)."""
+def _tangents(eng, r, exc, wrt, adjoint_dashpots: bool = False) -> list[dict]:
+    """Per parameter: its tangent in ``Ps``, ``Pm``, ``g`` and ``E`` (None when zero).
+
+    ``adjoint_dashpots``: a dashpot coefficient gets, instead of its tangents
+    of ``Phi`` (in ``Ps``) and ``E``, ``"dA"``: the derivative of ``A``
+    (:func:`_dashpot_rows` takes the discretisation's part from the adjoints).
+    """
     # one BLAS thread: the complex matrix exponentials of the dashpot tangents are small,
     # and two OpenBLAS threads made them several times slower on a loaded 2-core machine
     # (bench/design.py --blas-check)
     with threadpool_limits(limits=1, user_api="blas"):
-        return _tangents_serial(eng, r, exc, wrt)
+        return _tangents_serial(eng, r, exc, wrt, adjoint_dashpots)
 
 
-def _tangents_serial(eng, r, exc, wrt) -> list[dict]:
+def _tangents_serial(eng, r, exc, wrt, adjoint_dashpots: bool) -> list[dict]:
     lay = r.cfg.layout
     off = lay.offsets
     out = []
+    Cy0 = None
     for name in wrt:
         field, j, k = parse_name(name, eng.structure, r.params)
         t = {"Ps": np.zeros(lay.n_sub_params), "Pm": np.zeros(lay.n_meas_params),
@@ -205,21 +213,82 @@ def _tangents_serial(eng, r, exc, wrt) -> list[dict]:
                 raise InputError(f"parameter {name!r}: the structure has no dashpot blocks")
             t["Ps"][off["viscous_c"][0] + j] = 1.0
             vc = np.asarray(r.params.viscous_c, dtype=float)
-            d = 1e-30 * max(1.0, abs(vc[j]))
-            vcc = vc.astype(complex)
-            vcc[j] += 1j * d
-            stc = with_viscous_coefficients(r.st, vcc)
-            Phi, G0, G1 = discretize(stc.A, stc.B, r.h)
-            a, b = off["phi"]
-            t["Ps"][a:b] = (Phi.imag / d).reshape(-1, order="F")
-            _, _, _, Ec = load_increments(stc, exc, r.h, r.K, Phi, G0, G1)
-            t["E"] = np.asfortranarray(np.asarray(Ec).imag / d)
+            # A and Cy are linear in the coefficients: a unit difference is exact
             vc1 = vc.copy()
             vc1[j] += 1.0
-            Cy1 = measurement_matrices(with_viscous_coefficients(r.st, vc1), eng.sensors)[0]
-            Cy0 = measurement_matrices(r.st, eng.sensors)[0]
+            st1 = with_viscous_coefficients(r.st, vc1)
+            if adjoint_dashpots:
+                t["dA"] = st1.A - r.st.A
+            else:
+                d = 1e-30 * max(1.0, abs(vc[j]))
+                vcc = vc.astype(complex)
+                vcc[j] += 1j * d
+                stc = with_viscous_coefficients(r.st, vcc)
+                Phi, G0, G1 = discretize(stc.A, stc.B, r.h)
+                a, b = off["phi"]
+                t["Ps"][a:b] = (Phi.imag / d).reshape(-1, order="F")
+                _, _, _, Ec = load_increments(stc, exc, r.h, r.K, Phi, G0, G1)
+                t["E"] = np.asfortranarray(np.asarray(Ec).imag / d)
+            if Cy0 is None:
+                Cy0 = measurement_matrices(r.st, eng.sensors)[0]
+            Cy1 = measurement_matrices(st1, eng.sensors)[0]
             t["Pm"] = (Cy1 - Cy0).reshape(-1, order="F")
         out.append(t)
+    return out
+
+
+def _first_order_hold(excitation, h: float) -> bool:
+    """True when :func:`~mfdopt.simulate.loads.load_increments` gives ``E = G0 p[:-1]^T +
+    G1 p[1:]^T`` (the load sampled no finer than ``h``: its rule, ``ceil(h / dt) <= 1``)."""
+    return math.ceil(h / excitation.dt - 1e-9) <= 1
+
+
+def _augmented(A: np.ndarray, B: np.ndarray, h: float) -> np.ndarray:
+    """The matrix whose exponential :func:`~mfdopt.simulate.graph.discretize` takes:
+    ``expm(Z) = [[Phi, G0 + G1, G1], [0, I, I], [0, 0, I]]`` (tests/test_gradient_cost.py
+    checks it against ``discretize``)."""
+    N, q = B.shape
+    Z = np.zeros((N + 2 * q, N + 2 * q))
+    Z[:N, :N] = A * h
+    Z[:N, N : N + q] = B * h
+    Z[N : N + q, N + q :] = np.eye(q)
+    return Z
+
+
+def _dashpot_rows(r, tans, lamPs, lamE) -> np.ndarray:
+    """The Jacobian columns of the dashpot coefficients through ``Phi`` and ``E``.
+
+    With ``F = expm(Z)`` (:func:`_augmented`), ``Phi = F11``, ``G0 = F12 - F13``,
+    ``G1 = F13`` and ``E = G0 P0^T + G1 P1^T`` (``P0``, ``P1`` the floor loads at the
+    start and end of each step), a seed's row is ``<dF, W>`` with ``W11 = lamPhi``,
+    ``W12 = lamE P0``, ``W13 = lamE (P1 - P0)``. The Fréchet derivative ``dF = L(Z,
+    dZ)`` satisfies ``<L(Z, dZ), W> = <dZ, L(Z^T, W)>``, and ``dZ11 = h dA``: one
+    Fréchet derivative per seed (:func:`scipy.linalg.expm_frechet`, real) serves
+    every coefficient, where the complex step takes a complex ``expm`` per coefficient.
+
+    Returns
+    -------
+    ndarray (q, n_wrt)
+        Zero in the columns without ``"dA"``.
+    """
+    st = r.st
+    N, nq = st.B.shape
+    a, b = r.cfg.layout.offsets["phi"]
+    q = lamPs.shape[1]
+    cols = [i for i, t in enumerate(tans) if "dA" in t]
+    dA = np.stack([tans[i]["dA"] for i in cols])
+    Zt = _augmented(st.A, st.B, r.h).T
+    P0, P1 = r.p[:-1], r.p[1:]
+    out = np.zeros((q, len(tans)))
+    with threadpool_limits(limits=1, user_api="blas"):
+        for s in range(q):
+            W = np.zeros_like(Zt)
+            W[:N, :N] = lamPs[a:b, s].reshape(N, N, order="F")
+            W0 = lamE[:, :, s] @ P0
+            W[:N, N : N + nq] = W0
+            W[:N, N + nq :] = lamE[:, :, s] @ P1 - W0
+            M = scipy.linalg.expm_frechet(Zt, W, compute_expm=False)[:N, :N]
+            out[s, cols] = r.h * np.tensordot(dA, M, axes=([1, 2], [0, 1]))
     return out
 
 
@@ -357,7 +426,6 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
     n, m = st.n, st.m
     sel = _selection(measures, n, m)
     labels = [f"{name}[{i}]" for name, i in sel]
-    tans = _tangents(engine, r, excitation, wrt)
     mf = _measure_function(cfg, sel, n, m, r.K * r.h)
     sizes = chunk_sizes(r.n_ctrl, engine.options.chunk)
     n_sub, ny = r.n_sub, cfg.ny
@@ -367,6 +435,12 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
             raise InputError("gradient seeds need mode='reverse'")
         seeds = np.asarray(seeds, dtype=float).reshape(len(sel), -1)
     n_rows = len(sel) if seeds is None else seeds.shape[1]
+    # reverse mode: the dashpots' Phi and E through one Fréchet derivative per seed
+    # (_dashpot_rows), when that is fewer than their complex matrix exponentials
+    n_visc = sum(parse_name(w, engine.structure, r.params)[0] == "viscous_c" for w in wrt)
+    by_adjoint = (mode == "reverse" and cfg.layout.viscous and 0 < n_rows <= n_visc
+                  and _first_order_hold(excitation, r.h))
+    tans = _tangents(engine, r, excitation, wrt, by_adjoint)
 
     def chunk_inputs(j, J, X, y, c):
         k0, k1 = j * n_sub, (j + J) * n_sub
@@ -438,7 +512,7 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
                               n_stored, len(sizes), _time.perf_counter() - t0,
                               "nonfinite", failed, False)
     Tps = np.column_stack([t["Ps"] for t in tans])
-    want_E = any(t["E"] is not None for t in tans)
+    want_E = any(t["E"] is not None or "dA" in t for t in tans)
     if mode == "forward":
         jac = dJ_dX @ dX + dJ_dPs @ Tps
     elif ad is not None:
@@ -458,7 +532,7 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
         lamX, lamy, _, lamPs, lamPm, lamg, lamE = adjoint.sweep(ad, sizes, inputs, states,
                                                          dJ_dX.T @ Wt, dims, want_E)
         lamPs += dJ_dPs.T @ Wt
-        jac = _through_start(tans, lamX, lamy, lamPs, lamPm, lamg, lamE, dy0_dX, dy0_dPm,
+        jac = _through_start(r, tans, lamX, lamy, lamPs, lamPm, lamg, lamE, dy0_dX, dy0_dPm,
                              dX0_dPs)
     else:
         ns = n_rows
@@ -488,7 +562,7 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
             lamPm += adj[8]
             lamg += adj[9]
             nxt = cp
-        jac = _through_start(tans, lamX, lamy, lamPs, lamPm, lamg, lamE, dy0_dX, dy0_dPm,
+        jac = _through_start(r, tans, lamX, lamy, lamPs, lamPm, lamg, lamE, dy0_dX, dy0_dPm,
                              dX0_dPs)
     if mode == "forward":
         how = ""
@@ -502,9 +576,11 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
                           _time.perf_counter() - t0, message=how)
 
 
-def _through_start(tans, lamX, lamy, lamPs, lamPm, lamg, lamE, dy0_dX, dy0_dPm, dX0_dPs):
+def _through_start(r, tans, lamX, lamy, lamPs, lamPm, lamg, lamE, dy0_dX, dy0_dPm,
+                   dX0_dPs):
     """The Jacobian rows from the adjoints after the first period: through the first
-    measurement and the initial state, then onto each input's tangent."""
+    measurement and the initial state, then onto each input's tangent (and, for
+    tangents with ``"dA"``, through the discretisation: :func:`_dashpot_rows`)."""
     lamX0 = lamX + dy0_dX.T @ lamy
     lamPm = lamPm + dy0_dPm.T @ lamy
     lamPs = lamPs + dX0_dPs.T @ lamX0
@@ -513,4 +589,6 @@ def _through_start(tans, lamX, lamy, lamPs, lamPm, lamg, lamE, dy0_dX, dy0_dPm, 
         jac[:, q] = t["Ps"] @ lamPs + t["Pm"] @ lamPm + t["g"] @ lamg
         if t["E"] is not None:
             jac[:, q] += np.einsum("ik,iks->s", t["E"], lamE)
+    if any("dA" in t for t in tans):
+        jac += _dashpot_rows(r, tans, lamPs, lamE)
     return jac
