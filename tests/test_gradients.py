@@ -83,7 +83,8 @@ def test_viscous_gradient_under_wind(lab_structure):
 
 
 def test_checkpoints_bound_the_memory_of_a_long_reverse_run(lab_structure, broadband):
-    """Checkpoints grow with the run, the work memory of one reverse chunk does not."""
+    """Checkpoints grow with the run, the work memory of one reverse chunk does not (the
+    chunks' reverse, ``sweep="vm"``: one seed would otherwise take the period sweep)."""
     from mfdopt.simulate import graph
 
     eng = Engine(lab_structure, EngineOptions(jit=False, dt=0.002, chunk=20))
@@ -91,7 +92,7 @@ def test_checkpoints_bound_the_memory_of_a_long_reverse_run(lab_structure, broad
     counts = []
     for T in (0.4, 2.0):
         g = eng.gradient(broadband(T), ctrl, measures=["ks_drift_ratio[0]"],
-                         wrt=["capacity[0]"])
+                         wrt=["capacity[0]"], sweep="vm")
         counts.append(g.checkpoints)
         assert g.checkpoints == g.chunks == int(np.ceil(round(T / 0.01) / 20))
     assert counts == [2, 10]

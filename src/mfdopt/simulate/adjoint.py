@@ -56,12 +56,19 @@ import numpy as np
 from mfdopt.simulate.compile import compile_functions
 from mfdopt.simulate.graph import CHUNKS, ChunkKey, Config, call, law_chunk
 
-__all__ = ["STORE_BYTES", "AdjointChunks", "adjoint_chunks", "pieces", "run_states",
-           "stores_states", "sweep"]
+__all__ = ["STORE_BYTES", "VM_SEEDS", "AdjointChunks", "adjoint_chunks", "pieces", "run_states",
+           "stores_states", "sweep", "vm_chunks"]
 
 #: largest memory [bytes] of every period's stored forward state before the sweep
 #: falls back to re-running each chunk from its checkpoint
 STORE_BYTES = 64 * 2**20
+
+
+#: most seeds for which a configuration that is not compiled sweeps through the period
+#: reverse in the virtual machine (:func:`vm_chunks`, all seeds in one pass); beyond, the
+#: chunks' reverse (tall building, 39 dashpots, CPU per period: 0.33 / 0.54 / 1.09 ms for
+#: 1 / 2 / 4 seeds against 0.63 / 0.88 / 1.30 ms, but 0.8 / 1.7 / 2.9 s to build)
+VM_SEEDS = 2
 
 
 def stores_states(n_ctrl: int, n_state: int, budget: int | None = None) -> bool:
@@ -244,6 +251,39 @@ def _build(cfg, law, law_key, nc) -> AdjointChunks | bool:
                          {J: compiled[2 * i + 1] for i, J in enumerate(blocks)})
 
 
+def vm_chunks(cfg: Config, law: ca.Function, law_key: str, nc: int, q: int
+              ) -> AdjointChunks | None:
+    """States and reverse Functions of a configuration that is not compiled, ``q`` seeds.
+
+    The Functions of :func:`adjoint_chunks` (10 and 1 periods) left to CasADi's
+    virtual machine, with a period reverse that takes the ``q`` seeds at once (no
+    compilation per seed count here; one SX graph, the forward values shared):
+    the virtual machine runs an SX graph instruction by instruction without the
+    node overhead of the chunks' MX reverse, and the period's forward values come
+    from the stored states instead of a forward pass inside the reverse. Built
+    once per configuration, law and ``q`` (cached in :data:`CHUNKS`).
+
+    Returns
+    -------
+    AdjointChunks or None
+        None when the period cannot be expanded to SX (e.g. a law with a Python
+        callback): the chunks' reverse applies.
+    """
+    key = ChunkKey(cfg.key, law_key, int(q), "period-vm")
+    if key not in CHUNKS:
+        try:
+            step = law_chunk(cfg, law, law_key, nc, 1, "lean")
+            rstep = _reverse_step(step, int(q))
+            built = AdjointChunks(
+                {J: _states_chunk(step, J, f"mfdopt_states_chunk_{J}") for J in (10, 1)},
+                {J: _reverse_chunk(rstep, step, J, int(q), f"mfdopt_reverse_chunk_{J}")
+                 for J in (10, 1)})
+        except RuntimeError:
+            built = False
+        CHUNKS.put(key, built)
+    return CHUNKS.peek(key) or None
+
+
 def run_states(ad: AdjointChunks, chunk_inputs, j: int, J: int, X, y, c, out) -> tuple:
     """The forward periods ``j .. j+J-1`` from ``(X, y, c)``, every period's starting state
     written into ``out`` = ``(Xs, ys, cs)`` (column-major arrays (size, J)).
@@ -261,7 +301,8 @@ def run_states(ad: AdjointChunks, chunk_inputs, j: int, J: int, X, y, c, out) ->
 
 def sweep(ad: AdjointChunks, sizes, chunk_inputs, states, lam_end, dims, want_E: bool
           ) -> tuple:
-    """The compiled reverse sweep of a run, chunk by chunk from the last, seed by seed.
+    """The reverse sweep of a run, chunk by chunk from the last: seed by seed through
+    compiled Functions of one seed, or all seeds per call (:func:`vm_chunks`).
 
     Parameters
     ----------
@@ -289,10 +330,10 @@ def sweep(ad: AdjointChunks, sizes, chunk_inputs, states, lam_end, dims, want_E:
     """
     nx, ny, nc, nps, npm, ng, ne, n_sub = dims
     q = lam_end.shape[1]
-    # per seed: the state adjoints (updated call by call) and the parameter sums
-    lam = [[np.ascontiguousarray(lam_end[:, s]), np.zeros(ny), np.zeros(nc)]
-           for s in range(q)]
-    acc = [np.zeros((sz, q)) for sz in (nps, npm, ng)]
+    # the state adjoints (updated call by call) and the parameter sums, one column per seed
+    lam = [np.array(lam_end, dtype=float, order="F"), np.zeros((ny, q), order="F"),
+           np.zeros((nc, q), order="F")]
+    acc = [np.zeros((sz, q), order="F") for sz in (nps, npm, ng)]
     K = sum(sizes) * n_sub
     lamE = np.zeros((ne, K, q)) if want_E else None
     starts = np.cumsum([0, *sizes[:-1]])
@@ -301,16 +342,19 @@ def sweep(ad: AdjointChunks, sizes, chunk_inputs, states, lam_end, dims, want_E:
         st = states(j, J)
         for o, P in reversed(pieces(J, ad.reverse)):
             f = ad.reverse[P]
+            qf = f.size2_in(10)  # seeds per call: 1 compiled, all of them in the VM
             fwd = [*[a[:, o : o + P].reshape(-1, order="F") for a in st],
                    *chunk_inputs(j + o, P)]
-            for s in range(q):
-                out = [np.empty(sz) for sz in (nx, ny, nc, nps, npm, ng, ne * n_sub * P)]
-                call(f, [*fwd, *lam[s]], out)
-                lam[s] = out[:3]
-                for a, b in zip(acc, out[3:6], strict=True):
-                    a[:, s] += b
+            for s0 in range(0, q, qf):
+                cols = slice(s0, s0 + qf)
+                out = [np.empty(sz * qf) for sz in (nx, ny, nc, nps, npm, ng, ne * n_sub * P)]
+                call(f, [*fwd, *[a[:, cols].reshape(-1, order="F") for a in lam]], out)
+                for k in range(3):
+                    lam[k][:, cols] = out[k].reshape(-1, qf, order="F")
+                    acc[k][:, cols] += out[3 + k].reshape(-1, qf, order="F")
                 if want_E:
+                    # columns: per period, per seed, its n_sub sub-steps
                     k0 = (j + o) * n_sub
-                    lamE[:, k0 : k0 + P * n_sub, s] = out[6].reshape(ne, n_sub * P, order="F")
-    out = [np.column_stack([lam[s][k] for s in range(q)]) for k in range(3)]
-    return (*out, *acc, lamE)
+                    blk = out[6].reshape(ne, n_sub, qf, P, order="F").transpose(0, 3, 1, 2)
+                    lamE[:, k0 : k0 + P * n_sub, cols] = blk.reshape(ne, P * n_sub, qf)
+    return (*lam, *acc, lamE)

@@ -31,9 +31,20 @@ reverse of one control period, looped over each chunk
 stores every period's loop state when they fit in ``store_bytes`` (then
 :attr:`GradientResult.checkpoints` counts those periods), else the chunk
 boundaries as above and each chunk is re-run, keeping its period states,
-just before it is swept. Without C (no compiler, a law CasADi generates no C
-for, ``sweep="vm"``) the chunks' ``reverse`` Functions run in CasADi's
-virtual machine; the results agree to round-off (tests/test_adjoint.py).
+just before it is swept. A configuration that is not compiled sweeps the same
+way through the period reverse in CasADi's virtual machine when there are at
+most :data:`~mfdopt.simulate.adjoint.VM_SEEDS` seeds, all of them in one pass
+(:func:`~mfdopt.simulate.adjoint.vm_chunks`). Otherwise (more seeds, no
+compiler, a law CasADi generates no C for, ``sweep="vm"``) the chunks'
+``reverse`` Functions run in the virtual machine; the results agree to
+round-off (tests/test_adjoint.py, tests/test_gradient_cost.py).
+
+Dashpot coefficients in reverse mode, with no more seeds than coefficients and
+the load sampled no finer than the step: their part through ``Phi`` and ``E``
+comes from the adjoints by one Fréchet derivative of the discretisation's
+matrix exponential per seed (:func:`_dashpot_rows`), not a complex ``expm``
+per coefficient; it agrees with a per-coefficient Fréchet derivative to 1e-10
+(tests/test_gradient_cost.py).
 
 Reversals and smoothness
 ------------------------
@@ -400,8 +411,12 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
     sweep : {"auto", "vm"}
         Reverse mode: "auto" sweeps through C generated for the reverse of a
         control period (:mod:`mfdopt.simulate.adjoint`) when the configuration
-        is compiled and C can be generated for the law, else through the
-        virtual machine's chunk reverse; "vm" always the latter (same results).
+        is compiled and C can be generated for the law; a configuration that is
+        not compiled, with at most :data:`mfdopt.simulate.adjoint.VM_SEEDS`
+        seeds (rows), through the period reverse in the virtual machine, all
+        seeds at once (:func:`mfdopt.simulate.adjoint.vm_chunks`); else through
+        the virtual machine's chunk reverse. "vm" always the latter (same
+        results).
 
     Returns
     -------
@@ -459,9 +474,14 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
     X, y, c = r.X0, r.y0, r.c0
     checkpoints = []
     failed = ""
-    # the compiled reverse sweep (C); None: the virtual machine's chunk reverse
-    ad = adjoint.adjoint_chunks(cfg, r.law, r.law_key, c.size) \
-        if mode == "reverse" and cfg.jit and sweep == "auto" else None
+    # the period sweep: compiled (C), or for a few seeds in the virtual machine;
+    # None: the virtual machine's chunk reverse
+    ad = None
+    if mode == "reverse" and sweep == "auto":
+        if cfg.jit:
+            ad = adjoint.adjoint_chunks(cfg, r.law, r.law_key, c.size)
+        elif n_rows <= adjoint.VM_SEEDS:
+            ad = adjoint.vm_chunks(cfg, r.law, r.law_key, c.size, n_rows)
     stored = None
     if ad is not None and adjoint.stores_states(r.n_ctrl, X.size + ny + c.size, store_bytes):
         stored = [np.empty((a.size, r.n_ctrl), order="F") for a in (X, y, c)]
@@ -569,9 +589,11 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
     elif ad is None:
         how = f"reverse sweep: virtual machine, {n_stored} checkpoints"
     else:
-        how = "reverse sweep: compiled, " + (f"{n_stored} period states stored"
-                                             if stored is not None else
-                                             f"{n_stored} checkpoints")
+        how = "reverse sweep: " + ("compiled, " if cfg.jit else
+                                   "virtual machine, period reverse of "
+                                   f"{n_rows} seed{'s' if n_rows > 1 else ''}, ") + (
+            f"{n_stored} period states stored" if stored is not None else
+            f"{n_stored} checkpoints")
     return GradientResult(labels, wrt, value, jac, mode, n_stored, len(sizes),
                           _time.perf_counter() - t0, message=how)
 
