@@ -146,3 +146,34 @@ def test_engine_gradient_passes_seeds_store_bytes_and_sweep(dashpots, monkeypatc
                       store_bytes=1234, sweep="vm")
     assert seen["store_bytes"] == 1234 and seen["sweep"] == "vm" and seen["seeds"] is seeds
     assert g2.jacobian.shape == (1, 1)
+
+
+# 5 sub-steps per period (the MX period reverse), 1 (SX)
+@pytest.mark.parametrize(("dt", "dtc"), [(0.002, 0.01), (0.005, 0.005)])
+def test_vm_period_sweep_matches_the_chunk_reverse(lab_structure, broadband, dt, dtc):
+    from mfdopt.control.passive import PassiveController
+    from mfdopt.simulate import adjoint
+
+    eng = Engine(lab_structure, EngineOptions(jit=False, dt=dt, dt_control=dtc, chunk=7))
+    exc, ctrl = broadband(0.5, seed=5), PassiveController(3e5)
+    meas = ["ks_drift_ratio[0]", "ks_acceleration[2]", "ks_device_force[0]", "energy[0]"]
+    wrt = ["theta[0].sigma0_0", "capacity[0]", "gains[0]"]
+    seeds = np.array([[1.0, 0.0], [0.3, 1.0], [0.0, -2.0], [5.0, 1.0]])
+    assert seeds.shape[1] <= adjoint.VM_SEEDS
+    ref = eng.gradient(exc, ctrl, measures=meas, wrt=wrt, seeds=seeds, sweep="vm")
+    n_ctrl = int(round(0.5 / dtc))
+    stored = eng.gradient(exc, ctrl, measures=meas, wrt=wrt, seeds=seeds)
+    ckpt = eng.gradient(exc, ctrl, measures=meas, wrt=wrt, seeds=seeds, store_bytes=0)
+    assert ref.message.startswith("reverse sweep: virtual machine, ") and "period" not in \
+        ref.message
+    assert stored.message == ("reverse sweep: virtual machine, period reverse of 2 seeds, "
+                              f"{n_ctrl} period states stored")
+    assert ckpt.message.endswith(f"{ckpt.chunks} checkpoints") and ckpt.chunks > 1
+    for g in (stored, ckpt):
+        np.testing.assert_allclose(g.value, ref.value, rtol=1e-13)
+        np.testing.assert_allclose(g.jacobian, ref.jacobian, rtol=1e-9, atol=1e-14)
+    assert np.all(np.abs(ref.jacobian[:, :2]) > 0)
+    # more seeds than VM_SEEDS: the chunks' reverse
+    many = eng.gradient(exc, ctrl, measures=meas, wrt=wrt)
+    assert "period" not in many.message
+    np.testing.assert_allclose(seeds.T @ many.jacobian, ref.jacobian, rtol=1e-9, atol=1e-14)
