@@ -34,15 +34,21 @@ after the other over the same chunk states (each re-evaluates the period's
 forward values inside its reverse). A reverse with ``q`` seeds at once shares
 those values but its code grows with ``q`` and every ``q`` would be one more
 compilation of seconds to minutes; one seed keeps a single library per
-configuration and law. The states and reverse Functions of a few fixed
+configuration and law. (Tall building with 39 dashpots, one sub-step per
+period: the period reverse has 110 601 SX instructions for one seed and
+190 857 for two, 0.86 times two one-seed sweeps; compiling its one-seed
+library took 672 s at a load average of about 3.5 on 2 cores.) A configuration that is not compiled has
+no such cost per seed count: :func:`vm_chunks` gives the same Functions left to
+the virtual machine with all seeds (at most :data:`VM_SEEDS`) in one period
+reverse. The states and reverse Functions of a few fixed
 numbers of periods (:func:`adjoint_chunks`) are generated together, whatever
 the run's chunks (one compilation, cached on disk by
 :func:`mfdopt.simulate.compile.compile_functions` and in memory in
 :data:`mfdopt.simulate.graph.CHUNKS`).
 
-Nothing here is used without a compiled configuration (``cfg.jit``), or when
-C cannot be generated or compiled for the law (a warning says so once): the
-caller then runs the virtual machine's reverse, with the same results.
+Without a compiled configuration (``cfg.jit``) only :func:`vm_chunks` is used;
+when C cannot be generated or compiled for the law (a warning says so once)
+the caller runs the virtual machine's chunk reverse, with the same results.
 """
 
 from __future__ import annotations
