@@ -34,15 +34,14 @@ after the other over the same chunk states (each re-evaluates the period's
 forward values inside its reverse). A reverse with ``q`` seeds at once shares
 those values but its code grows with ``q`` and every ``q`` would be one more
 compilation of seconds to minutes; one seed keeps a single library per
-configuration and law. (Tall building with 39 dashpots, one sub-step per
-period: the period reverse has 110 601 SX instructions for one seed and
-190 857 for two, 0.86 times two one-seed sweeps; compiling its one-seed
-library took 672 s at a load average of about 3.5 on 2 cores.) A configuration that is not compiled has
-no such cost per seed count: :func:`vm_chunks` gives the same Functions left to
-the virtual machine with all seeds (at most :data:`VM_SEEDS`) in one period
-reverse. The states and reverse Functions of a few fixed
-numbers of periods (:func:`adjoint_chunks`) are generated together, whatever
-the run's chunks (one compilation, cached on disk by
+configuration and law (the shared forward values are a small part of a
+period's reverse, whose adjoints of ``Phi`` and of the sensor matrix are outer
+products per seed). A configuration that is not compiled has no such cost per
+seed count: :func:`vm_chunks` gives the same Functions left to the virtual
+machine, all seeds (at most :data:`VM_SEEDS`) in one period reverse. The
+states and reverse Functions of a few fixed numbers of periods
+(:func:`adjoint_chunks`) are generated together, whatever the run's chunks
+(one compilation, cached on disk by
 :func:`mfdopt.simulate.compile.compile_functions` and in memory in
 :data:`mfdopt.simulate.graph.CHUNKS`).
 
@@ -72,8 +71,8 @@ STORE_BYTES = 64 * 2**20
 
 #: most seeds for which a configuration that is not compiled sweeps through the period
 #: reverse in the virtual machine (:func:`vm_chunks`, all seeds in one pass); beyond, the
-#: chunks' reverse (tall building, 39 dashpots, CPU per period: 0.33 / 0.54 / 1.09 ms for
-#: 1 / 2 / 4 seeds against 0.63 / 0.88 / 1.30 ms, but 0.8 / 1.7 / 2.9 s to build)
+#: chunks' reverse: the period reverse's advantage per period shrinks with the seeds
+#: while its build time (seconds, once per seed count) grows with them
 VM_SEEDS = 2
 
 
