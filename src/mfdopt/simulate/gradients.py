@@ -31,9 +31,20 @@ reverse of one control period, looped over each chunk
 stores every period's loop state when they fit in ``store_bytes`` (then
 :attr:`GradientResult.checkpoints` counts those periods), else the chunk
 boundaries as above and each chunk is re-run, keeping its period states,
-just before it is swept. Without C (no compiler, a law CasADi generates no C
-for, ``sweep="vm"``) the chunks' ``reverse`` Functions run in CasADi's
-virtual machine; the results agree to round-off (tests/test_adjoint.py).
+just before it is swept. A configuration that is not compiled sweeps the same
+way through the period reverse in CasADi's virtual machine when there are at
+most :data:`~mfdopt.simulate.adjoint.VM_SEEDS` seeds, all of them in one pass
+(:func:`~mfdopt.simulate.adjoint.vm_chunks`). Otherwise (more seeds, no
+compiler, a law CasADi generates no C for, ``sweep="vm"``) the chunks'
+``reverse`` Functions run in the virtual machine; the results agree to
+round-off (tests/test_adjoint.py, tests/test_gradient_cost.py).
+
+Dashpot coefficients in reverse mode, with no more seeds than coefficients and
+the load sampled no finer than the step: their part through ``Phi`` and ``E``
+comes from the adjoints by one Fréchet derivative of the discretisation's
+matrix exponential per seed (:func:`_dashpot_rows`), not a complex ``expm``
+per coefficient; it agrees with a per-coefficient Fréchet derivative to 1e-10
+(tests/test_gradient_cost.py).
 
 Reversals and smoothness
 ------------------------
@@ -56,15 +67,18 @@ changes); use the KS measures for optimisation.
 
 from __future__ import annotations
 
+import math
 import re
 import time as _time
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
+import scipy.linalg
+import scipy.sparse
 from threadpoolctl import threadpool_limits
 
-from mfdopt.errors import InputError
+from mfdopt.errors import InputError, SolverError
 from mfdopt.simulate import adjoint
 from mfdopt.simulate.compile import LRUCache
 from mfdopt.simulate.graph import (
@@ -176,19 +190,25 @@ def _build_measure_function(cfg, sel, n: int, m: int, T: float) -> ca.Function:
     return ca.Function("mfdopt_measures", [X, Ps], [J, ca.jacobian(J, X), ca.jacobian(J, Ps)])
 
 
-def _tangents(eng, r, exc, wrt) -> list[dict]:
-    """Per parameter: its tangent in ``Ps``, ``Pm``, ``g`` and ``E`` (None when zero)."""
+def _tangents(eng, r, exc, wrt, adjoint_dashpots: bool = False) -> list[dict]:
+    """Per parameter: its tangent in ``Ps``, ``Pm``, ``g`` and ``E`` (None when zero).
+
+    ``adjoint_dashpots``: a dashpot coefficient gets, instead of its tangents
+    of ``Phi`` (in ``Ps``) and ``E``, ``"dA"``: the derivative of ``A``
+    (:func:`_dashpot_rows` takes the discretisation's part from the adjoints).
+    """
     # one BLAS thread: the complex matrix exponentials of the dashpot tangents are small,
     # and two OpenBLAS threads made them several times slower on a loaded 2-core machine
     # (bench/design.py --blas-check)
     with threadpool_limits(limits=1, user_api="blas"):
-        return _tangents_serial(eng, r, exc, wrt)
+        return _tangents_serial(eng, r, exc, wrt, adjoint_dashpots)
 
 
-def _tangents_serial(eng, r, exc, wrt) -> list[dict]:
+def _tangents_serial(eng, r, exc, wrt, adjoint_dashpots: bool) -> list[dict]:
     lay = r.cfg.layout
     off = lay.offsets
     out = []
+    Cy0 = None
     for name in wrt:
         field, j, k = parse_name(name, eng.structure, r.params)
         t = {"Ps": np.zeros(lay.n_sub_params), "Pm": np.zeros(lay.n_meas_params),
@@ -204,26 +224,143 @@ def _tangents_serial(eng, r, exc, wrt) -> list[dict]:
                 raise InputError(f"parameter {name!r}: the structure has no dashpot blocks")
             t["Ps"][off["viscous_c"][0] + j] = 1.0
             vc = np.asarray(r.params.viscous_c, dtype=float)
-            d = 1e-30 * max(1.0, abs(vc[j]))
-            vcc = vc.astype(complex)
-            vcc[j] += 1j * d
-            stc = with_viscous_coefficients(r.st, vcc)
-            Phi, G0, G1 = discretize(stc.A, stc.B, r.h)
-            a, b = off["phi"]
-            t["Ps"][a:b] = (Phi.imag / d).reshape(-1, order="F")
-            _, _, _, Ec = load_increments(stc, exc, r.h, r.K, Phi, G0, G1)
-            t["E"] = np.asfortranarray(np.asarray(Ec).imag / d)
+            # A and Cy are linear in the coefficients: a unit difference is exact
             vc1 = vc.copy()
             vc1[j] += 1.0
-            Cy1 = measurement_matrices(with_viscous_coefficients(r.st, vc1), eng.sensors)[0]
-            Cy0 = measurement_matrices(r.st, eng.sensors)[0]
+            st1 = with_viscous_coefficients(r.st, vc1)
+            if adjoint_dashpots:
+                t["dA"] = st1.A - r.st.A
+            else:
+                d = 1e-30 * max(1.0, abs(vc[j]))
+                vcc = vc.astype(complex)
+                vcc[j] += 1j * d
+                stc = with_viscous_coefficients(r.st, vcc)
+                Phi, G0, G1 = discretize(stc.A, stc.B, r.h)
+                a, b = off["phi"]
+                t["Ps"][a:b] = (Phi.imag / d).reshape(-1, order="F")
+                _, _, _, Ec = load_increments(stc, exc, r.h, r.K, Phi, G0, G1)
+                t["E"] = np.asfortranarray(np.asarray(Ec).imag / d)
+            if Cy0 is None:
+                Cy0 = measurement_matrices(r.st, eng.sensors)[0]
+            Cy1 = measurement_matrices(st1, eng.sensors)[0]
             t["Pm"] = (Cy1 - Cy0).reshape(-1, order="F")
         out.append(t)
     return out
 
 
-def _dense(a) -> np.ndarray:
-    return np.asarray(ca.densify(a), dtype=float)
+def _first_order_hold(excitation, h: float) -> bool:
+    """True when :func:`~mfdopt.simulate.loads.load_increments` gives ``E = G0 p[:-1]^T +
+    G1 p[1:]^T`` (the load sampled no finer than ``h``: its rule, ``ceil(h / dt) <= 1``)."""
+    return math.ceil(h / excitation.dt - 1e-9) <= 1
+
+
+def _augmented(A: np.ndarray, B: np.ndarray, h: float) -> np.ndarray:
+    """The matrix whose exponential :func:`~mfdopt.simulate.graph.discretize` takes:
+    ``expm(Z) = [[Phi, G0 + G1, G1], [0, I, I], [0, 0, I]]`` (tests/test_gradient_cost.py
+    checks it against ``discretize``)."""
+    N, q = B.shape
+    Z = np.zeros((N + 2 * q, N + 2 * q))
+    Z[:N, :N] = A * h
+    Z[:N, N : N + q] = B * h
+    Z[N : N + q, N + q :] = np.eye(q)
+    return Z
+
+
+def _dashpot_rows(r, tans, lamPs, lamE) -> np.ndarray:
+    """The Jacobian columns of the dashpot coefficients through ``Phi`` and ``E``.
+
+    With ``F = expm(Z)`` (:func:`_augmented`), ``Phi = F11``, ``G0 = F12 - F13``,
+    ``G1 = F13`` and ``E = G0 P0^T + G1 P1^T`` (``P0``, ``P1`` the floor loads at the
+    start and end of each step), a seed's row is ``<dF, W>`` with ``W11 = lamPhi``,
+    ``W12 = lamE P0``, ``W13 = lamE (P1 - P0)``. The Fréchet derivative ``dF = L(Z,
+    dZ)`` satisfies ``<L(Z, dZ), W> = <dZ, L(Z^T, W)>``, and ``dZ11 = h dA``: one
+    Fréchet derivative per seed (:func:`scipy.linalg.expm_frechet`, real) serves
+    every coefficient, where the complex step takes a complex ``expm`` per coefficient.
+
+    Returns
+    -------
+    ndarray (q, n_wrt)
+        Zero in the columns without ``"dA"``.
+    """
+    st = r.st
+    N, nq = st.B.shape
+    a, b = r.cfg.layout.offsets["phi"]
+    q = lamPs.shape[1]
+    cols = [i for i, t in enumerate(tans) if "dA" in t]
+    dA = np.stack([tans[i]["dA"] for i in cols])
+    Zt = _augmented(st.A, st.B, r.h).T
+    P0, P1 = r.p[:-1], r.p[1:]
+    out = np.zeros((q, len(tans)))
+    with threadpool_limits(limits=1, user_api="blas"):
+        for s in range(q):
+            W = np.zeros_like(Zt)
+            W[:N, :N] = lamPs[a:b, s].reshape(N, N, order="F")
+            W0 = lamE[:, :, s] @ P0
+            W[:N, N : N + nq] = W0
+            W[:N, N + nq :] = lamE[:, :, s] @ P1 - W0
+            M = scipy.linalg.expm_frechet(Zt, W, compute_expm=False)[:N, :N]
+            out[s, cols] = r.h * np.tensordot(dA, M, axes=([1, 2], [0, 1]))
+    return out
+
+
+#: per Function evaluated by :func:`_evaluate`: ``(f, FunctionBuffer, eval, input
+#: nonzero positions, output sparsities)``, keyed by ``id(f)`` (the entry keeps ``f`` alive)
+_BUFFERS = LRUCache(64)
+
+
+def _evaluate(f: ca.Function, ins: list) -> list[tuple[np.ndarray, tuple]]:
+    """Evaluate ``f`` through a FunctionBuffer: per output its nonzeros (column-major order)
+    and ``(shape, row, colind)`` of its sparsity.
+
+    No DM is made: converting a DM to numpy goes element by element through Python
+    lists (``DM.full``), which cost more than the Functions here. Inputs are numpy
+    arrays of the inputs' full shapes; a sparse input is read at its nonzeros only.
+    """
+    def build():
+        pos = [None if f.sparsity_in(i).is_dense() else np.asarray(f.sparsity_in(i).find(),
+                                                                   dtype=np.int64)
+               for i in range(f.n_in())]
+        sps = []
+        for i in range(f.n_out()):
+            sp = f.sparsity_out(i)
+            sps.append((sp.shape, np.asarray(sp.row(), dtype=np.int64),
+                        np.asarray(sp.colind(), dtype=np.int64)))
+        return (f, *f.buffer(), pos, sps)
+
+    _, fb, ev, pos, sps = _BUFFERS.get(id(f), build)
+    keep = []
+    for i, a in enumerate(ins):
+        v = np.ascontiguousarray(np.asarray(a, dtype=float).reshape(-1, order="F"))
+        if pos[i] is not None:
+            v = np.ascontiguousarray(v[pos[i]])
+        keep.append(v)
+        if v.size:
+            fb.set_arg(i, memoryview(v))
+    outs = [np.empty(f.nnz_out(i)) for i in range(f.n_out())]
+    for i, o in enumerate(outs):
+        if o.size:
+            fb.set_res(i, memoryview(o))
+    ev()
+    if fb.ret() != 0:
+        raise SolverError(f"evaluation of {f.name()} failed (return code {fb.ret()})")
+    return list(zip(outs, sps, strict=True))
+
+
+def _dense(out: tuple[np.ndarray, tuple]) -> np.ndarray:
+    """An output of :func:`_evaluate` as a dense array (no copy when it is dense)."""
+    nz, (shape, row, colind) = out
+    if nz.size == shape[0] * shape[1]:
+        return nz.reshape(shape, order="F")
+    full = np.zeros(shape, order="F")
+    full[row, np.repeat(np.arange(shape[1]), np.diff(colind))] = nz
+    return full
+
+
+def _sparse(out: tuple[np.ndarray, tuple]) -> scipy.sparse.csc_array:
+    """An output of :func:`_evaluate` as a sparse matrix (the Jacobians wrt ``Ps``, ``Pm``
+    and ``X`` have few nonzeros among millions of entries)."""
+    nz, (shape, row, colind) = out
+    return scipy.sparse.csc_array((nz, row, colind), shape=shape)
 
 
 def _ad_chunk(r, J: int, what: str, n_seeds: int) -> ca.Function:
@@ -274,8 +411,12 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
     sweep : {"auto", "vm"}
         Reverse mode: "auto" sweeps through C generated for the reverse of a
         control period (:mod:`mfdopt.simulate.adjoint`) when the configuration
-        is compiled and C can be generated for the law, else through the
-        virtual machine's chunk reverse; "vm" always the latter (same results).
+        is compiled and C can be generated for the law; a configuration that is
+        not compiled, with at most :data:`mfdopt.simulate.adjoint.VM_SEEDS`
+        seeds (rows), through the period reverse in the virtual machine, all
+        seeds at once (:func:`mfdopt.simulate.adjoint.vm_chunks`); else through
+        the virtual machine's chunk reverse. "vm" always the latter (same
+        results).
 
     Returns
     -------
@@ -300,7 +441,6 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
     n, m = st.n, st.m
     sel = _selection(measures, n, m)
     labels = [f"{name}[{i}]" for name, i in sel]
-    tans = _tangents(engine, r, excitation, wrt)
     mf = _measure_function(cfg, sel, n, m, r.K * r.h)
     sizes = chunk_sizes(r.n_ctrl, engine.options.chunk)
     n_sub, ny = r.n_sub, cfg.ny
@@ -310,6 +450,12 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
             raise InputError("gradient seeds need mode='reverse'")
         seeds = np.asarray(seeds, dtype=float).reshape(len(sel), -1)
     n_rows = len(sel) if seeds is None else seeds.shape[1]
+    # reverse mode: the dashpots' Phi and E through one Fréchet derivative per seed
+    # (_dashpot_rows), when that is fewer than their complex matrix exponentials
+    n_visc = sum(parse_name(w, engine.structure, r.params)[0] == "viscous_c" for w in wrt)
+    by_adjoint = (mode == "reverse" and cfg.layout.viscous and 0 < n_rows <= n_visc
+                  and _first_order_hold(excitation, r.h))
+    tans = _tangents(engine, r, excitation, wrt, by_adjoint)
 
     def chunk_inputs(j, J, X, y, c):
         k0, k1 = j * n_sub, (j + J) * n_sub
@@ -322,15 +468,20 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
 
     # initial state and first measurement, and their derivatives
     jin, jm = _start_jacobians(cfg)
-    dX0_dPs = _dense(jin(r.s0, r.dir0, r.Ps))
+    (dX0_dPs,) = (_sparse(a) for a in _evaluate(jin, [r.s0, r.dir0, r.Ps]))
     args0 = [r.X0, r.p[0], r.ag[0], np.zeros(ny), r.noise[:, 0], r.drop[:, 0], r.Pm]
-    dy0_dX, dy0_dPm = (_dense(a) for a in jm(*args0))
+    dy0_dX, dy0_dPm = (_sparse(a) for a in _evaluate(jm, args0))
     X, y, c = r.X0, r.y0, r.c0
     checkpoints = []
     failed = ""
-    # the compiled reverse sweep (C); None: the virtual machine's chunk reverse
-    ad = adjoint.adjoint_chunks(cfg, r.law, r.law_key, c.size) \
-        if mode == "reverse" and cfg.jit and sweep == "auto" else None
+    # the period sweep: compiled (C), or for a few seeds in the virtual machine;
+    # None: the virtual machine's chunk reverse
+    ad = None
+    if mode == "reverse" and sweep == "auto":
+        if cfg.jit:
+            ad = adjoint.adjoint_chunks(cfg, r.law, r.law_key, c.size)
+        elif n_rows <= adjoint.VM_SEEDS:
+            ad = adjoint.vm_chunks(cfg, r.law, r.law_key, c.size, n_rows)
     stored = None
     if ad is not None and adjoint.stores_states(r.n_ctrl, X.size + ny + c.size, store_bytes):
         stored = [np.empty((a.size, r.n_ctrl), order="F") for a in (X, y, c)]
@@ -373,15 +524,15 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
         if not np.all(np.isfinite(X)):
             failed = f"the state became non-finite before t = {j * r.dtc:.4g} s"
             break
-    value, dJ_dX, dJ_dPs = (_dense(a) for a in mf(X, r.Ps))
-    value = value.ravel()
+    value, dJ_dX, dJ_dPs = _evaluate(mf, [X, r.Ps])
+    value, dJ_dX, dJ_dPs = _dense(value).ravel(), _sparse(dJ_dX), _sparse(dJ_dPs)
     n_stored = r.n_ctrl if stored is not None else len(checkpoints)
     if failed:
         return GradientResult(labels, wrt, value, np.full((n_rows, nw), np.nan), mode,
                               n_stored, len(sizes), _time.perf_counter() - t0,
                               "nonfinite", failed, False)
     Tps = np.column_stack([t["Ps"] for t in tans])
-    want_E = any(t["E"] is not None for t in tans)
+    want_E = any(t["E"] is not None or "dA" in t for t in tans)
     if mode == "forward":
         jac = dJ_dX @ dX + dJ_dPs @ Tps
     elif ad is not None:
@@ -401,7 +552,7 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
         lamX, lamy, _, lamPs, lamPm, lamg, lamE = adjoint.sweep(ad, sizes, inputs, states,
                                                          dJ_dX.T @ Wt, dims, want_E)
         lamPs += dJ_dPs.T @ Wt
-        jac = _through_start(tans, lamX, lamy, lamPs, lamPm, lamg, lamE, dy0_dX, dy0_dPm,
+        jac = _through_start(r, tans, lamX, lamy, lamPs, lamPm, lamg, lamE, dy0_dX, dy0_dPm,
                              dX0_dPs)
     else:
         ns = n_rows
@@ -417,8 +568,10 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
                             strict=True):
             fr, _ = _ad_chunk(r, int(J), "reverse", ns)
             ins = chunk_inputs(int(j), int(J), *cp)
-            outs = [np.empty(a.size * ns) for a in ins]
-            call(fr, [*ins, *nxt, flat(lamX), flat(lamy), flat(lamc)], outs)
+            # the reverse's nominal outputs are structurally zero (not read): _evaluate
+            # skips them, where call() would fall back to DM conversions
+            outs = [_dense(o).reshape(-1, order="F")
+                    for o in _evaluate(fr, [*ins, *nxt, flat(lamX), flat(lamy), flat(lamc)])]
             sz = [a.size for a in ins]
             adj = [o.reshape(s, ns, order="F") for o, s in zip(outs, sz, strict=True)]
             lamX, lamy, lamc = adj[0], adj[1], adj[2]
@@ -429,23 +582,27 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
             lamPm += adj[8]
             lamg += adj[9]
             nxt = cp
-        jac = _through_start(tans, lamX, lamy, lamPs, lamPm, lamg, lamE, dy0_dX, dy0_dPm,
+        jac = _through_start(r, tans, lamX, lamy, lamPs, lamPm, lamg, lamE, dy0_dX, dy0_dPm,
                              dX0_dPs)
     if mode == "forward":
         how = ""
     elif ad is None:
         how = f"reverse sweep: virtual machine, {n_stored} checkpoints"
     else:
-        how = "reverse sweep: compiled, " + (f"{n_stored} period states stored"
-                                             if stored is not None else
-                                             f"{n_stored} checkpoints")
+        how = "reverse sweep: " + ("compiled, " if cfg.jit else
+                                   "virtual machine, period reverse of "
+                                   f"{n_rows} seed{'s' if n_rows > 1 else ''}, ") + (
+            f"{n_stored} period states stored" if stored is not None else
+            f"{n_stored} checkpoints")
     return GradientResult(labels, wrt, value, jac, mode, n_stored, len(sizes),
                           _time.perf_counter() - t0, message=how)
 
 
-def _through_start(tans, lamX, lamy, lamPs, lamPm, lamg, lamE, dy0_dX, dy0_dPm, dX0_dPs):
+def _through_start(r, tans, lamX, lamy, lamPs, lamPm, lamg, lamE, dy0_dX, dy0_dPm,
+                   dX0_dPs):
     """The Jacobian rows from the adjoints after the first period: through the first
-    measurement and the initial state, then onto each input's tangent."""
+    measurement and the initial state, then onto each input's tangent (and, for
+    tangents with ``"dA"``, through the discretisation: :func:`_dashpot_rows`)."""
     lamX0 = lamX + dy0_dX.T @ lamy
     lamPm = lamPm + dy0_dPm.T @ lamy
     lamPs = lamPs + dX0_dPs.T @ lamX0
@@ -454,4 +611,6 @@ def _through_start(tans, lamX, lamy, lamPs, lamPm, lamg, lamE, dy0_dX, dy0_dPm, 
         jac[:, q] = t["Ps"] @ lamPs + t["Pm"] @ lamPm + t["g"] @ lamg
         if t["E"] is not None:
             jac[:, q] += np.einsum("ik,iks->s", t["E"], lamE)
+    if any("dA" in t for t in tans):
+        jac += _dashpot_rows(r, tans, lamPs, lamE)
     return jac
