@@ -10,6 +10,7 @@ import pytest
 import scipy.linalg
 
 import mfdopt.simulate.gradients as gradients
+import mfdopt.simulate.tangents as tangents
 from mfdopt.errors import InputError
 from mfdopt.models.building_io import load_building
 from mfdopt.models.layout import uniform_layout
@@ -52,7 +53,7 @@ def test_augmented_matrix_is_the_one_discretize_exponentiates(dashpots):
     st = dashpots[0].structure
     h = 0.002
     N, q = st.B.shape
-    F = scipy.linalg.expm(gradients._augmented(st.A, st.B, h))
+    F = scipy.linalg.expm(tangents.augmented(st.A, st.B, h))
     Phi, G0, G1 = discretize(st.A, st.B, h)
     np.testing.assert_allclose(F[:N, :N], Phi, rtol=0, atol=1e-14)
     np.testing.assert_allclose(F[:N, N : N + q] - F[:N, N + q :], G0, rtol=0, atol=1e-14)
@@ -64,14 +65,14 @@ def test_dashpot_rows_match_a_frechet_derivative_per_coefficient(dashpots):
     each coefficient from the block-triangular exponential (an independent method)."""
     eng, exc = dashpots
     r = eng.prepare(exc, None, symbolic=True)
-    tans = gradients._tangents(eng, r, exc, WRT, adjoint_dashpots=True)
+    tans = tangents.input_tangents(eng, r, exc, WRT, adjoint_dashpots=True)
     assert all("dA" in t and t["E"] is None for t in tans)
     rng = np.random.default_rng(4)
     q = 2
     lamPs = rng.standard_normal((r.Ps.size, q))
     lamE = rng.standard_normal((r.E.shape[0], r.K, q))
-    rows = gradients._dashpot_rows(r, tans, lamPs, lamE)
-    Z = gradients._augmented(r.st.A, r.st.B, r.h)
+    rows = tangents.dashpot_rows(r, tans, lamPs, lamE)
+    Z = tangents.augmented(r.st.A, r.st.B, r.h)
     N, nq = r.st.B.shape
     n2 = Z.shape[0]
     a, b = r.cfg.layout.offsets["phi"]
@@ -90,22 +91,22 @@ def test_dashpot_rows_match_a_frechet_derivative_per_coefficient(dashpots):
 
 
 def test_reverse_dashpot_gradient_takes_no_complex_exponential(dashpots, monkeypatch):
-    """With fewer seeds than coefficients the reverse gradient uses _dashpot_rows; it agrees
+    """With fewer seeds than coefficients the reverse gradient uses dashpot_rows; it agrees
     with the complex-step tangents (forward mode, and reverse with the complex step)."""
     eng, exc = dashpots
     seeds = np.array([[1.0, 0.5], [0.0, 2.0], [1e3, 0.0], [3.0, -1.0]])
     gf = eng.gradient(exc, None, measures=MEASURES, wrt=WRT, mode="forward")
     calls = []
-    real = gradients.discretize
+    real = tangents.discretize
 
     def counting(*args):
         calls.append(1)
         return real(*args)
 
-    monkeypatch.setattr(gradients, "discretize", counting)
+    monkeypatch.setattr(tangents, "discretize", counting)
     ga = eng.gradient(exc, None, measures=MEASURES, wrt=WRT, seeds=seeds)
     assert ga.success and not calls  # no complex matrix exponential per coefficient
-    monkeypatch.setattr(gradients, "_first_order_hold", lambda *a: False)
+    monkeypatch.setattr(gradients, "first_order_hold", lambda *a: False)
     gc = eng.gradient(exc, None, measures=MEASURES, wrt=WRT, seeds=seeds)
     assert len(calls) == len(WRT)  # the complex step: one discretisation per coefficient
     scale = np.abs(gc.jacobian).max(axis=1, keepdims=True)
@@ -118,9 +119,9 @@ def test_reverse_dashpot_gradient_takes_no_complex_exponential(dashpots, monkeyp
 def test_first_order_hold_follows_the_load_sampling(dashpots):
     eng, exc = dashpots
     r = eng.prepare(exc, None, symbolic=True)
-    assert gradients._first_order_hold(exc, 0.002)
-    assert not gradients._first_order_hold(exc, 0.004)  # two load samples per step
-    # the identity _dashpot_rows relies on
+    assert tangents.first_order_hold(exc, 0.002)
+    assert not tangents.first_order_hold(exc, 0.004)  # two load samples per step
+    # the identity dashpot_rows relies on
     Phi, G0, G1 = discretize(r.st.A, r.st.B, r.h)
     np.testing.assert_allclose(r.E, G0 @ r.p[:-1].T + G1 @ r.p[1:].T, rtol=1e-13,
                                atol=1e-13 * np.abs(r.E).max())

@@ -42,7 +42,7 @@ round-off (tests/test_adjoint.py, tests/test_gradient_cost.py).
 Dashpot coefficients in reverse mode, with no more seeds than coefficients and
 the load sampled no finer than the step: their part through ``Phi`` and ``E``
 comes from the adjoints by one Fréchet derivative of the discretisation's
-matrix exponential per seed (:func:`_dashpot_rows`), not a complex ``expm``
+matrix exponential per seed (:func:`dashpot_rows`), not a complex ``expm``
 per coefficient; it agrees with a per-coefficient Fréchet derivative to 1e-10
 (tests/test_gradient_cost.py).
 
@@ -67,7 +67,6 @@ changes); use the KS measures for optimisation.
 
 from __future__ import annotations
 
-import math
 import re
 import time as _time
 from dataclasses import dataclass
@@ -76,7 +75,6 @@ import casadi as ca
 import numpy as np
 import scipy.linalg
 import scipy.sparse
-from threadpoolctl import threadpool_limits
 
 from mfdopt.errors import InputError, SolverError
 from mfdopt.simulate import adjoint
@@ -86,16 +84,13 @@ from mfdopt.simulate.graph import (
     call,
     chunk_sizes,
     derived_chunk,
-    discretize,
     flat,
     law_chunk,
     native_chunk,
 )
 from mfdopt.simulate.inputs import parse_name
-from mfdopt.simulate.loads import load_increments
 from mfdopt.simulate.measures import MEASURE_NAMES, measure_expressions
-from mfdopt.simulate.sensors import measurement_matrices
-from mfdopt.simulate.structure import with_viscous_coefficients
+from mfdopt.simulate.tangents import dashpot_rows, first_order_hold, input_tangents
 
 __all__ = ["GradientResult", "gradient"]
 
@@ -188,119 +183,6 @@ def _build_measure_function(cfg, sel, n: int, m: int, T: float) -> ca.Function:
     ex = measure_expressions(X[cfg.n_x - cfg.na :], Ps[a:b], n, m, T)
     J = ca.vertcat(*[ex[name][i] for name, i in sel])
     return ca.Function("mfdopt_measures", [X, Ps], [J, ca.jacobian(J, X), ca.jacobian(J, Ps)])
-
-
-def _tangents(eng, r, exc, wrt, adjoint_dashpots: bool = False) -> list[dict]:
-    """Per parameter: its tangent in ``Ps``, ``Pm``, ``g`` and ``E`` (None when zero).
-
-    ``adjoint_dashpots``: a dashpot coefficient gets, instead of its tangents
-    of ``Phi`` (in ``Ps``) and ``E``, ``"dA"``: the derivative of ``A``
-    (:func:`_dashpot_rows` takes the discretisation's part from the adjoints).
-    """
-    # one BLAS thread: the complex matrix exponentials of the dashpot tangents are small,
-    # and two OpenBLAS threads made them several times slower on a loaded 2-core machine
-    # (bench/design.py --blas-check)
-    with threadpool_limits(limits=1, user_api="blas"):
-        return _tangents_serial(eng, r, exc, wrt, adjoint_dashpots)
-
-
-def _tangents_serial(eng, r, exc, wrt, adjoint_dashpots: bool) -> list[dict]:
-    lay = r.cfg.layout
-    off = lay.offsets
-    out = []
-    Cy0 = None
-    for name in wrt:
-        field, j, k = parse_name(name, eng.structure, r.params)
-        t = {"Ps": np.zeros(lay.n_sub_params), "Pm": np.zeros(lay.n_meas_params),
-             "g": np.zeros(r.g.size), "E": None}
-        if field == "theta":
-            t["Ps"][off["theta"][0] + j * lay.np_max + k] = 1.0
-        elif field == "gains":
-            t["g"][j] = 1.0
-        elif field in ("capacity", "actuation_max"):
-            t["Ps"][off[field][0] + j] = 1.0
-        else:  # viscous_c: Phi, Cy and E move with it
-            if not lay.viscous:
-                raise InputError(f"parameter {name!r}: the structure has no dashpot blocks")
-            t["Ps"][off["viscous_c"][0] + j] = 1.0
-            vc = np.asarray(r.params.viscous_c, dtype=float)
-            # A and Cy are linear in the coefficients: a unit difference is exact
-            vc1 = vc.copy()
-            vc1[j] += 1.0
-            st1 = with_viscous_coefficients(r.st, vc1)
-            if adjoint_dashpots:
-                t["dA"] = st1.A - r.st.A
-            else:
-                d = 1e-30 * max(1.0, abs(vc[j]))
-                vcc = vc.astype(complex)
-                vcc[j] += 1j * d
-                stc = with_viscous_coefficients(r.st, vcc)
-                Phi, G0, G1 = discretize(stc.A, stc.B, r.h)
-                a, b = off["phi"]
-                t["Ps"][a:b] = (Phi.imag / d).reshape(-1, order="F")
-                _, _, _, Ec = load_increments(stc, exc, r.h, r.K, Phi, G0, G1)
-                t["E"] = np.asfortranarray(np.asarray(Ec).imag / d)
-            if Cy0 is None:
-                Cy0 = measurement_matrices(r.st, eng.sensors)[0]
-            Cy1 = measurement_matrices(st1, eng.sensors)[0]
-            t["Pm"] = (Cy1 - Cy0).reshape(-1, order="F")
-        out.append(t)
-    return out
-
-
-def _first_order_hold(excitation, h: float) -> bool:
-    """True when :func:`~mfdopt.simulate.loads.load_increments` gives ``E = G0 p[:-1]^T +
-    G1 p[1:]^T`` (the load sampled no finer than ``h``: its rule, ``ceil(h / dt) <= 1``)."""
-    return math.ceil(h / excitation.dt - 1e-9) <= 1
-
-
-def _augmented(A: np.ndarray, B: np.ndarray, h: float) -> np.ndarray:
-    """The matrix whose exponential :func:`~mfdopt.simulate.graph.discretize` takes:
-    ``expm(Z) = [[Phi, G0 + G1, G1], [0, I, I], [0, 0, I]]`` (tests/test_gradient_cost.py
-    checks it against ``discretize``)."""
-    N, q = B.shape
-    Z = np.zeros((N + 2 * q, N + 2 * q))
-    Z[:N, :N] = A * h
-    Z[:N, N : N + q] = B * h
-    Z[N : N + q, N + q :] = np.eye(q)
-    return Z
-
-
-def _dashpot_rows(r, tans, lamPs, lamE) -> np.ndarray:
-    """The Jacobian columns of the dashpot coefficients through ``Phi`` and ``E``.
-
-    With ``F = expm(Z)`` (:func:`_augmented`), ``Phi = F11``, ``G0 = F12 - F13``,
-    ``G1 = F13`` and ``E = G0 P0^T + G1 P1^T`` (``P0``, ``P1`` the floor loads at the
-    start and end of each step), a seed's row is ``<dF, W>`` with ``W11 = lamPhi``,
-    ``W12 = lamE P0``, ``W13 = lamE (P1 - P0)``. The Fréchet derivative ``dF = L(Z,
-    dZ)`` satisfies ``<L(Z, dZ), W> = <dZ, L(Z^T, W)>``, and ``dZ11 = h dA``: one
-    Fréchet derivative per seed (:func:`scipy.linalg.expm_frechet`, real) serves
-    every coefficient, where the complex step takes a complex ``expm`` per coefficient.
-
-    Returns
-    -------
-    ndarray (q, n_wrt)
-        Zero in the columns without ``"dA"``.
-    """
-    st = r.st
-    N, nq = st.B.shape
-    a, b = r.cfg.layout.offsets["phi"]
-    q = lamPs.shape[1]
-    cols = [i for i, t in enumerate(tans) if "dA" in t]
-    dA = np.stack([tans[i]["dA"] for i in cols])
-    Zt = _augmented(st.A, st.B, r.h).T
-    P0, P1 = r.p[:-1], r.p[1:]
-    out = np.zeros((q, len(tans)))
-    with threadpool_limits(limits=1, user_api="blas"):
-        for s in range(q):
-            W = np.zeros_like(Zt)
-            W[:N, :N] = lamPs[a:b, s].reshape(N, N, order="F")
-            W0 = lamE[:, :, s] @ P0
-            W[:N, N : N + nq] = W0
-            W[:N, N + nq :] = lamE[:, :, s] @ P1 - W0
-            M = scipy.linalg.expm_frechet(Zt, W, compute_expm=False)[:N, :N]
-            out[s, cols] = r.h * np.tensordot(dA, M, axes=([1, 2], [0, 1]))
-    return out
 
 
 #: per Function evaluated by :func:`_evaluate`: ``(f, FunctionBuffer, eval, input
@@ -451,11 +333,11 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
         seeds = np.asarray(seeds, dtype=float).reshape(len(sel), -1)
     n_rows = len(sel) if seeds is None else seeds.shape[1]
     # reverse mode: the dashpots' Phi and E through one Fréchet derivative per seed
-    # (_dashpot_rows), when that is fewer than their complex matrix exponentials
+    # (dashpot_rows), when that is fewer than their complex matrix exponentials
     n_visc = sum(parse_name(w, engine.structure, r.params)[0] == "viscous_c" for w in wrt)
     by_adjoint = (mode == "reverse" and cfg.layout.viscous and 0 < n_rows <= n_visc
-                  and _first_order_hold(excitation, r.h))
-    tans = _tangents(engine, r, excitation, wrt, by_adjoint)
+                  and first_order_hold(excitation, r.h))
+    tans = input_tangents(engine, r, excitation, wrt, by_adjoint)
 
     def chunk_inputs(j, J, X, y, c):
         k0, k1 = j * n_sub, (j + J) * n_sub
@@ -602,7 +484,7 @@ def _through_start(r, tans, lamX, lamy, lamPs, lamPm, lamg, lamE, dy0_dX, dy0_dP
                    dX0_dPs):
     """The Jacobian rows from the adjoints after the first period: through the first
     measurement and the initial state, then onto each input's tangent (and, for
-    tangents with ``"dA"``, through the discretisation: :func:`_dashpot_rows`)."""
+    tangents with ``"dA"``, through the discretisation: :func:`dashpot_rows`)."""
     lamX0 = lamX + dy0_dX.T @ lamy
     lamPm = lamPm + dy0_dPm.T @ lamy
     lamPs = lamPs + dX0_dPs.T @ lamX0
@@ -612,5 +494,5 @@ def _through_start(r, tans, lamX, lamy, lamPs, lamPm, lamg, lamE, dy0_dX, dy0_dP
         if t["E"] is not None:
             jac[:, q] += np.einsum("ik,iks->s", t["E"], lamE)
     if any("dA" in t for t in tans):
-        jac += _dashpot_rows(r, tans, lamPs, lamE)
+        jac += dashpot_rows(r, tans, lamPs, lamE)
     return jac
