@@ -57,8 +57,8 @@ def test_ks_bound_holds(run):
 
 @pytest.mark.parametrize("sharpness", [2000.0, 0.5])
 def test_ks_is_the_log_sum_exp_of_the_history(lab_structure, run, sharpness):
-    # the loop's shifted two-exponential update equals the KS of the recorded samples
-    # (at a low sharpness the -v terms of small samples matter too)
+    # the loop's shifted one-exponential update equals the KS of the recorded |v_k|
+    # (at a low sharpness every sample counts, not only those near the maximum)
     mo = MeasureOptions(sharpness=sharpness)
     if sharpness != MeasureOptions().sharpness:
         o = EngineOptions(jit=False, dt=0.001, measure_options=mo)
@@ -66,7 +66,7 @@ def test_ks_is_the_log_sum_exp_of_the_history(lab_structure, run, sharpness):
     m = run.measures
     rho = mo.rho(run.structure)
     for i, (q, v) in enumerate(_history(run).items()):
-        a = np.concatenate([v, -v]) * rho[i]
+        a = np.abs(v) * rho[i]
         top = a.max(axis=0)
         ks = (top + np.log(np.exp(a - top).sum(axis=0))) / rho[i]
         np.testing.assert_allclose(getattr(m, f"ks_{q}"), ks, rtol=1e-12, err_msg=q)
@@ -104,3 +104,27 @@ def test_measures_can_be_switched_off(lab_structure):
     assert res.measures is None
     on = Engine(lab_structure, replace(o, measures=True)).run(_quake(0.05))
     np.testing.assert_allclose(res.displacement, on.displacement, rtol=0, atol=1e-15)
+
+
+def test_ks_bound_is_attained_by_equal_magnitudes():
+    # K samples of equal |v| and alternating sign: KS - max = log(K) / rho exactly, the
+    # bound ks_bound reports (the aggregate runs over |v_k|, not over +-v_k)
+    import casadi as ca
+
+    from mfdopt.simulate.measures import accumulate, measures_from_state, n_accumulators
+
+    n, m, K = 1, 1, 7
+    A = ca.SX.sym("A", n_accumulators(n, m))
+    v = ca.SX.sym("v", 4)
+    rho = ca.SX.sym("rho", 4)
+    step = ca.Function("acc", [A, v, rho], [accumulate(A, v[0], v[1], v[2], v[3], 0, 0,
+                                                       rho, 0.01)])
+    r = np.array([3.0, 2.0, 1.0, 0.5])
+    a = np.zeros(n_accumulators(n, m))
+    for k in range(K):
+        a = np.asarray(step(a, (-1.0) ** k * np.array([0.4, 0.3, 2.0, 1.5]), r)).ravel()
+    ms = measures_from_state(a, r, n, m, K, 0.07)
+    np.testing.assert_allclose(ms.ks_bound, np.log(K) / r, rtol=1e-15)
+    for i, q in enumerate(("drift_ratio", "acceleration", "device_force", "stroke")):
+        excess = getattr(ms, f"ks_{q}") - getattr(ms, f"max_{q}")
+        np.testing.assert_allclose(excess, ms.ks_bound[i], rtol=1e-12, err_msg=q)

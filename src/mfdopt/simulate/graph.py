@@ -81,6 +81,13 @@ __all__ = [
     "substep_function",
 ]
 
+#: C compiler flags of the engine's generated code. -O1 as before; the two others
+#: only let GCC inline CasADi's small helpers (``casadi_sq``, ``casadi_fabs``,
+#: ``casadi_expm1``, ...): they are global functions of a ``-fPIC`` library, so
+#: without them every use is a call through the PLT, hundreds per sub-step. They
+#: change no arithmetic (no -ffast-math, no FMA contraction): results are bit-identical.
+NATIVE_FLAGS = ("-O1", "-fno-semantic-interposition", "-finline-small-functions")
+
 #: jit="auto" compiles a configuration when its sub-step's instruction count
 #: times the number of steps exceeds this (long runs only: compiling costs seconds)
 JIT_THRESHOLD = 3e8
@@ -291,7 +298,7 @@ class Config:
             src = self.period_source
             if self.jit:
                 # one library: the sub-step and the whole period with it inlined
-                (sub, per), ok = compile_functions([self.substep_sx, src], flags=("-O1",))
+                (sub, per), ok = compile_functions([self.substep_sx, src], flags=NATIVE_FLAGS)
                 self.lazy["compiled"] = (sub, per) if ok else (self.substep_sx, src)
             else:
                 self.lazy["compiled"] = (self.substep_sx, src)
@@ -315,7 +322,7 @@ class Config:
         if "period_ad" not in self.lazy:
             sx = self.substep_sx
             (sub, *_), ok = compile_functions([sx, sx.forward(1), sx.reverse(1)],
-                                              flags=("-O1",))
+                                              flags=NATIVE_FLAGS)
             self.lazy["period_ad"] = self._build_period(sub if ok else sx, "mfdopt_period_ad")
         return self.lazy["period_ad"]
 
@@ -741,7 +748,7 @@ def native_chunk(cfg: Config, law: ca.Function, law_key: str, nc: int, n_periods
     try:
         fs = [_renamed(law_chunk(src, law, f"{law_key}|source", nc, J, kind, **options),
                        f"mfdopt_{kind}_chunk_{J}") for J in want]
-        compiled, ok = compile_functions(fs, flags=("-O1",))
+        compiled, ok = compile_functions(fs, flags=NATIVE_FLAGS)
     except RuntimeError as exc:  # a law CasADi generates no C for (e.g. a callback)
         warnings.warn(f"controller law {law.name()!r}: no C code for the compiled loop "
                       f"({str(exc).splitlines()[0][:120]}); its chunks run through the "

@@ -9,16 +9,28 @@ leaving the loop (and a gradient of the measure is the adjoint of the loop):
 * device forces [N] (m blocks: model devices and dashpots);
 * device strokes [m] (m).
 
-Per quantity and channel the state holds the running true maximum of ``|v|``
-(which is also the shift of the log-sum-exp), the shifted sum
-``S = sum_k exp(rho (v_k - M)) + exp(rho (-v_k - M))`` and the integral of
-``v^2``. The smooth maximum of ``|v|`` is the Kreisselmeier-Steinhauser
-aggregate over the 2K values ``+-v_k`` of samples ``k = 1..K``,
+Per quantity and channel the state holds the running true maximum ``M`` of
+``|v|`` (which is also the shift of the log-sum-exp), the shifted sum
+``S = sum_k exp(rho (|v_k| - M))`` and the integral of ``v^2``. The smooth
+maximum of ``|v|`` is the Kreisselmeier-Steinhauser aggregate over the K
+values ``|v_k|`` of samples ``k = 1..K``,
 
-    KS = M + log(S) / rho,         0 <= KS - max_k |v_k| <= log(2 K) / rho,
+    KS = M + log(S) / rho,         0 <= KS - max_k |v_k| <= log(K) / rho,
 
 smooth in the inputs (the shift ``M`` cancels exactly in value and
-derivative). ``rho`` [1/unit] is ``sharpness / scale`` with a dimensionless
+derivative) except where a sample crosses zero: ``|v_k|`` has a kink at
+``v_k = 0``, but that sample enters with the weight ``exp(-rho M)``, which
+is negligible unless the whole response is within a few ``1 / rho`` of zero
+(``1 / rho`` is ``scale / sharpness``: 5e-6 for a drift ratio at the
+defaults). One exponential per channel and sub-step: a new sample either
+sets a new maximum (``S <- S t + 1``) or not (``S <- S + t``), with
+``t = exp(-rho |M - |v||)`` in both cases. Before 2026-12-18 the aggregate
+ran over the 2K values ``+-v_k`` (smooth at ``v_k = 0``, two exponentials
+per channel and sub-step, bound ``log(2K) / rho``); the extra factor
+``1 + exp(-2 rho |v_k|)`` of each sample rounds to 1 for
+``|v_k| > 19 / rho``, so the two forms differ only through samples within
+``19 / rho`` of zero, weighted by ``exp(rho (|v_k| - M))``.
+``rho`` [1/unit] is ``sharpness / scale`` with a dimensionless
 :attr:`MeasureOptions.sharpness` and a scale per quantity; the sharpness and
 scales are inputs of the compiled loop (changing them does not recompile).
 The dissipated energy of each block is the trapezoid integral of force times
@@ -36,6 +48,7 @@ import casadi as ca
 import numpy as np
 
 from mfdopt.errors import InputError
+from mfdopt.simulate.device import select_max
 
 __all__ = ["MEASURE_NAMES", "QUANTITIES", "MeasureOptions", "ResponseMeasures",
            "accumulate", "measures_from_state", "n_accumulators"]
@@ -61,7 +74,7 @@ class MeasureOptions:
     ----------
     sharpness : float [-]
         ``rho * scale``; the KS excess over the true maximum is at most
-        ``log(2K) * scale / sharpness``.
+        ``log(K) * scale / sharpness`` (K samples).
     drift_ratio_scale : float [-]
     acceleration_scale : float [m/s^2]
     force_scale : float [N], optional
@@ -125,14 +138,14 @@ def accumulate(A, drift_ratio, accel, force, stroke, power0, power1, rho, h: flo
         M, S, Q = A[off : off + k], A[off + k : off + 2 * k], A[off + 2 * k : off + 3 * k]
         off += 3 * k
         a = ca.fabs(v)
-        M1 = ca.fmax(M, a)
+        # a select, not fmax (a call into libm in the generated C): same value, NaN
+        # handling (a NaN sample leaves M) and derivatives
+        M1 = select_max(a, M)
         r = rho[q]
-        # S exp(r (M - M1)) + exp(r (a - M1)) (1 + exp(-2 r a)) with two exponentials
-        # instead of three: one of M - M1 and a - M1 is zero, the other is -|M - a|
+        # S exp(r (M - M1)) + exp(r (a - M1)) with one exponential: one of M - M1 and
+        # a - M1 is zero, the other is -|M - a|
         t = ca.exp(-r * ca.fabs(M - a))
-        new = a > M
-        S1 = (S * ca.if_else(new, t, 1.0) + ca.if_else(new, 1.0, t)
-              * (1.0 + ca.exp(-2.0 * r * a)))
+        S1 = ca.if_else(a > M, S * t + 1.0, S + t)
         out += [M1, S1, Q + h * v**2]
     out.append(A[off:] + 0.5 * h * (power0 + power1))
     return ca.vertcat(*out)
@@ -153,7 +166,7 @@ class ResponseMeasures:
     energy : ndarray (m,) [J]
         Energy dissipated by one device of each block.
     ks_bound : ndarray (4,)
-        ``log(2K) / rho`` per quantity: the largest possible KS excess.
+        ``log(K) / rho`` per quantity: the largest possible KS excess.
     duration : float [s]
     """
 
@@ -195,4 +208,4 @@ def measures_from_state(A: np.ndarray, rho: np.ndarray, n: int, m: int, K: int,
     with np.errstate(divide="ignore"):
         e = measure_expressions(A, rho, n, m, T)
     return ResponseMeasures(**{k: np.asarray(e[k]) for k in MEASURE_NAMES},
-                            ks_bound=np.log(2 * K) / np.asarray(rho), duration=float(T))
+                            ks_bound=np.log(K) / np.asarray(rho), duration=float(T))
