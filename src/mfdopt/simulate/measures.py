@@ -143,13 +143,8 @@ def accumulate(A, drift_ratio, accel, force, stroke, power0, power1, rho, h: flo
         M1 = select_max(a, M)
         r = rho[q]
         # S exp(r (M - M1)) + exp(r (a - M1)) with one exponential: one of M - M1 and
-        # a - M1 is zero, the other is -|M - a|. The exponent is held at -700 from below
-        # (a select): exp(-700) = 1e-304 still leaves S + t == S and S t + 1 == 1 (S >= 1
-        # from the first sample on), and libm's exp takes a slow path for results that
-        # underflow (a third of the tall building's samples, most of the forces and
-        # strokes far below their maxima)
-        arg = -r * ca.fabs(M - a)
-        t = ca.exp(ca.if_else(arg < -700.0, -700.0, arg))
+        # a - M1 is zero, the other is -|M - a|
+        t = ca.exp(-r * ca.fabs(M - a))
         S1 = ca.if_else(a > M, S * t + 1.0, S + t)
         out += [M1, S1, Q + h * v**2]
     out.append(A[off:] + 0.5 * h * (power0 + power1))
