@@ -84,7 +84,8 @@ Procedure, per case
    engine's cold start (build + C compilation + first run, empty compile
    cache) is measured in a fresh subprocess and reported apart.
 5. *Floor*: the bare linear update ``x[k+1] = Phi x[k] + Gamma u[k]`` over the
-   engine's steps, compiled to C (same compiler and -O1) and called in blocks
+   engine's steps, compiled to C (same compiler and flags,
+   :data:`mfdopt.simulate.graph.NATIVE_FLAGS`) and called in blocks
    of 100 control periods through CasADi buffers, every state stored. Like
    the engine's chunks (:func:`mfdopt.simulate.graph.native_chunk`), each
    block is one generated C function, the loop over its steps included
@@ -141,6 +142,7 @@ from mfdopt.models.layout import uniform_layout
 from mfdopt.models.parameters import load_parameter_set
 from mfdopt.simulate.compiled import compile_functions
 from mfdopt.simulate.engine import Engine, EngineOptions, Excitation, discretize
+from mfdopt.simulate.graph import NATIVE_FLAGS
 from mfdopt.simulate.structure import build_structure
 
 TOL = 0.005  # peak-drift accuracy target [-]
@@ -225,7 +227,7 @@ def floor_function(structure, h: float, block: int):
     U = ca.MX.sym("U", n, block)
     Xs = acc(X, U)
     blk = ca.Function("mfdopt_floor_block", [X, U], [Xs[:, -1], Xs])
-    (fc,), compiled = compile_functions([blk], flags=("-O1",))
+    (fc,), compiled = compile_functions([blk], flags=NATIVE_FLAGS)
     how = "compiled C, loop included" if compiled else "CasADi VM (no C compiler)"
     return fc, how
 

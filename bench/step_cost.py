@@ -11,7 +11,10 @@ time: an exponential, square root, hyperbolic tangent or division costs
 tens of multiplications, so these are counted apart (``transcendental``:
 ``exp``, ``expm1``, ``log``, ``sqrt``, ``tanh``, ``pow`` and divisions), and so are
 ``fmin``/``fmax`` (``minmax``): in the generated C each is a call into libm,
-where a select (``if_else``) is a few inline instructions.
+where a select (``if_else``) is a few inline instructions. (CasADi's own
+one-line helpers, ``sq``, ``fabs`` and the ``expm1`` wrapper, are inlined
+since :data:`mfdopt.simulate.graph.NATIVE_FLAGS`; ``exp``, ``expm1``, ``tanh``
+and ``log`` stay libm calls, ``sqrt`` is an instruction.)
 """
 
 from __future__ import annotations

@@ -81,11 +81,12 @@ __all__ = [
     "substep_function",
 ]
 
-#: C compiler flags of the engine's generated code. -O1 as before; the two others
-#: only let GCC inline CasADi's small helpers (``casadi_sq``, ``casadi_fabs``,
-#: ``casadi_expm1``, ...): they are global functions of a ``-fPIC`` library, so
-#: without them every use is a call through the PLT, hundreds per sub-step. They
-#: change no arithmetic (no -ffast-math, no FMA contraction): results are bit-identical.
+#: C compiler flags of the engine's generated code: -O1 as before, and two flags
+#: that only let GCC inline CasADi's one-line helpers (``casadi_sq``,
+#: ``casadi_fabs``, ``casadi_expm1``, ...). These are global functions of a
+#: ``-fPIC`` library, so without the flags every use is a call through the PLT
+#: (hundreds per sub-step: ``bench/step_cost.py``). No arithmetic changes: the
+#: bench cases' histories were bit-identical with and without them.
 NATIVE_FLAGS = ("-O1", "-fno-semantic-interposition", "-finline-small-functions")
 
 #: jit="auto" compiles a configuration when its sub-step's instruction count
