@@ -129,3 +129,22 @@ def test_a_law_without_c_code_falls_back_to_the_virtual_machine(lab_structure, c
     assert any("virtual machine" in str(x.message) for x in w)
     ref = Engine(lab_structure, o).run(exc, PassiveController(3e5))
     _same(res, ref, 0.0)
+
+
+def test_a_compiler_rejecting_an_extra_flag_gets_the_optimisation_level_alone(
+        tmp_path, monkeypatch):
+    """The engine's extra flags are gcc's; a compiler that rejects one still compiles at -O1."""
+    cc = compile_mod.find_compiler()
+    if cc is None:
+        pytest.skip("no C compiler")
+    fake = tmp_path / "picky-cc"
+    fake.write_text("#!/bin/sh\nfor a in \"$@\"; do [ \"$a\" = -finline-small-functions ] && "
+                    "{ echo 'unknown option' >&2; exit 1; }; done\nexec " + cc + " \"$@\"\n")
+    fake.chmod(0o755)
+    monkeypatch.setenv("CC", str(fake))
+    monkeypatch.setenv("MFDOPT_CACHE", str(tmp_path / "cache"))
+    x = ca.SX.sym("x")
+    f = ca.Function("mfdopt_picky", [x], [ca.sin(x) * x])
+    with pytest.warns(RuntimeWarning, match="retrying with -O1 only"):
+        (g,), ok = compile_mod.compile_functions([f], flags=graph.NATIVE_FLAGS)
+    assert ok and float(g(0.5)) == pytest.approx(float(f(0.5)), rel=1e-15)

@@ -109,10 +109,17 @@ def compile_functions(functions: list[ca.Function], *, flags: tuple[str, ...] = 
                 )
                 if proc.returncode != 0:
                     last = (proc.stderr.strip().splitlines() or ["?"])[-1]
-                    return _fallback(functions, f"compiling with {cc} failed ({last})")
-                os.replace(out, lib)  # atomic install
+                    if len(flags) <= 1:
+                        return _fallback(functions, f"compiling with {cc} failed ({last})")
+                else:
+                    os.replace(out, lib)  # atomic install
         except (OSError, subprocess.SubprocessError) as exc:
             return _fallback(functions, f"compiling with {cc} failed ({exc})")
+        if not lib.exists():
+            # a compiler that rejects an extra flag still gets the optimisation level alone
+            warnings.warn(f"compiling with {cc} {' '.join(flags)} failed ({last}); retrying "
+                          f"with {flags[0]} only", RuntimeWarning, stacklevel=2)
+            return compile_functions(functions, flags=flags[:1])
     try:
         return [ca.external(f.name(), str(lib)) for f in functions], True
     except RuntimeError as exc:
