@@ -19,6 +19,7 @@ from mfdopt.design.refine import (
     whole_devices,
 )
 from mfdopt.design.spec import read_design_spec
+from mfdopt.errors import InputError
 from mfdopt.hazards.ground_motion import load_shipped
 from mfdopt.models.building import shear_building
 from mfdopt.models.layout import uniform_layout
@@ -359,3 +360,41 @@ def test_a_budget_the_design_cannot_meet_is_reported(three_story_building):
     assert "the budget of 2 devices binds" in rf.message
     # stage 2's design (within the budget) is the one verified, not exceeded
     assert tight.layout.total_devices <= 2 and tight.status == "infeasible"
+
+
+def test_the_aggregates_bias_is_taken_off_their_limits(frame):
+    b, exc = frame
+    lim = [Limits("*", drift_ratio=LIMIT)]
+    a = 20.0  # a smooth aggregate: up to log(2) / a = 3.5 % over the larger story's ratio
+    base = RefineOptions(aggregate=True, gradient_mode="reverse", aggregate_sharpness=a)
+    plain = refine_sizes(_viscous(b, [2.0e6, 2.0e6]), {HZ: exc}, lim,
+                         options=replace(base, bias_updates=0))
+    assert plain.status == "optimal" and len(plain.stages) == 1
+    gap = plain.problem.aggregate_gaps(plain.x)
+    assert 0.005 < gap[0] <= np.log(2) / a
+    assert np.isclose(plain.problem.constraints(plain.x)[0] - gap[0], plain.ratios.max())
+    assert plain.ratios.max() < 0.99  # the aggregate binds, the stories keep its margin
+    res = refine_sizes(_viscous(b, [2.0e6, 2.0e6]), {HZ: exc}, lim, options=base)
+    assert res.status == "optimal" and res.feasible and res.success
+    assert 1 - 2 * base.bias_tol <= res.ratios.max() <= 1 + base.constr_viol_tol
+    assert len(res.stages) >= 2 and res.stages[-1]["limit_raise"][0] > 0.005
+    assert res.total < 0.97 * plain.total
+    assert _true_peaks(b, res.sizes, exc).max() <= LIMIT * 1.002
+    # a raise that has not settled is not optimal, and says so
+    cut = refine_sizes(_viscous(b, [2.0e6, 2.0e6]), {HZ: exc}, lim,
+                       options=replace(base, bias_updates=1, bias_tol=1e-9))
+    assert cut.status == "feasible_not_optimal" and cut.feasible and len(cut.stages) == 2
+    assert "did not settle within 1 bias updates" in cut.message
+
+
+def test_the_quasi_newton_memory_defaults_to_the_number_of_sizes():
+    assert RefineOptions().solver_options(39)["ipopt"]["limited_memory_max_history"] == 39
+    assert RefineOptions().solver_options(2)["ipopt"]["limited_memory_max_history"] == 6
+    assert RefineOptions(history=6).solver_options(39)["ipopt"][
+        "limited_memory_max_history"] == 6
+    o = RefineOptions(ipopt={"limited_memory_max_history": 3})
+    assert o.solver_options(39)["ipopt"]["limited_memory_max_history"] == 3
+    with pytest.raises(InputError, match="bias_updates"):
+        RefineOptions(bias_updates=-1)
+    with pytest.raises(InputError, match="bias_tol"):
+        RefineOptions(bias_tol=0.0)

@@ -304,6 +304,20 @@ class RefineProblem:
             out.append((top + math.log(float(np.sum(e))) / a, e / np.sum(e)))
         return out
 
+    def aggregate_gaps(self, x: np.ndarray) -> np.ndarray:
+        """Per aggregate: its excess over its largest row, ``G_q - max_i r_i >= 0`` [-].
+
+        The bias of the aggregate at ``x``, at most ``log(n_rows) / a``
+        (:meth:`constraints`; zeros without ``aggregate``). No run beyond the
+        one of :meth:`ratios` at ``x``.
+        """
+        if not self.aggregate:
+            return np.zeros(self.n_g)
+        r = self.ratios(x)
+        return np.array([v - float(np.max(r[idx]))
+                         for (_, _, idx), (v, _) in zip(self.groups, self._softmax(r),
+                                                        strict=True)])
+
     def constraints(self, x: np.ndarray) -> np.ndarray:
         """The NLP's ``g`` at ``x`` [-]: :meth:`ratios`, or their aggregates."""
         r = self.ratios(x)

@@ -60,6 +60,11 @@ __all__ = ["RefineOptions", "RefineResult", "refine_sizes"]
 #: IPOPT return statuses that mean "stopped at a budget"
 _BUDGET = {"Maximum_Iterations_Exceeded", "Maximum_CpuTime_Exceeded",
            "Maximum_WallTime_Exceeded"}
+#: IPOPT options of a warm-started re-solve (the start's multipliers are the last solution's)
+_WARM = {"warm_start_init_point": "yes", "warm_start_bound_push": 1e-6,
+         "warm_start_mult_bound_push": 1e-6, "mu_init": 1e-5}
+#: IPOPT return statuses of a converged solve
+_CONVERGED = {"Solve_Succeeded", "Solved_To_Acceptable_Level"}
 #: IPOPT return statuses that mean "no feasible point found"
 _INFEASIBLE = {"Infeasible_Problem_Detected", "Restoration_Failed"}
 
@@ -127,6 +132,10 @@ class RefineOptions:
     aggregate: bool = False
     aggregate_sharpness: float = 500.0
     round_tolerance: float = 0.05
+    history: int = 0
+    bias_updates: int = 3
+    bias_tol: float = 1e-3
+    warm_start: bool = True
     ipopt: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -150,13 +159,19 @@ class RefineOptions:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise InputError(f"refine {name} {v!r}: give a positive number")
+        if self.history < 0 or self.bias_updates < 0:
+            raise InputError(f"refine history {self.history!r}, bias_updates "
+                             f"{self.bias_updates!r}: need whole numbers >= 0")
+        if not (math.isfinite(self.bias_tol) and self.bias_tol > 0):
+            raise InputError(f"refine bias_tol {self.bias_tol!r}: give a positive number")
         if not (0 <= self.round_tolerance < 1):
             raise InputError(f"refine round_tolerance {self.round_tolerance!r}: need "
                              "0 <= round_tolerance < 1 [devices]")
 
-    def solver_options(self) -> dict:
-        """The options given to ``casadi.nlpsol(..., "ipopt", options)``."""
+    def solver_options(self, n: int = 0) -> dict:
+        """The options given to ``casadi.nlpsol(..., "ipopt", options)`` (``n`` sizes)."""
         ip = {"hessian_approximation": "limited-memory", "tol": self.tol,
+              "limited_memory_max_history": int(self.history or max(n, 6)),
               "constr_viol_tol": self.constr_viol_tol, "acceptable_tol": self.acceptable_tol,
               "max_iter": int(self.max_iter), "max_wall_time": float(self.max_wall_s),
               "print_level": int(self.print_level), "sb": "yes",
@@ -388,19 +403,27 @@ def refine_sizes(
     f = ca.dot(ca.DM(w), X)
     status, solver_status = "failed", ""
 
-    def solve(s: float, x: np.ndarray):
+    def solve(s: float, x: np.ndarray, gap: np.ndarray | None = None, warm=None):
+        """One IPOPT solve at sharpness ``s`` from ``x``, the aggregates' limits ``1 + gap``."""
         nonlocal iters
-        prob.set_sharpness(s)
+        if s != prob.sharpness:
+            prob.set_sharpness(s)
+        gap = np.zeros(prob.n_g) if gap is None else gap
         cb = _Responses(f"mfdopt_refine_g_{len(stages)}", prob)
         gx = cb(X)
-        lbg, ubg = [-np.inf] * prob.n_g, [1.0] * prob.n_g
+        lbg, ubg = [-np.inf] * prob.n_g, list(1.0 + gap)
         if budget is not None:
             gx = ca.vertcat(gx, ca.dot(ca.DM(prob.counts), X) / float(budget))
             lbg.append(-np.inf)
             ubg.append(1.0)
+        opts = o.solver_options(n)
+        args = {}
+        if warm is not None and o.warm_start:  # a nearby problem: start at its multipliers
+            opts["ipopt"] = {**_WARM, **opts["ipopt"]}
+            args = {"lam_x0": warm[0], "lam_g0": warm[1]}
         solver = ca.nlpsol(f"mfdopt_refine_{len(stages)}", "ipopt", {"x": X, "f": f, "g": gx},
-                           o.solver_options())
-        sol = solver(x0=x, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+                           opts)
+        sol = solver(x0=x, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **args)
         st = solver.stats()
         solver_status = str(st.get("return_status", ""))
         it = int(st.get("iter_count", 0))
@@ -411,25 +434,37 @@ def refine_sizes(
         status = _classify(solver_status, feas)
         stages.append({"sharpness": s, "solver_status": solver_status, "iterations": it,
                        "total": prob.total(xs), "max_ratio": float(np.max(g)),
-                       "status": status})
+                       "status": status, "limit_raise": [float(v) for v in gap]})
         if progress is not None:
-            progress(f"stage 3, sharpness {s:g}: {solver_status}, {it} iterations, total "
-                     f"{prob.total(xs):.4g} ({_percent(prob.total(xs), total0)} of the start),"
-                     f" largest KS/limit {np.max(g):.4f}")
-        keep = np.all(np.isfinite(xs)) and (feas or status != "failed")
-        return (xs if keep else x), status, solver_status
+            raise_ = f", aggregates' limits raised by {np.max(gap):.2e}" if np.any(gap) else ""
+            progress(f"stage 3, sharpness {s:g}{raise_}: {solver_status}, {it} iterations, "
+                     f"total {prob.total(xs):.4g} ({_percent(prob.total(xs), total0)} of the "
+                     f"start), largest KS/limit {np.max(g):.4f}")
+        # kept unless failed (a converged re-solve over a row by the raise's change is kept)
+        keep = bool(np.all(np.isfinite(xs)) and np.all(np.isfinite(g))) and (
+            feas or status != "failed" or solver_status in _CONVERGED)
+        lam = (np.asarray(sol["lam_x"], dtype=float).ravel(),
+               np.asarray(sol["lam_g"], dtype=float).ravel())
+        return (xs if keep else x), status, solver_status, lam
 
     for s in o.sharpness:
-        x, status, solver_status = solve(s, x)
+        x, status, solver_status, lam = solve(s, x)
     if status not in ("optimal", "infeasible") and o.continuation:
         # as needed: the smoother problems first, each from the previous solution
         for s in (*o.continuation, o.sharpness[-1]):
-            x, status, solver_status = solve(s, x)
+            x, status, solver_status, lam = solve(s, x)
+    settled = True
+    if prob.aggregate and o.bias_updates > 0 and status in ("optimal", "feasible_not_optimal"):
+        x, status, solver_status, settled = _bias_updates(prob, o, solve, x, status,
+                                                          solver_status, lam)
     g = prob.ratios(x)  # cached: the last sharpness's value at the point kept
     bd = prob.binding(x, g)
     head = {"optimal": "optimal", "feasible_not_optimal": "feasible, not optimal",
             "max_iterations": "stopped at the iteration or time budget",
             "infeasible": "infeasible", "failed": "failed"}[status]
+    if not settled:
+        head += (f" (the aggregates' limits did not settle within {o.bias_updates} bias "
+                 "updates)")
     msg = (f"{head} (IPOPT {solver_status}); total {prob.total(x):.4g} = "
            f"{_percent(prob.total(x), total0)} of the start; binding {bd.key} under "
            f"{bd.hazard} ({bd.channel}) at {100 * bd.ratio:.1f}% of its limit (smooth peak)")
@@ -437,6 +472,33 @@ def refine_sizes(
         msg += (f"; the budget of {budget} devices binds ({float(prob.counts @ x):.4g} "
                 "devices)")
     return result(x, g, status, solver_status, msg)
+
+
+def _bias_updates(prob: RefineProblem, o: RefineOptions, solve, x, status, solver_status, lam):
+    """Re-solves with each aggregate's limit raised by its bias at the last solution.
+
+    Returns ``(x, status, solver_status, settled)``: the last point that meets
+    every row (``optimal`` only when the raise settled within
+    :attr:`RefineOptions.bias_tol` at a point that meets every row, IPOPT
+    having succeeded).
+    """
+    gap = np.zeros(prob.n_g)
+    best = (x, status, solver_status)
+    converged = True  # the solve before the updates ended optimal or feasible
+    for k in range(o.bias_updates + 1):
+        new = prob.aggregate_gaps(x)
+        if status in ("optimal", "feasible_not_optimal"):
+            best = (x, status, solver_status)
+            if np.max(np.abs(new - gap)) <= o.bias_tol:
+                return x, status, solver_status, True
+        if not converged or k == o.bias_updates or not np.all(np.isfinite(new)):
+            break
+        gap = new
+        x, status, solver_status, lam = solve(prob.sharpness, x, gap, lam)
+        # a point over a row by less than the raise's change is no failure: update again
+        converged = solver_status in _CONVERGED
+    x, status, solver_status = best
+    return x, ("feasible_not_optimal" if status == "optimal" else status), solver_status, False
 
 
 def _percent(total: float, start: float) -> str:
