@@ -398,3 +398,11 @@ def test_the_quasi_newton_memory_defaults_to_the_number_of_sizes():
         RefineOptions(bias_updates=-1)
     with pytest.raises(InputError, match="bias_tol"):
         RefineOptions(bias_tol=0.0)
+    # the keys of a design file's [refine] table
+    from mfdopt.design.spec import refine_table
+
+    _, o = refine_table({"history": 6, "bias_updates": 0, "bias_tol": 1e-2,
+                         "warm_start": False}, "x.design.toml: [refine]")
+    assert (o.history, o.bias_updates, o.bias_tol, o.warm_start) == (6, 0, 1e-2, False)
+    with pytest.raises(InputError, match=r"\[refine\]: bias_updates"):
+        refine_table({"bias_updates": 1.5}, "x.design.toml: [refine]")

@@ -27,9 +27,40 @@ loop). Continuation on the sharpness, as needed: when the solve at
 (:attr:`RefineOptions.continuation`) are solved first, each from the
 previous solution, and then the sharp one again.
 
+Quasi-Newton memory
+-------------------
+The limited-memory Hessian keeps :attr:`RefineOptions.history` pairs,
+by default as many as there are sizes (IPOPT's own default is 6). With 6
+pairs the bench's ``tall`` case (39 sizes, two aggregates at sharpness 500)
+did not converge: 60 iterations, the objective oscillating between 0.25
+and 0.31 with steps of 0.2-0.5 in ``x`` while 7 story drifts sat within
+0.1% of each other at the aggregate's top (a near-kink of the aggregate
+that 6 pairs cannot represent); with 39 pairs the same solve ended
+``Solve_Succeeded`` in 37 iterations at objective 0.2663 (runs of
+2026-12-18, bench/results/README.md).
+
+Bias of the aggregates
+----------------------
+The KS aggregate ``G_q`` of a hazard and limit exceeds its largest row by a
+gap ``0 <= G_q - max_i r_i <= log(n_rows) / a``, largest at the optimum,
+where the limit binds on several stories at once (a fully stressed design).
+The solution of ``G_q <= 1`` keeps that gap as an unused margin on every
+binding row. With :attr:`RefineOptions.bias_updates` the solve is repeated,
+warm-started from the last solution and its multipliers, with each limit
+raised by the gap measured at the last solution, ``G_q <= 1 + gap_q(x_k)``,
+until the gap changes by at most :attr:`RefineOptions.bias_tol` at a point
+whose rows meet their limits (an adaptive aggregation in the spirit of
+Poon and Martins, "An adaptive approach to constraint aggregation using
+adjoint sensitivity analysis", Struct. Multidisc. Optim. 34, 2007, who
+adapt the aggregation to the point reached). Every row is still checked on
+its own: ``G >= max_i r_i`` at any point, so the raised limit is met by the
+true largest row only up to the gap's change, and the result is
+``feasible`` only when every row meets its limit.
+
 Status (:class:`RefineResult`)
 -----------------------------
-``optimal`` (IPOPT ``Solve_Succeeded`` at the last sharpness),
+``optimal`` (IPOPT ``Solve_Succeeded`` at the last sharpness and, with
+bias updates, the raise settled),
 ``feasible_not_optimal`` (stopped elsewhere, e.g. at its acceptable
 tolerance or on a failed step, at a point that meets every smooth limit),
 ``max_iterations`` (iteration or time budget), ``infeasible`` (the largest
@@ -94,7 +125,9 @@ class RefineOptions:
     acceptable_tol : float
         IPOPT ``acceptable_tol``.
     max_wall_s : float [s]
-        IPOPT ``max_wall_time`` per sharpness value.
+        Wall-clock budget of the whole refinement: each IPOPT solve gets what
+        is left of it as its ``max_wall_time`` (unless ``ipopt`` sets one), and
+        no further solve starts once it is spent.
     gradient_mode : {"auto", "reverse", "forward"}
         :meth:`Engine.gradient` mode. Reverse (adjoint, one checkpoint per
         chunk): cost grows with the number of constrained channels of a
@@ -114,6 +147,21 @@ class RefineOptions:
     round_tolerance : float [devices]
         Rounding of continuous device counts to whole devices by the design
         pipeline, ``ceil(x - round_tolerance)`` (:func:`mfdopt.design.refine.whole_devices`).
+    history : int
+        IPOPT ``limited_memory_max_history``: pairs kept by the quasi-Newton
+        Hessian (0: the number of sizes, at least 6, IPOPT's own default;
+        module docstring, "Quasi-Newton memory").
+    bias_updates : int
+        With ``aggregate``: most re-solves with each aggregate's limit raised
+        by its bias at the last solution (module docstring, "Bias of the
+        aggregates"; 0: none, the limits stay 1).
+    bias_tol : float [-]
+        The raise has settled when it changes by at most this between two
+        solutions (and the rows meet their limits): the binding rows are then
+        within ``bias_tol`` of their limit.
+    warm_start : bool
+        Re-solves of the bias updates start at the last solution's
+        multipliers (IPOPT ``warm_start_init_point``, ``mu_init`` 1e-5).
     ipopt : dict
         Further IPOPT options, over the ones above.
     """
@@ -417,6 +465,9 @@ def refine_sizes(
             lbg.append(-np.inf)
             ubg.append(1.0)
         opts = o.solver_options(n)
+        if "max_wall_time" not in o.ipopt:  # what is left of the budget of the whole stage
+            opts["ipopt"]["max_wall_time"] = max(o.max_wall_s - (time.perf_counter() - t0),
+                                                 1.0)
         args = {}
         if warm is not None and o.warm_start:  # a nearby problem: start at its multipliers
             opts["ipopt"] = {**_WARM, **opts["ipopt"]}
@@ -452,11 +503,13 @@ def refine_sizes(
     if status not in ("optimal", "infeasible") and o.continuation:
         # as needed: the smoother problems first, each from the previous solution
         for s in (*o.continuation, o.sharpness[-1]):
+            if time.perf_counter() - t0 >= o.max_wall_s:
+                break  # the wall budget is spent: the status stays the last solve's
             x, status, solver_status, lam = solve(s, x)
     settled = True
     if prob.aggregate and o.bias_updates > 0 and status in ("optimal", "feasible_not_optimal"):
         x, status, solver_status, settled = _bias_updates(prob, o, solve, x, status,
-                                                          solver_status, lam)
+                                                          solver_status, lam, t0)
     g = prob.ratios(x)  # cached: the last sharpness's value at the point kept
     bd = prob.binding(x, g)
     head = {"optimal": "optimal", "feasible_not_optimal": "feasible, not optimal",
@@ -474,7 +527,8 @@ def refine_sizes(
     return result(x, g, status, solver_status, msg)
 
 
-def _bias_updates(prob: RefineProblem, o: RefineOptions, solve, x, status, solver_status, lam):
+def _bias_updates(prob: RefineProblem, o: RefineOptions, solve, x, status, solver_status, lam,
+                  t0: float):
     """Re-solves with each aggregate's limit raised by its bias at the last solution.
 
     Returns ``(x, status, solver_status, settled)``: the last point that meets
@@ -491,7 +545,8 @@ def _bias_updates(prob: RefineProblem, o: RefineOptions, solve, x, status, solve
             best = (x, status, solver_status)
             if np.max(np.abs(new - gap)) <= o.bias_tol:
                 return x, status, solver_status, True
-        if not converged or k == o.bias_updates or not np.all(np.isfinite(new)):
+        if (not converged or k == o.bias_updates or not np.all(np.isfinite(new))
+                or time.perf_counter() - t0 >= o.max_wall_s):
             break
         gap = new
         x, status, solver_status, lam = solve(prob.sharpness, x, gap, lam)

@@ -39,7 +39,11 @@ A design TOML file (all quantities SI, every key carries its unit)::
     aggregate = false                 # one KS aggregate per hazard and limit
     aggregate_sharpness = 500.0
     tol = 1e-4                        # IPOPT tol; constr_viol_tol, acceptable_tol alike
-    max_wall_s = 1800.0               # IPOPT wall time per sharpness [s]
+    max_wall_s = 1800.0               # wall budget of the whole stage 3 [s]
+    history = 0                       # L-BFGS pairs (0: the number of sizes)
+    bias_updates = 3                  # aggregate: re-solves with limits raised by the bias
+    bias_tol = 1e-3                   # the raise settled when it changes by at most this
+    warm_start = true                 # re-solves start at the last multipliers
     gradient_mode = "auto"            # "auto", "reverse" or "forward"
     max_scale = 4.0                   # viscous: most c of one device / c_N_s_m when merging
     round_tolerance = 0.05            # whole devices per story: ceil(x - round_tolerance)
@@ -71,7 +75,8 @@ _KEYS = {
     "placement": {"stories", "max_per_story", "budget", "objective", "modes"},
     "refine": {"enabled", "max_iter", "sharpness", "continuation", "aggregate",
                "aggregate_sharpness", "tol", "constr_viol_tol", "acceptable_tol", "max_wall_s",
-               "gradient_mode", "max_scale", "round_tolerance"},
+               "gradient_mode", "max_scale", "round_tolerance", "history", "bias_updates",
+               "bias_tol", "warm_start"},
 }
 
 
@@ -289,13 +294,17 @@ def refine_table(tbl: dict, where: str) -> tuple[bool, RefineOptions]:
                          f"{', '.join(sorted(_KEYS['refine']))}")
     kw: dict = {}
     enabled = tbl.get("enabled", True)
-    for key in ("enabled", "aggregate"):
+    for key in ("enabled", "aggregate", "warm_start"):
         if key in tbl and not isinstance(tbl[key], bool):
             raise InputError(f"{where}: {key} = {tbl[key]!r} must be true or false")
-    if "aggregate" in tbl:
-        kw["aggregate"] = tbl["aggregate"]
+    for key in ("aggregate", "warm_start"):
+        if key in tbl:
+            kw[key] = tbl[key]
     if "max_iter" in tbl:
         kw["max_iter"] = _int(tbl["max_iter"], "max_iter", where, 1)
+    for key in ("history", "bias_updates"):
+        if key in tbl:
+            kw[key] = _int(tbl[key], key, where, 0)
     for key in ("sharpness", "continuation"):
         if key in tbl:
             v = tbl[key]
@@ -306,6 +315,7 @@ def refine_table(tbl: dict, where: str) -> tuple[bool, RefineOptions]:
                                                                if key == "continuation" else ""))
             kw[key] = tuple(_pos(x, key, "-", where) for x in v)
     for key, unit in (("aggregate_sharpness", "-"), ("tol", "-"), ("constr_viol_tol", "-"),
+                      ("bias_tol", "-"),
                       ("acceptable_tol", "-"), ("max_wall_s", "s")):
         if key in tbl:
             kw[key] = _pos(tbl[key], key, unit, where)
