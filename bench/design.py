@@ -24,7 +24,10 @@ the start's largest smooth peak over its limit), aggregated like ``many``;
 its gradient method makes one IPOPT solve (no continuation) that also stops
 after 5 consecutive iterations at IPOPT's acceptable level (``acceptable_iter``
 5, ``acceptable_tol`` 1e-3; a first run with the defaults went past 14 minutes
-on the shared machine and was stopped).
+on the shared machine and was stopped), followed, as in ``many``, by the
+default bias updates of the aggregates
+(:attr:`~mfdopt.design.refine.RefineOptions.bias_updates`: warm re-solves
+with each aggregate's limit raised by its bias at the last solution).
 ``--case all`` (default) runs viscous, uniform, friction, many and tall;
 ``--case`` may be repeated. Every case runs with ``--blas-threads`` (default
 1) BLAS threads: on the shared 2-core machine OpenBLAS's own two threads made
@@ -40,9 +43,11 @@ gradient method, 2000) and the same bounds, on the same compiled engine (one
 warm-up run before either clock starts).
 
 * Gradient method: :func:`~mfdopt.design.refine.refine_sizes` (IPOPT,
-  limited-memory Hessian, engine gradients in the mode ``"auto"`` picks,
-  continuation 500 -> 2000) with its default options; ``many`` and ``tall``
-  with ``aggregate=True, gradient_mode="reverse"``. Its time is its whole wall time.
+  limited-memory Hessian with as many pairs as sizes, engine gradients in
+  the mode ``"auto"`` picks, continuation as needed) with its default
+  options; ``many`` and ``tall`` with ``aggregate=True,
+  gradient_mode="reverse"`` (and the default bias updates). Its time is its
+  whole wall time; ``gradient_stages`` lists its IPOPT solves.
 * Derivative-free baseline: scipy ``minimize(method="COBYLA")`` on the
   :class:`~mfdopt.design.refine.RefineProblem` at sharpness 2000 (its
   objective and its per-channel constraints, also in the aggregated cases:
@@ -226,7 +231,11 @@ def run_case(case: str, duration: float, maxiter: int, repeat: int, log,
     t_grad = time.perf_counter() - t0
     out.update(gradient_options={"continuation": list(ropts.continuation),
                                  "max_iter": ropts.max_iter, "tol": ropts.tol,
-                                 "acceptable_tol": ropts.acceptable_tol, "ipopt": ropts.ipopt},
+                                 "acceptable_tol": ropts.acceptable_tol, "ipopt": ropts.ipopt,
+                                 "history": ropts.history or max(st.m, 6),
+                                 "aggregate_sharpness": ropts.aggregate_sharpness,
+                                 "bias_updates": ropts.bias_updates if agg else 0,
+                                 "bias_tol": ropts.bias_tol},
                gradient_status=rr.status, gradient_solver_status=rr.solver_status,
                gradient_iterations=rr.iterations, gradient_simulations=rr.simulations,
                gradient_gradients=rr.gradients, gradient_s=t_grad,
