@@ -119,7 +119,9 @@ class RefineOptions:
     max_iter : int
         IPOPT iterations per sharpness value.
     tol : float
-        IPOPT ``tol`` (scaled problem: objective and constraints are O(1)).
+        IPOPT ``tol`` (scaled problem: objective and constraints are O(1)); with
+        bias updates of the aggregates, ``max(tol, bias_tol)``: the raised
+        limits are only known to ``bias_tol``.
     constr_viol_tol : float
         IPOPT ``constr_viol_tol``: allowed excess of ``KS / limit`` over 1.
     acceptable_tol : float
@@ -451,6 +453,8 @@ def refine_sizes(
     f = ca.dot(ca.DM(w), X)
     status, solver_status = "failed", ""
 
+    correct = prob.aggregate and o.bias_updates > 0  # bias updates of the aggregates
+
     def solve(s: float, x: np.ndarray, gap: np.ndarray | None = None, warm=None):
         """One IPOPT solve at sharpness ``s`` from ``x``, the aggregates' limits ``1 + gap``."""
         nonlocal iters
@@ -465,6 +469,8 @@ def refine_sizes(
             lbg.append(-np.inf)
             ubg.append(1.0)
         opts = o.solver_options(n)
+        if correct and "tol" not in o.ipopt:  # the raised limits are known to bias_tol
+            opts["ipopt"]["tol"] = max(o.tol, o.bias_tol)
         if "max_wall_time" not in o.ipopt:  # what is left of the budget of the whole stage
             opts["ipopt"]["max_wall_time"] = max(o.max_wall_s - (time.perf_counter() - t0),
                                                  1.0)
@@ -507,7 +513,7 @@ def refine_sizes(
                 break  # the wall budget is spent: the status stays the last solve's
             x, status, solver_status, lam = solve(s, x)
     settled = True
-    if prob.aggregate and o.bias_updates > 0 and status in ("optimal", "feasible_not_optimal"):
+    if correct and status in ("optimal", "feasible_not_optimal"):
         x, status, solver_status, settled = _bias_updates(prob, o, solve, x, status,
                                                           solver_status, lam, t0)
     g = prob.ratios(x)  # cached: the last sharpness's value at the point kept
