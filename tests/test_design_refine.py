@@ -378,6 +378,7 @@ def test_the_aggregates_bias_is_taken_off_their_limits(frame):
     assert res.status == "optimal" and res.feasible and res.success
     assert 1 - 2 * base.bias_tol <= res.ratios.max() <= 1 + base.constr_viol_tol
     assert len(res.stages) >= 2 and res.stages[-1]["limit_raise"][0] > 0.005
+    assert res.iterations <= 20  # 13 on 2026-12-18: the warm re-solves take a few each
     assert res.total < 0.97 * plain.total
     assert _true_peaks(b, res.sizes, exc).max() <= LIMIT * 1.002
     # a raise that has not settled is not optimal, and says so

@@ -49,13 +49,25 @@ binding row. With :attr:`RefineOptions.bias_updates` the solve is repeated,
 warm-started from the last solution and its multipliers, with each limit
 raised by the gap measured at the last solution, ``G_q <= 1 + gap_q(x_k)``,
 until the gap changes by at most :attr:`RefineOptions.bias_tol` at a point
-whose rows meet their limits (an adaptive aggregation in the spirit of
+whose rows meet their limits (every solve then stops at IPOPT ``tol``
+``max(tol, bias_tol)``) (an adaptive aggregation in the spirit of
 Poon and Martins, "An adaptive approach to constraint aggregation using
 adjoint sensitivity analysis", Struct. Multidisc. Optim. 34, 2007, who
 adapt the aggregation to the point reached). Every row is still checked on
 its own: ``G >= max_i r_i`` at any point, so the raised limit is met by the
 true largest row only up to the gap's change, and the result is
-``feasible`` only when every row meets its limit.
+``feasible`` only when every row meets its limit. On the bench's ``tall``
+case (scratch runs of 2026-12-18 under a load of 2-4; ``bench/design.py``
+records the same in its ``gradient_stages``): the first solve ended
+``Solve_Succeeded`` after 33 iterations at objective 0.2663 with the largest
+row at 0.9963, one re-solve with the drift aggregate's limit raised by
+3.7e-3 ended ``Solve_Succeeded`` after 4 iterations at 0.2622 with the
+largest row at 0.99995, and the raise settled: ``optimal`` in 37
+iterations (COBYLA's best in 600 evaluations of the per-row problem:
+0.2645). A smoother aggregate converged in fewer iterations but its
+solutions are further from the sharp problem's: at sharpness 50 the
+uncorrected solve ended at 0.339 (24 iterations), at 150 at 0.2778 (23
+iterations, then 16 in a re-solve that ended 2.4e-4 over a row).
 
 Status (:class:`RefineResult`)
 -----------------------------
