@@ -276,7 +276,9 @@ class RefineResult:
         Engine runs and gradient calls (each a run per hazard).
     wall_s : float [s]
     stages : list of dict
-        Per sharpness: ``sharpness``, ``solver_status``, ``iterations``, ``total``.
+        Per IPOPT solve: ``sharpness``, ``solver_status``, ``iterations``, ``total``,
+        ``max_ratio``, ``status`` and ``limit_raise`` (per aggregate, the raise of its
+        limit, module docstring).
     trace : list of tuple
         ``(wall_s, total, max ratio)`` at every new point simulated.
     x0 : ndarray (m,) or None [-]
@@ -411,7 +413,7 @@ def refine_sizes(
     options : RefineOptions, optional
     engine : EngineOptions, optional
     progress : callable, optional
-        ``progress(text)`` after each sharpness value.
+        ``progress(text)`` after each IPOPT solve.
     x0 : array (m,), optional [-]
         Start (default 1 for every block: the structure's own sizes).
     lower, upper : array (m,), optional [-]
