@@ -205,6 +205,8 @@ def test_a_refined_design_meets_its_limits_in_the_verification(tmp_path, three_s
     kept = res.rounding.whole.counts > 0
     assert np.allclose(res.layout.multiplicity * res.viscous_c, rf.sizes[kept], rtol=1e-12)
     assert np.all(rf.sizes[~kept] <= 1e-4 * spec.c_device)
+    # IPOPT's interior point leaves an empty story at O(mu) devices: put on its bound 0
+    assert np.any(rf.x == 0) and np.all((rf.x == 0) | (rf.x > 1e-5 * 4))
     ver = res.verification
     assert ver.feasible and ver.status == "feasible"
     assert res.status == ("optimal" if rf.status == "optimal" else "feasible")

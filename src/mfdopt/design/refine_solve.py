@@ -80,6 +80,9 @@ allowed sizes miss a drift or stroke limit, responses that fall as the
 devices grow, or IPOPT reports infeasibility; the binding limit and hazard
 are named), ``failed`` (anything else, e.g. a simulation
 that diverged). IPOPT's own return status is kept in ``solver_status``.
+The point returned has every size within :data:`SNAP` of its range from a
+bound put on that bound (IPOPT's interior point leaves it at ``O(mu)``),
+when the snapped point meets the limits as well as IPOPT's.
 """
 
 from __future__ import annotations
@@ -531,6 +534,7 @@ def refine_sizes(
         x, status, solver_status, settled = _bias_updates(prob, o, solve, x, status,
                                                           solver_status, lam, t0)
     g = prob.ratios(x)  # cached: the last sharpness's value at the point kept
+    x, g = _snap(prob, x, g, lbx, ubx, o.constr_viol_tol)
     bd = prob.binding(x, g)
     head = {"optimal": "optimal", "feasible_not_optimal": "feasible, not optimal",
             "max_iterations": "stopped at the iteration or time budget",
@@ -574,6 +578,28 @@ def _bias_updates(prob: RefineProblem, o: RefineOptions, solve, x, status, solve
         converged = solver_status in _CONVERGED
     x, status, solver_status = best
     return x, ("feasible_not_optimal" if status == "optimal" else status), solver_status, False
+
+
+#: sizes within this fraction of their range from a bound are put on it (:func:`_snap`)
+SNAP = 1e-5
+
+
+def _snap(prob: RefineProblem, x, g, lbx, ubx, viol: float):
+    """``(x, ratios)`` with sizes within :data:`SNAP` of their range from a bound on it.
+
+    IPOPT's interior point leaves a size whose bound is active at ``O(mu)``
+    from it (e.g. an "empty" story with a dashpot of 1e-6 devices). The
+    snapped point is kept when it meets the limits as well as ``x`` does
+    (one more run per hazard).
+    """
+    tol = SNAP * (ubx - lbx)
+    xs = np.where(x - lbx <= tol, lbx, np.where(ubx - x <= tol, ubx, x))
+    if np.array_equal(xs, x):
+        return x, g
+    gs = prob.ratios(xs)
+    if np.all(np.isfinite(gs)) and np.max(gs) <= max(float(np.max(g)), 1.0 + viol):
+        return xs, gs
+    return x, g
 
 
 def _percent(total: float, start: float) -> str:
