@@ -132,7 +132,7 @@ class RefineOptions:
     min_scale, max_scale : float [-]
         Bounds of each size relative to its start (stage 2).
     max_iter : int
-        IPOPT iterations per sharpness value.
+        IPOPT iterations per solve (each sharpness value and each bias update).
     tol : float
         IPOPT ``tol`` (scaled problem: objective and constraints are O(1)); with
         bias updates of the aggregates, ``max(tol, bias_tol)``: the raised

@@ -33,7 +33,7 @@ A design TOML file (all quantities SI, every key carries its unit)::
 
     [refine]                          # optional: stage 3 (mfdopt.design.refine.RefineOptions)
     enabled = true                    # run stage 3 (the CLI's --no-refine wins)
-    max_iter = 40                     # IPOPT iterations per sharpness (--refine-max-iter wins)
+    max_iter = 40                     # IPOPT iterations per solve (--refine-max-iter wins)
     sharpness = [2000.0]              # KS sharpness of the solves, the last defines the problem
     continuation = [250.0, 1000.0]    # smoother solves tried when the last is not optimal
     aggregate = false                 # one KS aggregate per hazard and limit
