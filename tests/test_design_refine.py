@@ -165,6 +165,10 @@ def test_ipopt_statuses_are_mapped_honestly(frame):
                        options=RefineOptions(max_iter=1))
     assert [s["sharpness"] for s in res.stages] == [2000.0, 250.0, 1000.0, 2000.0]
     assert res.status == "max_iterations" and res.iterations == 4
+    # max_wall_s is the budget of the whole stage: once spent, no further solve starts
+    res = refine_sizes(_viscous(b, [2e6, 2e6]), {HZ: exc}, lim,
+                       options=RefineOptions(max_iter=1, max_wall_s=1e-3))
+    assert len(res.stages) == 1 and res.status == "max_iterations" and not res.success
 
 
 def test_round_counts():
