@@ -6,7 +6,8 @@ The stage is split by concern:
   (constraint rows per hazard, limit and channel, their optional log-sum-exp
   aggregation, values and Jacobians from the engine, cached per point);
 * :mod:`mfdopt.design.refine_solve`: the solve, :func:`refine_sizes` (IPOPT
-  through a :class:`casadi.Callback`, continuation on the KS sharpness, the
+  through a :class:`casadi.Callback`, its quasi-Newton memory, continuation
+  on the KS sharpness, the bias updates of the aggregates' limits, the
   pre-check at the largest sizes, the statuses of :class:`RefineResult`);
 * this module: the public names of both, and the rounding of continuous
   device counts to whole devices (:func:`whole_devices`, :func:`round_counts`).
