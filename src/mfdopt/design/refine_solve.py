@@ -36,8 +36,16 @@ did not converge: 60 iterations, the objective oscillating between 0.25
 and 0.31 with steps of 0.2-0.5 in ``x`` while 7 story drifts sat within
 0.1% of each other at the aggregate's top (a near-kink of the aggregate
 that 6 pairs cannot represent); with 39 pairs the same solve ended
-``Solve_Succeeded`` in 37 iterations at objective 0.2663 (runs of
-2026-12-18, bench/results/README.md).
+``Solve_Succeeded`` in 37 iterations at objective 0.2663 (scratch runs of
+2026-12-18). With the drift limit at 0.0014 instead of 0.0012 a single
+story binds (the next at 0.996) and both memories converge, in 19 and 20
+iterations: the kink, not the problem's size, defeats the short memory.
+IPOPT's ``mu_strategy monotone`` (``mu_init`` 1e-3), the SR1 update and
+``limited_memory_initialization scalar2`` were no better with 39 pairs
+(objective 0.2905 and 0.2921 at iteration 20 against 0.2659; scalar2 took
+40 iterations to the first solution instead of 33), and
+``nlp_scaling_method gradient-based`` changed nothing (no gradient is
+large enough to be scaled).
 
 Bias of the aggregates
 ----------------------
