@@ -27,9 +27,60 @@ loop). Continuation on the sharpness, as needed: when the solve at
 (:attr:`RefineOptions.continuation`) are solved first, each from the
 previous solution, and then the sharp one again.
 
+Quasi-Newton memory
+-------------------
+The limited-memory Hessian keeps :attr:`RefineOptions.history` pairs,
+by default as many as there are sizes (IPOPT's own default is 6). With 6
+pairs the bench's ``tall`` case (39 sizes, two aggregates at sharpness 500)
+did not converge: 60 iterations, the objective oscillating between 0.25
+and 0.31 with steps of 0.2-0.5 in ``x`` while 7 story drifts sat within
+0.1% of each other at the aggregate's top (a near-kink of the aggregate
+that 6 pairs cannot represent); with 39 pairs the same solve ended
+``Solve_Succeeded`` in 37 iterations at objective 0.2663 (scratch runs of
+2026-12-18). With the drift limit at 0.0014 instead of 0.0012 a single
+story binds (the next at 0.996) and both memories converge, in 19 and 20
+iterations: the kink, not the problem's size, defeats the short memory.
+IPOPT's ``mu_strategy monotone`` (``mu_init`` 1e-3), the SR1 update and
+``limited_memory_initialization scalar2`` were no better with 39 pairs
+(objective 0.2905 and 0.2921 at iteration 20 against 0.2659; scalar2 took
+40 iterations to the first solution instead of 33), and
+``nlp_scaling_method gradient-based`` changed nothing (no gradient is
+large enough to be scaled).
+
+Bias of the aggregates
+----------------------
+The KS aggregate ``G_q`` of a hazard and limit exceeds its largest row by a
+gap ``0 <= G_q - max_i r_i <= log(n_rows) / a``, largest at the optimum,
+where the limit binds on several stories at once (a fully stressed design).
+The solution of ``G_q <= 1`` keeps that gap as an unused margin on every
+binding row. With :attr:`RefineOptions.bias_updates` the solve is repeated,
+warm-started from the last solution and its multipliers, with each limit
+raised by the gap measured at the last solution, ``G_q <= 1 + gap_q(x_k)``,
+until the gap changes by at most :attr:`RefineOptions.bias_tol` at a point
+whose rows meet their limits (every solve then stops at IPOPT ``tol``
+``max(tol, bias_tol)``) (an adaptive aggregation in the spirit of
+Poon and Martins, "An adaptive approach to constraint aggregation using
+adjoint sensitivity analysis", Struct. Multidisc. Optim. 34, 2007, who
+adapt the aggregation to the point reached). Every row is still checked on
+its own: ``G >= max_i r_i`` at any point, so the raised limit is met by the
+true largest row only up to the gap's change, and the result is
+``feasible`` only when every row meets its limit. On the bench's ``tall``
+case (scratch runs of 2026-12-18 under a load of 2-4; ``bench/design.py``
+records the same in its ``gradient_stages``): the first solve ended
+``Solve_Succeeded`` after 33 iterations at objective 0.2663 with the largest
+row at 0.9963, one re-solve with the drift aggregate's limit raised by
+3.7e-3 ended ``Solve_Succeeded`` after 4 iterations at 0.2622 with the
+largest row at 0.99995, and the raise settled: ``optimal`` in 37
+iterations (COBYLA's best in 600 evaluations of the per-row problem:
+0.2645). A smoother aggregate converged in fewer iterations but its
+solutions are further from the sharp problem's: at sharpness 50 the
+uncorrected solve ended at 0.339 (24 iterations), at 150 at 0.2778 (23
+iterations, then 16 in a re-solve that ended 2.4e-4 over a row).
+
 Status (:class:`RefineResult`)
 -----------------------------
-``optimal`` (IPOPT ``Solve_Succeeded`` at the last sharpness),
+``optimal`` (IPOPT ``Solve_Succeeded`` at the last sharpness and, with
+bias updates, the raise settled),
 ``feasible_not_optimal`` (stopped elsewhere, e.g. at its acceptable
 tolerance or on a failed step, at a point that meets every smooth limit),
 ``max_iterations`` (iteration or time budget), ``infeasible`` (the largest
@@ -37,6 +88,9 @@ allowed sizes miss a drift or stroke limit, responses that fall as the
 devices grow, or IPOPT reports infeasibility; the binding limit and hazard
 are named), ``failed`` (anything else, e.g. a simulation
 that diverged). IPOPT's own return status is kept in ``solver_status``.
+The point returned has every size within :data:`SNAP` of its range from a
+bound put on that bound (IPOPT's interior point leaves it at ``O(mu)``),
+when the snapped point meets the limits as well as IPOPT's.
 """
 
 from __future__ import annotations
@@ -60,6 +114,11 @@ __all__ = ["RefineOptions", "RefineResult", "refine_sizes"]
 #: IPOPT return statuses that mean "stopped at a budget"
 _BUDGET = {"Maximum_Iterations_Exceeded", "Maximum_CpuTime_Exceeded",
            "Maximum_WallTime_Exceeded"}
+#: IPOPT options of a warm-started re-solve (the start's multipliers are the last solution's)
+_WARM = {"warm_start_init_point": "yes", "warm_start_bound_push": 1e-6,
+         "warm_start_mult_bound_push": 1e-6, "mu_init": 1e-5}
+#: IPOPT return statuses of a converged solve
+_CONVERGED = {"Solve_Succeeded", "Solved_To_Acceptable_Level"}
 #: IPOPT return statuses that mean "no feasible point found"
 _INFEASIBLE = {"Infeasible_Problem_Detected", "Restoration_Failed"}
 
@@ -81,15 +140,19 @@ class RefineOptions:
     min_scale, max_scale : float [-]
         Bounds of each size relative to its start (stage 2).
     max_iter : int
-        IPOPT iterations per sharpness value.
+        IPOPT iterations per solve (each sharpness value and each bias update).
     tol : float
-        IPOPT ``tol`` (scaled problem: objective and constraints are O(1)).
+        IPOPT ``tol`` (scaled problem: objective and constraints are O(1)); with
+        bias updates of the aggregates, ``max(tol, bias_tol)``: the raised
+        limits are only known to ``bias_tol``.
     constr_viol_tol : float
         IPOPT ``constr_viol_tol``: allowed excess of ``KS / limit`` over 1.
     acceptable_tol : float
         IPOPT ``acceptable_tol``.
     max_wall_s : float [s]
-        IPOPT ``max_wall_time`` per sharpness value.
+        Wall-clock budget of the whole refinement: each IPOPT solve gets what
+        is left of it as its ``max_wall_time`` (unless ``ipopt`` sets one), and
+        no further solve starts once it is spent.
     gradient_mode : {"auto", "reverse", "forward"}
         :meth:`Engine.gradient` mode. Reverse (adjoint, one checkpoint per
         chunk): cost grows with the number of constrained channels of a
@@ -109,6 +172,21 @@ class RefineOptions:
     round_tolerance : float [devices]
         Rounding of continuous device counts to whole devices by the design
         pipeline, ``ceil(x - round_tolerance)`` (:func:`mfdopt.design.refine.whole_devices`).
+    history : int
+        IPOPT ``limited_memory_max_history``: pairs kept by the quasi-Newton
+        Hessian (0: the number of sizes, at least 6, IPOPT's own default;
+        module docstring, "Quasi-Newton memory").
+    bias_updates : int
+        With ``aggregate``: most re-solves with each aggregate's limit raised
+        by its bias at the last solution (module docstring, "Bias of the
+        aggregates"; 0: none, the limits stay 1).
+    bias_tol : float [-]
+        The raise has settled when it changes by at most this between two
+        solutions (and the rows meet their limits): the binding rows are then
+        within ``bias_tol`` of their limit.
+    warm_start : bool
+        Re-solves of the bias updates start at the last solution's
+        multipliers (IPOPT ``warm_start_init_point``, ``mu_init`` 1e-5).
     ipopt : dict
         Further IPOPT options, over the ones above.
     """
@@ -127,6 +205,10 @@ class RefineOptions:
     aggregate: bool = False
     aggregate_sharpness: float = 500.0
     round_tolerance: float = 0.05
+    history: int = 0
+    bias_updates: int = 3
+    bias_tol: float = 1e-3
+    warm_start: bool = True
     ipopt: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -150,13 +232,19 @@ class RefineOptions:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise InputError(f"refine {name} {v!r}: give a positive number")
+        if self.history < 0 or self.bias_updates < 0:
+            raise InputError(f"refine history {self.history!r}, bias_updates "
+                             f"{self.bias_updates!r}: need whole numbers >= 0")
+        if not (math.isfinite(self.bias_tol) and self.bias_tol > 0):
+            raise InputError(f"refine bias_tol {self.bias_tol!r}: give a positive number")
         if not (0 <= self.round_tolerance < 1):
             raise InputError(f"refine round_tolerance {self.round_tolerance!r}: need "
                              "0 <= round_tolerance < 1 [devices]")
 
-    def solver_options(self) -> dict:
-        """The options given to ``casadi.nlpsol(..., "ipopt", options)``."""
+    def solver_options(self, n: int = 0) -> dict:
+        """The options given to ``casadi.nlpsol(..., "ipopt", options)`` (``n`` sizes)."""
         ip = {"hessian_approximation": "limited-memory", "tol": self.tol,
+              "limited_memory_max_history": int(self.history or max(n, 6)),
               "constr_viol_tol": self.constr_viol_tol, "acceptable_tol": self.acceptable_tol,
               "max_iter": int(self.max_iter), "max_wall_time": float(self.max_wall_s),
               "print_level": int(self.print_level), "sb": "yes",
@@ -199,7 +287,9 @@ class RefineResult:
         Engine runs and gradient calls (each a run per hazard).
     wall_s : float [s]
     stages : list of dict
-        Per sharpness: ``sharpness``, ``solver_status``, ``iterations``, ``total``.
+        Per IPOPT solve: ``sharpness``, ``solver_status``, ``iterations``, ``total``,
+        ``max_ratio``, ``status`` and ``limit_raise`` (per aggregate, the raise of its
+        limit, module docstring).
     trace : list of tuple
         ``(wall_s, total, max ratio)`` at every new point simulated.
     x0 : ndarray (m,) or None [-]
@@ -334,7 +424,7 @@ def refine_sizes(
     options : RefineOptions, optional
     engine : EngineOptions, optional
     progress : callable, optional
-        ``progress(text)`` after each sharpness value.
+        ``progress(text)`` after each IPOPT solve.
     x0 : array (m,), optional [-]
         Start (default 1 for every block: the structure's own sizes).
     lower, upper : array (m,), optional [-]
@@ -388,19 +478,34 @@ def refine_sizes(
     f = ca.dot(ca.DM(w), X)
     status, solver_status = "failed", ""
 
-    def solve(s: float, x: np.ndarray):
+    correct = prob.aggregate and o.bias_updates > 0  # bias updates of the aggregates
+
+    def solve(s: float, x: np.ndarray, gap: np.ndarray | None = None, warm=None):
+        """One IPOPT solve at sharpness ``s`` from ``x``, the aggregates' limits ``1 + gap``."""
         nonlocal iters
-        prob.set_sharpness(s)
+        if s != prob.sharpness:
+            prob.set_sharpness(s)
+        gap = np.zeros(prob.n_g) if gap is None else gap
         cb = _Responses(f"mfdopt_refine_g_{len(stages)}", prob)
         gx = cb(X)
-        lbg, ubg = [-np.inf] * prob.n_g, [1.0] * prob.n_g
+        lbg, ubg = [-np.inf] * prob.n_g, list(1.0 + gap)
         if budget is not None:
             gx = ca.vertcat(gx, ca.dot(ca.DM(prob.counts), X) / float(budget))
             lbg.append(-np.inf)
             ubg.append(1.0)
+        opts = o.solver_options(n)
+        if correct and "tol" not in o.ipopt:  # the raised limits are known to bias_tol
+            opts["ipopt"]["tol"] = max(o.tol, o.bias_tol)
+        if "max_wall_time" not in o.ipopt:  # what is left of the budget of the whole stage
+            opts["ipopt"]["max_wall_time"] = max(o.max_wall_s - (time.perf_counter() - t0),
+                                                 1.0)
+        args = {}
+        if warm is not None and o.warm_start:  # a nearby problem: start at its multipliers
+            opts["ipopt"] = {**_WARM, **opts["ipopt"]}
+            args = {"lam_x0": warm[0], "lam_g0": warm[1]}
         solver = ca.nlpsol(f"mfdopt_refine_{len(stages)}", "ipopt", {"x": X, "f": f, "g": gx},
-                           o.solver_options())
-        sol = solver(x0=x, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+                           opts)
+        sol = solver(x0=x, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **args)
         st = solver.stats()
         solver_status = str(st.get("return_status", ""))
         it = int(st.get("iter_count", 0))
@@ -411,25 +516,40 @@ def refine_sizes(
         status = _classify(solver_status, feas)
         stages.append({"sharpness": s, "solver_status": solver_status, "iterations": it,
                        "total": prob.total(xs), "max_ratio": float(np.max(g)),
-                       "status": status})
+                       "status": status, "limit_raise": [float(v) for v in gap]})
         if progress is not None:
-            progress(f"stage 3, sharpness {s:g}: {solver_status}, {it} iterations, total "
-                     f"{prob.total(xs):.4g} ({_percent(prob.total(xs), total0)} of the start),"
-                     f" largest KS/limit {np.max(g):.4f}")
-        keep = np.all(np.isfinite(xs)) and (feas or status != "failed")
-        return (xs if keep else x), status, solver_status
+            raise_ = f", aggregates' limits raised by {np.max(gap):.2e}" if np.any(gap) else ""
+            progress(f"stage 3, sharpness {s:g}{raise_}: {solver_status}, {it} iterations, "
+                     f"total {prob.total(xs):.4g} ({_percent(prob.total(xs), total0)} of the "
+                     f"start), largest KS/limit {np.max(g):.4f}")
+        # kept unless failed (a converged re-solve over a row by the raise's change is kept)
+        keep = bool(np.all(np.isfinite(xs)) and np.all(np.isfinite(g))) and (
+            feas or status != "failed" or solver_status in _CONVERGED)
+        lam = (np.asarray(sol["lam_x"], dtype=float).ravel(),
+               np.asarray(sol["lam_g"], dtype=float).ravel())
+        return (xs if keep else x), status, solver_status, lam
 
     for s in o.sharpness:
-        x, status, solver_status = solve(s, x)
+        x, status, solver_status, lam = solve(s, x)
     if status not in ("optimal", "infeasible") and o.continuation:
         # as needed: the smoother problems first, each from the previous solution
         for s in (*o.continuation, o.sharpness[-1]):
-            x, status, solver_status = solve(s, x)
+            if time.perf_counter() - t0 >= o.max_wall_s:
+                break  # the wall budget is spent: the status stays the last solve's
+            x, status, solver_status, lam = solve(s, x)
+    settled = True
+    if correct and status in ("optimal", "feasible_not_optimal"):
+        x, status, solver_status, settled = _bias_updates(prob, o, solve, x, status,
+                                                          solver_status, lam, t0)
     g = prob.ratios(x)  # cached: the last sharpness's value at the point kept
+    x, g = _snap(prob, x, g, lbx, ubx, o.constr_viol_tol)
     bd = prob.binding(x, g)
     head = {"optimal": "optimal", "feasible_not_optimal": "feasible, not optimal",
             "max_iterations": "stopped at the iteration or time budget",
             "infeasible": "infeasible", "failed": "failed"}[status]
+    if not settled:
+        head += (f" (the aggregates' limits did not settle within {o.bias_updates} bias "
+                 "updates)")
     msg = (f"{head} (IPOPT {solver_status}); total {prob.total(x):.4g} = "
            f"{_percent(prob.total(x), total0)} of the start; binding {bd.key} under "
            f"{bd.hazard} ({bd.channel}) at {100 * bd.ratio:.1f}% of its limit (smooth peak)")
@@ -437,6 +557,57 @@ def refine_sizes(
         msg += (f"; the budget of {budget} devices binds ({float(prob.counts @ x):.4g} "
                 "devices)")
     return result(x, g, status, solver_status, msg)
+
+
+def _bias_updates(prob: RefineProblem, o: RefineOptions, solve, x, status, solver_status, lam,
+                  t0: float):
+    """Re-solves with each aggregate's limit raised by its bias at the last solution.
+
+    Returns ``(x, status, solver_status, settled)``: the last point that meets
+    every row (``optimal`` only when the raise settled within
+    :attr:`RefineOptions.bias_tol` at a point that meets every row, IPOPT
+    having succeeded).
+    """
+    gap = np.zeros(prob.n_g)
+    best = (x, status, solver_status)
+    converged = True  # the solve before the updates ended optimal or feasible
+    for k in range(o.bias_updates + 1):
+        new = prob.aggregate_gaps(x)
+        if status in ("optimal", "feasible_not_optimal"):
+            best = (x, status, solver_status)
+            if np.max(np.abs(new - gap)) <= o.bias_tol:
+                return x, status, solver_status, True
+        if (not converged or k == o.bias_updates or not np.all(np.isfinite(new))
+                or time.perf_counter() - t0 >= o.max_wall_s):
+            break
+        gap = new
+        x, status, solver_status, lam = solve(prob.sharpness, x, gap, lam)
+        # a point over a row by less than the raise's change is no failure: update again
+        converged = solver_status in _CONVERGED
+    x, status, solver_status = best
+    return x, ("feasible_not_optimal" if status == "optimal" else status), solver_status, False
+
+
+#: sizes within this fraction of their range from a bound are put on it (:func:`_snap`)
+SNAP = 1e-5
+
+
+def _snap(prob: RefineProblem, x, g, lbx, ubx, viol: float):
+    """``(x, ratios)`` with sizes within :data:`SNAP` of their range from a bound on it.
+
+    IPOPT's interior point leaves a size whose bound is active at ``O(mu)``
+    from it (e.g. an "empty" story with a dashpot of 1e-6 devices). The
+    snapped point is kept when it meets the limits as well as ``x`` does
+    (one more run per hazard).
+    """
+    tol = SNAP * (ubx - lbx)
+    xs = np.where(x - lbx <= tol, lbx, np.where(ubx - x <= tol, ubx, x))
+    if np.array_equal(xs, x):
+        return x, g
+    gs = prob.ratios(xs)
+    if np.all(np.isfinite(gs)) and np.max(gs) <= max(float(np.max(g)), 1.0 + viol):
+        return xs, gs
+    return x, g
 
 
 def _percent(total: float, start: float) -> str:
