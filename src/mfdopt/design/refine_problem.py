@@ -26,7 +26,7 @@ absolute floor accelerations for ``accel_m_s2``, device strokes for
 ``force_ratio`` (divided by ``x_j`` for a friction block, as a catalogue
 device carries ``1 / x_j`` of the block's scaled force). As ``KS >= max``,
 a point that meets the smooth limits meets the true ones; the excess is at
-most ``log(2K) scale / sharpness`` per quantity.
+most ``log(K) scale / sharpness`` per quantity.
 
 With ``aggregate`` the channels of each hazard and limit are folded into
 one smooth constraint, the KS aggregate of their ratios
