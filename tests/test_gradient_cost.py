@@ -106,7 +106,7 @@ def test_reverse_dashpot_gradient_takes_no_complex_exponential(dashpots, monkeyp
     monkeypatch.setattr(tangents, "discretize", counting)
     ga = eng.gradient(exc, None, measures=MEASURES, wrt=WRT, seeds=seeds)
     assert ga.success and not calls  # no complex matrix exponential per coefficient
-    monkeypatch.setattr(gradients, "first_order_hold", lambda *a: False)
+    monkeypatch.setattr(gradients, "frechet_ready", lambda *a: False)
     gc = eng.gradient(exc, None, measures=MEASURES, wrt=WRT, seeds=seeds)
     assert len(calls) == len(WRT)  # the complex step: one discretisation per coefficient
     scale = np.abs(gc.jacobian).max(axis=1, keepdims=True)
@@ -178,3 +178,31 @@ def test_vm_period_sweep_matches_the_chunk_reverse(lab_structure, broadband, dt,
     many = eng.gradient(exc, ctrl, measures=meas, wrt=wrt)
     assert "period" not in many.message
     np.testing.assert_allclose(seeds.T @ many.jacobian, ref.jacobian, rtol=1e-9, atol=1e-14)
+
+
+@pytest.mark.parametrize("nsub", [2, 5])
+def test_dashpot_rows_through_a_load_sampled_finer_than_the_step(dashpots, monkeypatch, nsub):
+    """A load sampled nsub times per step (the blast case) goes through the adjoint of the
+    sub-step recursion and a Fréchet derivative at h / nsub: it agrees with the complex step
+    (one complex load_increments per coefficient) and with forward mode."""
+    eng0, exc = dashpots
+    eng = Engine(eng0.structure, EngineOptions(jit=False, dt=0.002 * nsub))
+    seeds = np.array([[1.0, 0.5], [0.0, 2.0], [1e3, 0.0], [3.0, -1.0]])
+    gf = eng.gradient(exc, None, measures=MEASURES, wrt=WRT, mode="forward")
+    calls = []
+    real = tangents.load_increments
+
+    def counting(*args):
+        calls.append(1)
+        return real(*args)
+
+    monkeypatch.setattr(tangents, "load_increments", counting)
+    ga = eng.gradient(exc, None, measures=MEASURES, wrt=WRT, seeds=seeds)
+    assert ga.success and not calls  # no complex load increments per coefficient
+    monkeypatch.setattr(gradients, "frechet_ready", lambda *a: False)
+    gc = eng.gradient(exc, None, measures=MEASURES, wrt=WRT, seeds=seeds)
+    assert len(calls) == len(WRT)
+    scale = np.abs(gc.jacobian).max(axis=1, keepdims=True)
+    assert np.abs(ga.jacobian - gc.jacobian).max() / scale.min() < 1e-7
+    np.testing.assert_allclose(ga.jacobian, seeds.T @ gf.jacobian, rtol=1e-6,
+                               atol=1e-9 * np.abs(seeds.T @ gf.jacobian).max())

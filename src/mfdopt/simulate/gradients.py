@@ -90,7 +90,7 @@ from mfdopt.simulate.graph import (
 )
 from mfdopt.simulate.inputs import parse_name
 from mfdopt.simulate.measures import MEASURE_NAMES, measure_expressions
-from mfdopt.simulate.tangents import dashpot_rows, first_order_hold, input_tangents
+from mfdopt.simulate.tangents import dashpot_rows, frechet_ready, input_tangents
 
 __all__ = ["GradientResult", "gradient"]
 
@@ -336,7 +336,7 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
     # (dashpot_rows), when that is fewer than their complex matrix exponentials
     n_visc = sum(parse_name(w, engine.structure, r.params)[0] == "viscous_c" for w in wrt)
     by_adjoint = (mode == "reverse" and cfg.layout.viscous and 0 < n_rows <= n_visc
-                  and first_order_hold(excitation, r.h))
+                  and frechet_ready(excitation, r.h))
     tans = input_tangents(engine, r, excitation, wrt, by_adjoint)
 
     def chunk_inputs(j, J, X, y, c):
@@ -435,7 +435,7 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
                                                          dJ_dX.T @ Wt, dims, want_E)
         lamPs += dJ_dPs.T @ Wt
         jac = _through_start(r, tans, lamX, lamy, lamPs, lamPm, lamg, lamE, dy0_dX, dy0_dPm,
-                             dX0_dPs)
+                             dX0_dPs, excitation)
     else:
         ns = n_rows
         Wt = np.eye(len(sel)) if seeds is None else seeds
@@ -465,7 +465,7 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
             lamg += adj[9]
             nxt = cp
         jac = _through_start(r, tans, lamX, lamy, lamPs, lamPm, lamg, lamE, dy0_dX, dy0_dPm,
-                             dX0_dPs)
+                             dX0_dPs, excitation)
     if mode == "forward":
         how = ""
     elif ad is None:
@@ -481,7 +481,7 @@ def gradient(engine, excitation, controller=None, *, measures, wrt, mode: str = 
 
 
 def _through_start(r, tans, lamX, lamy, lamPs, lamPm, lamg, lamE, dy0_dX, dy0_dPm,
-                   dX0_dPs):
+                   dX0_dPs, excitation=None):
     """The Jacobian rows from the adjoints after the first period: through the first
     measurement and the initial state, then onto each input's tangent (and, for
     tangents with ``"dA"``, through the discretisation: :func:`dashpot_rows`)."""
@@ -494,5 +494,5 @@ def _through_start(r, tans, lamX, lamy, lamPs, lamPm, lamg, lamE, dy0_dX, dy0_dP
         if t["E"] is not None:
             jac[:, q] += np.einsum("ik,iks->s", t["E"], lamE)
     if any("dA" in t for t in tans):
-        jac += dashpot_rows(r, tans, lamPs, lamE)
+        jac += dashpot_rows(r, tans, lamPs, lamE, excitation)
     return jac

@@ -19,11 +19,15 @@ from threadpoolctl import threadpool_limits
 from mfdopt.errors import InputError
 from mfdopt.simulate.graph import discretize
 from mfdopt.simulate.inputs import parse_name
-from mfdopt.simulate.loads import load_increments
+from mfdopt.simulate.loads import MAX_SAMPLES_PER_STEP, load_increments
 from mfdopt.simulate.sensors import measurement_matrices
 from mfdopt.simulate.structure import with_viscous_coefficients
 
-__all__ = ["augmented", "dashpot_rows", "first_order_hold", "input_tangents"]
+#: steps per block of the sub-sampled load adjoint in :func:`dashpot_rows`
+_COLUMNS = 256
+
+__all__ = ["augmented", "dashpot_rows", "first_order_hold", "frechet_ready", "input_tangents",
+           "sub_samples"]
 
 
 def input_tangents(eng, r, exc, wrt, adjoint_dashpots: bool = False) -> list[dict]:
@@ -87,7 +91,20 @@ def _tangents_serial(eng, r, exc, wrt, adjoint_dashpots: bool) -> list[dict]:
 def first_order_hold(excitation, h: float) -> bool:
     """True when :func:`~mfdopt.simulate.loads.load_increments` gives ``E = G0 p[:-1]^T +
     G1 p[1:]^T`` (the load sampled no finer than ``h``: its rule, ``ceil(h / dt) <= 1``)."""
-    return math.ceil(h / excitation.dt - 1e-9) <= 1
+    return sub_samples(excitation, h) <= 1
+
+
+def sub_samples(excitation, h: float) -> int:
+    """Load samples per step ``h`` as :func:`~mfdopt.simulate.loads.load_increments` counts
+    them (``ceil(h / dt)``)."""
+    return int(math.ceil(h / excitation.dt - 1e-9))
+
+
+def frechet_ready(excitation, h: float) -> bool:
+    """True when :func:`dashpot_rows` covers the load increments of ``excitation``: sampled
+    no finer than ``h``, or first-order hold over at most
+    :data:`~mfdopt.simulate.loads.MAX_SAMPLES_PER_STEP` samples per step."""
+    return sub_samples(excitation, h) <= MAX_SAMPLES_PER_STEP
 
 
 def augmented(A: np.ndarray, B: np.ndarray, h: float) -> np.ndarray:
@@ -102,7 +119,7 @@ def augmented(A: np.ndarray, B: np.ndarray, h: float) -> np.ndarray:
     return Z
 
 
-def dashpot_rows(r, tans, lamPs, lamE) -> np.ndarray:
+def dashpot_rows(r, tans, lamPs, lamE, excitation=None) -> np.ndarray:
     """The Jacobian columns of the dashpot coefficients through ``Phi`` and ``E``.
 
     With ``F = expm(Z)`` (:func:`augmented`), ``Phi = F11``, ``G0 = F12 - F13``,
@@ -112,6 +129,13 @@ def dashpot_rows(r, tans, lamPs, lamE) -> np.ndarray:
     dZ)`` satisfies ``<L(Z, dZ), W> = <dZ, L(Z^T, W)>``, and ``dZ11 = h dA``: one
     Fréchet derivative per seed (:func:`scipy.linalg.expm_frechet`, real) serves
     every coefficient, where the complex step takes a complex ``expm`` per coefficient.
+
+    A load sampled ``q > 1`` times per step (``excitation`` given) enters through
+    the sub-step recursion of :func:`~mfdopt.simulate.loads.load_increments`,
+    ``E_i = Phi_f E_(i-1) + G0_f P_(i-1) + G1_f P_i`` (``i = 1..q``, ``E = E_q``),
+    whose adjoint ``L_q = lamE``, ``L_(i-1) = Phi_f^T L_i`` gives ``W11 = sum_i L_i
+    E_(i-1)^T``, ``W12 = sum_i L_i P_(i-1)^T``, ``W13 = sum_i L_i (P_i - P_(i-1))^T``
+    for a second Fréchet derivative at ``h / q``.
 
     Returns
     -------
@@ -124,16 +148,44 @@ def dashpot_rows(r, tans, lamPs, lamE) -> np.ndarray:
     q = lamPs.shape[1]
     cols = [i for i, t in enumerate(tans) if "dA" in t]
     dA = np.stack([tans[i]["dA"] for i in cols])
+    nsub = 1 if excitation is None else sub_samples(excitation, r.h)
+    if nsub > MAX_SAMPLES_PER_STEP:
+        raise ValueError("dashpot_rows: the load is averaged onto blocks (use the complex step)")
     Zt = augmented(st.A, st.B, r.h).T
-    P0, P1 = r.p[:-1], r.p[1:]
     out = np.zeros((q, len(tans)))
     with threadpool_limits(limits=1, user_api="blas"):
         for s in range(q):
             W = np.zeros_like(Zt)
             W[:N, :N] = lamPs[a:b, s].reshape(N, N, order="F")
-            W0 = lamE[:, :, s] @ P0
-            W[:N, N : N + nq] = W0
-            W[:N, N + nq :] = lamE[:, :, s] @ P1 - W0
+            if nsub == 1:
+                W0 = lamE[:, :, s] @ r.p[:-1]
+                W[:N, N : N + nq] = W0
+                W[:N, N + nq :] = lamE[:, :, s] @ r.p[1:] - W0
             M = scipy.linalg.expm_frechet(Zt, W, compute_expm=False)[:N, :N]
             out[s, cols] = r.h * np.tensordot(dA, M, axes=([1, 2], [0, 1]))
+        if nsub > 1:
+            hf = r.h / nsub
+            Zf = augmented(st.A, st.B, hf)
+            Ff = scipy.linalg.expm(Zf)
+            Phi_f, G1f = Ff[:N, :N], Ff[:N, N + nq :]
+            G0f = Ff[:N, N : N + nq] - G1f
+            for s in range(q):
+                Wf = np.zeros_like(Zf)
+                for c0 in range(0, r.K, _COLUMNS):  # blocks of steps: memory stays bounded
+                    t0 = np.arange(c0, min(c0 + _COLUMNS, r.K)) * r.h
+                    P = [st.floor_load(*excitation.sample(t0 + i * hf, st.n), t0.size).T
+                         for i in range(nsub + 1)]  # (n, steps): the sub-step loads
+                    Ls = [lamE[:, c0 : c0 + t0.size, s]]
+                    for _ in range(nsub - 1):
+                        Ls.append(Phi_f.T @ Ls[-1])
+                    Ls.reverse()  # Ls[i - 1] = L_i
+                    E = np.zeros((N, t0.size))
+                    for i in range(1, nsub + 1):
+                        L = Ls[i - 1]
+                        Wf[:N, :N] += L @ E.T
+                        Wf[:N, N : N + nq] += L @ P[i - 1].T
+                        Wf[:N, N + nq :] += L @ (P[i] - P[i - 1]).T
+                        E = Phi_f @ E + G0f @ P[i - 1] + G1f @ P[i]
+                Mf = scipy.linalg.expm_frechet(Zf.T, Wf, compute_expm=False)[:N, :N]
+                out[s, cols] += hf * np.tensordot(dA, Mf, axes=([1, 2], [0, 1]))
     return out
