@@ -44,7 +44,12 @@ the load sampled no finer than the step: their part through ``Phi`` and ``E``
 comes from the adjoints by one Fréchet derivative of the discretisation's
 matrix exponential per seed (:func:`dashpot_rows`), not a complex ``expm``
 per coefficient; it agrees with a per-coefficient Fréchet derivative to 1e-10
-(tests/test_gradient_cost.py).
+(tests/test_gradient_cost.py). A load sampled up to
+:data:`~mfdopt.simulate.loads.MAX_SAMPLES_PER_STEP` times per step (a blast
+record) adds a second Fréchet derivative per seed at the sub-step, from the
+adjoint of the sub-step recursion of the load increments (it agrees with the
+complex step, tests/test_gradient_cost.py); finer records, averaged onto
+blocks, keep the complex step.
 
 Reversals and smoothness
 ------------------------
