@@ -158,3 +158,33 @@ def test_bad_refine_tables(tmp_path, text, match):
     with pytest.raises(InputError, match=match) as err:
         read_design_spec(p)
     assert str(p) in str(err.value) and "\n" not in str(err.value)
+
+
+def test_a_refined_design_failing_its_verification_hands_over_stage_2s(tmp_path, monkeypatch):
+    """Stage 3's smooth limits hold within IPOPT's constr_viol_tol only: when the refined
+    design then misses a true limit and stage 2's design meets them, stage 2's is returned."""
+    import dataclasses
+
+    import mfdopt.design.pipeline as pipeline
+
+    p = tmp_path / "r.design.toml"
+    p.write_text(SPEC.replace("BUDGET", "30")
+                 + "[refine]\naggregate = true\n")
+    real = pipeline.verify_design
+    calls = []
+
+    def first_misses(b, lay, *a, **k):
+        v = real(b, lay, *a, **k)
+        calls.append(lay)
+        if len(calls) == 1:
+            return dataclasses.replace(v, status="infeasible", feasible=False,
+                                       message="forced miss")
+        return v
+
+    monkeypatch.setattr(pipeline, "verify_design", first_misses)
+    res = run_design(read_design_spec(p))
+    assert len(calls) == 2 and calls[1] is res.layout
+    assert calls[0] is not calls[1] and res.refinement is not None
+    assert res.verification.feasible and res.status == "feasible" and not res.refined
+    assert "failed the verification (forced miss)" in res.message
+    assert "not used: stage 2 verified" in res.message

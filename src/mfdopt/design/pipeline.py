@@ -42,7 +42,9 @@ replaces stage 2's only when the NLP's point and the rounded design meet
 every smooth limit and the rounded one meets the budget; otherwise stage
 2's design is verified and the refinement's status says why (a budget the
 whole devices cannot meet makes it ``infeasible``). Stage 4 verifies the
-design used.
+design used; when the refined design fails that verification (its smooth peaks
+meet the limits only within IPOPT's ``constr_viol_tol``) and stage 2's design
+passes it, stage 2's design is the one returned, the message saying why.
 
 Status
 ------
@@ -224,6 +226,7 @@ def run_design(spec: DesignSpec, *, convex: ConvexOptions | None = None,
     ro = refine_options if refine_options is not None else spec.refine
     run3 = spec.refine_enabled if refine is None else bool(refine)
     rr, rd, refined, note = None, None, False, ""
+    lay2, vc2 = lay, vc  # stage 2's design
     if run3 and lay.n_devices:
         rr, rd = _refine(spec, b, cand, pl.counts, exc, dur, ro, engine, progress)
         if rd is not None and rd.feasible and not rd.whole.over_budget:
@@ -231,6 +234,15 @@ def run_design(spec: DesignSpec, *, convex: ConvexOptions | None = None,
             lay, vc = _layout(spec, cand, rd.whole)
         rr, note = _rounding_status(rr, rd, spec)
     ver = verify_design(b, lay, exc, spec.limits, viscous_c=vc, durations=dur, options=engine)
+    if refined and ver.status == "infeasible":
+        # the smooth limits are met within IPOPT's constr_viol_tol, so a true peak may still
+        # sit just over its limit: a feasible stage-2 design is then the one to hand over
+        ver2 = verify_design(b, lay2, exc, spec.limits, viscous_c=vc2, durations=dur,
+                             options=engine)
+        if ver2.feasible:
+            note += (f"; its design of {lay.total_devices} devices failed the verification "
+                     f"({ver.message})")
+            refined, lay, vc, ver = False, lay2, vc2, ver2
     if ver.status == "failed":
         status = "verification_failed"
     elif (ver.status == "feasible" and refined and vc is not None and rr.status == "optimal"
