@@ -90,30 +90,17 @@ def test_dashpot_rows_match_a_frechet_derivative_per_coefficient(dashpots):
             assert rows[s, j] == pytest.approx(ref, rel=1e-10)
 
 
-def test_reverse_dashpot_gradient_takes_no_complex_exponential(dashpots, monkeypatch):
-    """With fewer seeds than coefficients the reverse gradient uses dashpot_rows; it agrees
-    with the complex-step tangents (forward mode, and reverse with the complex step)."""
-    eng, exc = dashpots
-    seeds = np.array([[1.0, 0.5], [0.0, 2.0], [1e3, 0.0], [3.0, -1.0]])
-    gf = eng.gradient(exc, None, measures=MEASURES, wrt=WRT, mode="forward")
+def _count_calls(monkeypatch, name: str) -> list:
+    """Calls of ``tangents.<name>`` (the complex-step path), counted from now on."""
     calls = []
-    real = tangents.discretize
+    real = getattr(tangents, name)
 
     def counting(*args):
         calls.append(1)
         return real(*args)
 
-    monkeypatch.setattr(tangents, "discretize", counting)
-    ga = eng.gradient(exc, None, measures=MEASURES, wrt=WRT, seeds=seeds)
-    assert ga.success and not calls  # no complex matrix exponential per coefficient
-    monkeypatch.setattr(gradients, "frechet_ready", lambda *a: False)
-    gc = eng.gradient(exc, None, measures=MEASURES, wrt=WRT, seeds=seeds)
-    assert len(calls) == len(WRT)  # the complex step: one discretisation per coefficient
-    scale = np.abs(gc.jacobian).max(axis=1, keepdims=True)
-    assert np.abs(ga.jacobian - gc.jacobian).max() / scale.min() < 1e-7
-    np.testing.assert_allclose(ga.jacobian, seeds.T @ gf.jacobian, rtol=1e-6,
-                               atol=1e-9 * np.abs(seeds.T @ gf.jacobian).max())
-    assert np.all(np.abs(ga.jacobian) > 0)
+    monkeypatch.setattr(tangents, name, counting)
+    return calls
 
 
 def test_first_order_hold_follows_the_load_sampling(dashpots):
@@ -180,25 +167,21 @@ def test_vm_period_sweep_matches_the_chunk_reverse(lab_structure, broadband, dt,
     np.testing.assert_allclose(seeds.T @ many.jacobian, ref.jacobian, rtol=1e-9, atol=1e-14)
 
 
-@pytest.mark.parametrize("nsub", [2, 5])
-def test_dashpot_rows_through_a_load_sampled_finer_than_the_step(dashpots, monkeypatch, nsub):
-    """A load sampled nsub times per step (the blast case) goes through the adjoint of the
-    sub-step recursion and a Fréchet derivative at h / nsub: it agrees with the complex step
-    (one complex load_increments per coefficient) and with forward mode."""
+@pytest.mark.parametrize("nsub, complex_path", [(1, "discretize"), (2, "load_increments"),
+                                                 (5, "load_increments")])
+def test_reverse_dashpot_gradient_takes_no_complex_step(dashpots, monkeypatch, nsub,
+                                                         complex_path):
+    """With fewer seeds than coefficients the reverse gradient uses dashpot_rows, also for a
+    load sampled nsub times per step (the blast case: the adjoint of the sub-step recursion
+    and a Fréchet derivative at h / nsub); it agrees with the complex-step tangents (one
+    complex discretize or load_increments per coefficient) and with forward mode."""
     eng0, exc = dashpots
     eng = Engine(eng0.structure, EngineOptions(jit=False, dt=0.002 * nsub))
     seeds = np.array([[1.0, 0.5], [0.0, 2.0], [1e3, 0.0], [3.0, -1.0]])
     gf = eng.gradient(exc, None, measures=MEASURES, wrt=WRT, mode="forward")
-    calls = []
-    real = tangents.load_increments
-
-    def counting(*args):
-        calls.append(1)
-        return real(*args)
-
-    monkeypatch.setattr(tangents, "load_increments", counting)
+    calls = _count_calls(monkeypatch, complex_path)
     ga = eng.gradient(exc, None, measures=MEASURES, wrt=WRT, seeds=seeds)
-    assert ga.success and not calls  # no complex load increments per coefficient
+    assert ga.success and not calls  # no complex step per coefficient
     monkeypatch.setattr(gradients, "frechet_ready", lambda *a: False)
     gc = eng.gradient(exc, None, measures=MEASURES, wrt=WRT, seeds=seeds)
     assert len(calls) == len(WRT)
@@ -206,3 +189,4 @@ def test_dashpot_rows_through_a_load_sampled_finer_than_the_step(dashpots, monke
     assert np.abs(ga.jacobian - gc.jacobian).max() / scale.min() < 1e-7
     np.testing.assert_allclose(ga.jacobian, seeds.T @ gf.jacobian, rtol=1e-6,
                                atol=1e-9 * np.abs(seeds.T @ gf.jacobian).max())
+    assert np.all(np.abs(ga.jacobian) > 0)
