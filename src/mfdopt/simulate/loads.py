@@ -27,7 +27,7 @@ from mfdopt.errors import InputError
 from mfdopt.simulate.graph import discretize
 from mfdopt.simulate.structure import Structure
 
-__all__ = ["MAX_SAMPLES_PER_STEP", "Excitation", "load_increments"]
+__all__ = ["MAX_SAMPLES_PER_STEP", "Excitation", "load_increments", "samples_per_step"]
 
 #: most load samples integrated one by one inside one engine step; finer
 #: records are averaged onto this many blocks per step
@@ -182,6 +182,12 @@ class Excitation:
         return floor, ground
 
 
+def samples_per_step(excitation: Excitation, h: float) -> int:
+    """Load samples per engine step ``h`` [s]: ``ceil(h / dt)`` (1 when the load is sampled
+    no finer than the step; :func:`load_increments` integrates over them otherwise)."""
+    return int(math.ceil(h / excitation.dt - 1e-9))
+
+
 def load_increments(structure: Structure, excitation: Excitation, h: float, K: int,
                     Phi: np.ndarray, G0: np.ndarray, G1: np.ndarray):
     """Floor loads on the step grid and their exact contribution to each step.
@@ -216,7 +222,7 @@ def load_increments(structure: Structure, excitation: Excitation, h: float, K: i
     t = np.arange(K + 1) * h
     ff, ag = excitation.sample(t, n)
     p = st.floor_load(ff, ag, K + 1)
-    r = int(math.ceil(h / excitation.dt - 1e-9))
+    r = samples_per_step(excitation, h)
     if r <= 1:
         # E = G0 p[:-1]^T + G1 p[1:]^T, column-major as the engine reads it: the second
         # product is accumulated into the first by BLAS (no temporary, no extra pass)

@@ -10,8 +10,6 @@ mode takes their tangents by a complex step, reverse mode the part through
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import scipy.linalg
 from threadpoolctl import threadpool_limits
@@ -19,7 +17,7 @@ from threadpoolctl import threadpool_limits
 from mfdopt.errors import InputError
 from mfdopt.simulate.graph import discretize
 from mfdopt.simulate.inputs import parse_name
-from mfdopt.simulate.loads import MAX_SAMPLES_PER_STEP, load_increments
+from mfdopt.simulate.loads import MAX_SAMPLES_PER_STEP, load_increments, samples_per_step
 from mfdopt.simulate.sensors import measurement_matrices
 from mfdopt.simulate.structure import with_viscous_coefficients
 
@@ -96,8 +94,8 @@ def first_order_hold(excitation, h: float) -> bool:
 
 def sub_samples(excitation, h: float) -> int:
     """Load samples per step ``h`` as :func:`~mfdopt.simulate.loads.load_increments` counts
-    them (``ceil(h / dt)``)."""
-    return int(math.ceil(h / excitation.dt - 1e-9))
+    them (:func:`~mfdopt.simulate.loads.samples_per_step`)."""
+    return samples_per_step(excitation, h)
 
 
 def frechet_ready(excitation, h: float) -> bool:
