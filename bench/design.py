@@ -65,8 +65,10 @@ Keys of the ``--json`` line (one object per case under ``cases``; the
 else the first case) are repeated at the top level, ``headline`` names it):
 
 * ``speedup``: COBYLA's time to its first feasible point (every
-  ``KS / limit <= 1 + 1e-4``) whose objective is within 0.5% of the gradient
-  method's final one, over the gradient method's wall time. If COBYLA never
+  ``KS / limit <= 1 + 1e-4``; the gradient method's result has every
+  ``KS / limit <= 1``, its IPOPT tolerance being inside the limits, so the
+  baseline is given the looser test) whose objective is within 0.5% of the
+  gradient method's final one, over the gradient method's wall time. If COBYLA never
   gets there ``baseline_reached`` is false and ``speedup`` is a **lower
   bound**: COBYLA's whole wall time over the gradient method's.
 * ``objective_ratio``: the gradient method's final total over COBYLA's best
@@ -121,7 +123,9 @@ from mfdopt.simulate.structure import build_structure
 
 HAZARD = "eq:elcentro1940_ns"
 TARGET = 0.005  # within 0.5% of the gradient method's objective
-FEAS = 1e-4  # constr_viol_tol of RefineOptions
+# COBYLA's points count as feasible within IPOPT's default constr_viol_tol over the limits,
+# the gradient method's only at or under them (its tolerance is inside): in the baseline's favour
+FEAS = 1e-4
 
 
 ACCEL = 5.0  # m/s^2, case many

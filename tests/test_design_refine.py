@@ -275,7 +275,8 @@ def test_an_aggregated_refinement_meets_every_channel(frame):
     res = refine_sizes(_viscous(b, [2.0e6, 2.0e6]), {HZ: exc}, [Limits("*", drift_ratio=LIMIT)],
                        options=o)
     assert res.status == "optimal" and res.feasible and res.ratios.size == 2
-    assert res.ratios.max() <= 1 + o.constr_viol_tol and res.total < 0.95 * res.total_start
+    # IPOPT's tolerance is inside the limit: every smooth peak meets it itself
+    assert res.ratios.max() <= 1.0 and res.total < 0.95 * res.total_start
     # the true peaks (scipy lsim) meet the limit too
     assert _true_peaks(b, res.sizes, exc).max() <= LIMIT * 1.002
 
@@ -382,7 +383,7 @@ def test_the_aggregates_bias_is_taken_off_their_limits(frame):
     assert plain.ratios.max() < 0.99  # the aggregate binds, the stories keep its margin
     res = refine_sizes(_viscous(b, [2.0e6, 2.0e6]), {HZ: exc}, lim, options=base)
     assert res.status == "optimal" and res.feasible and res.success
-    assert 1 - 2 * base.bias_tol <= res.ratios.max() <= 1 + base.constr_viol_tol
+    assert 1 - 2 * base.bias_tol <= res.ratios.max() <= 1.0
     assert len(res.stages) >= 2 and res.stages[-1]["limit_raise"][0] > 0.005
     assert res.iterations <= 20  # 13 on 2026-12-18: the warm re-solves take a few each
     assert res.total < 0.97 * plain.total
@@ -413,3 +414,34 @@ def test_the_quasi_newton_memory_defaults_to_the_number_of_sizes():
     assert (o.history, o.bias_updates, o.bias_tol, o.warm_start) == (6, 0, 1e-2, False)
     with pytest.raises(InputError, match=r"\[refine\]: bias_updates"):
         refine_table({"bias_updates": 1.5}, "x.design.toml: [refine]")
+
+
+def test_ipopts_tolerance_is_taken_inside_the_limits(frame):
+    # with a loose constr_viol_tol IPOPT may end anywhere within it of its bounds: the
+    # bounds are 1 - constr_viol_tol, so the smooth peaks end inside the limit by about it
+    b, exc = frame
+    o = RefineOptions(aggregate=True, gradient_mode="reverse", constr_viol_tol=0.02)
+    res = refine_sizes(_viscous(b, [2.0e6, 2.0e6]), {HZ: exc}, [Limits("*", drift_ratio=LIMIT)],
+                       options=o)
+    assert res.status == "optimal" and res.feasible
+    assert 0.98 - 2 * o.bias_tol <= res.ratios.max() <= 0.98 + 2 * o.bias_tol
+
+
+def test_a_rounding_that_misses_a_limit_is_repaired(three_story_building):
+    # viscous: a tolerance of 0.9 device empties story 2 (0.68 devices at the optimum) and
+    # the rest misses; story 2 is fixed empty and the others re-solved
+    def spec(tol, **k):
+        return _three_story_spec(three_story_building, extra=f"\n[refine]\nround_tolerance = "
+                                 f"{tol}\n", **k)
+
+    res = run_design(spec(0.9, limit=0.005, max_per_story=3))
+    rd = res.rounding
+    assert "stories 2 (under 0.9 device) left empty and the others re-solved" in rd.repair
+    assert res.refined and rd.feasible and res.verification.feasible
+    assert [p.story for p in res.layout.placements] == [1] and res.refinement.x[1] == 0
+    assert res.status == "feasible"  # optimal only for the problem with story 2 empty
+    assert res.refinement.iterations > res.refinement.stages[0]["iterations"]
+    # friction: a tolerance of 0.5 rounds 2.08 devices down to 2, which miss; rounded up
+    res = run_design(spec(0.5, limit=0.006, max_per_story=8, kind="friction"))
+    assert res.rounding.repair == "rounded up with no tolerance"
+    assert list(res.rounding.whole.counts) == [3, 0, 0] and res.verification.feasible

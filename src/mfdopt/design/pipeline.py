@@ -37,14 +37,22 @@ in parallel in the same brace) or a model device at capacity scale ``x_i``
 meets the budget (module :mod:`mfdopt.design.refine`); *viscous* devices
 share their story's coefficient, *friction* stories hold whole catalogue
 devices (a layout holds parameter sets such as ``mfd-200kN`` only). The
-smooth peaks are evaluated again at the rounded design: the refined design
-replaces stage 2's only when the NLP's point and the rounded design meet
-every smooth limit and the rounded one meets the budget; otherwise stage
-2's design is verified and the refinement's status says why (a budget the
-whole devices cannot meet makes it ``infeasible``). Stage 4 verifies the
-design used; when the refined design fails that verification (its smooth peaks
-meet the limits only within IPOPT's ``constr_viol_tol``) and stage 2's design
-passes it, stage 2's design is the one returned, the message saying why.
+smooth peaks are evaluated again at the rounded design. A rounding that
+misses a smooth limit the NLP's point meets is repaired: viscous stories it
+emptied (under ``round_tolerance`` devices) are fixed at 0 and stage 3 is
+solved again for the other stories from the rounded point (one more IPOPT
+solve, warm in practice: the emptied stories held little); if that still
+misses, the design is rounded with no tolerance (``ceil(x_i)``, every story
+at least the NLP's capacity). The refined design replaces stage 2's only
+when the NLP's point and the rounded design meet every smooth limit
+(``KS / limit <= 1``, IPOPT's tolerance being inside the limits, module
+:mod:`mfdopt.design.refine_solve`) and the rounded one meets the budget;
+otherwise stage 2's design is verified and the refinement's status says
+why (a budget the whole devices cannot meet makes it ``infeasible``). Stage
+4 verifies the design used; should the refined design still miss a true
+limit there (the smooth peaks bound the true ones from above, so only a
+simulation that differs from stage 3's could) and stage 2's design pass,
+stage 2's design is the one returned, the message saying why.
 
 Status
 ------
@@ -235,8 +243,8 @@ def run_design(spec: DesignSpec, *, convex: ConvexOptions | None = None,
         rr, note = _rounding_status(rr, rd, spec)
     ver = verify_design(b, lay, exc, spec.limits, viscous_c=vc, durations=dur, options=engine)
     if refined and ver.status == "infeasible":
-        # the smooth limits are met within IPOPT's constr_viol_tol, so a true peak may still
-        # sit just over its limit: a feasible stage-2 design is then the one to hand over
+        # a true peak over its limit although the smooth ones meet theirs (a simulation
+        # that differs from stage 3's): a feasible stage-2 design is the one to hand over
         ver2 = verify_design(b, lay2, exc, spec.limits, viscous_c=vc2, durations=dur,
                              options=engine)
         if ver2.feasible:
@@ -277,11 +285,13 @@ class Rounding:
     ratios : ndarray [-]
         ``KS / limit`` of every row at ``x`` (stage 3's last sharpness).
     feasible : bool
-        Every smooth limit met at ``x`` (within ``constr_viol_tol``).
+        Every smooth limit met at ``x`` (every ``KS / limit`` at most 1).
     binding : Binding or None
     unmoved : bool
         ``x`` is stage 3's point (within :data:`SAME_POINT` device per story): no viscous
-        story with capacity was emptied; never for friction (rounded).
+        story with capacity was emptied; never for friction (rounded) or after a repair.
+    repair : str
+        How a rounding that missed a limit was repaired ("" when it was not).
     """
 
     whole: WholeDevices
@@ -290,11 +300,21 @@ class Rounding:
     feasible: bool
     binding: Binding | None
     unmoved: bool
+    repair: str = ""
 
 
 def _refine(spec: DesignSpec, b, cand: Layout, counts: np.ndarray, exc, dur,
             ro: RefineOptions, engine, progress) -> tuple[RefineResult, Rounding | None]:
-    """Stage 3 on every allowed story, and its design rounded to whole devices."""
+    """Stage 3 on every allowed story, and its design rounded to whole devices.
+
+    When the rounded design misses a smooth limit that stage 3's point meets,
+    it is repaired (module docstring, "How counts and sizes combine"): viscous
+    stories the rounding emptied are fixed at 0 and the others re-solved from
+    the rounded point; what still misses is rounded again with no tolerance
+    (``ceil(x)``: every story keeps at least the NLP's capacity; friction
+    stories at :data:`~mfdopt.design.refine.FRICTION_FLOOR`, i.e. empty, stay
+    empty).
+    """
     viscous = spec.kind == "viscous"
     # one block per allowed story whose size x counts catalogue devices
     st = build_structure(b, cand, viscous_c=np.full(cand.n_devices, float(spec.c_device))
@@ -306,14 +326,45 @@ def _refine(spec: DesignSpec, b, cand: Layout, counts: np.ndarray, exc, dur,
                       x0=np.asarray(counts, dtype=float), lower=lower, upper=upper)
     if not rr.feasible:
         return rr, None
-    w = whole_devices(rr.x, tolerance=ro.round_tolerance, max_count=spec.max_per_story,
-                      budget=spec.budget, viscous=viscous, max_scale=ro.max_scale)
-    # the smooth peaks of the rounded design (cached: no run when it did not move)
-    xr = np.maximum(w.devices, lower)
-    g = rr.problem.ratios(xr)
-    ok = bool(np.all(np.isfinite(g)) and np.max(g) <= 1.0 + ro.constr_viol_tol)
-    same = viscous and bool(np.max(np.abs(xr - rr.x)) <= SAME_POINT)
-    return rr, Rounding(w, xr, g, ok, rr.problem.binding(xr, g), same)
+
+    def rounded(r: RefineResult, tolerance: float, repair: str) -> Rounding:
+        w = whole_devices(r.x, tolerance=tolerance, max_count=spec.max_per_story,
+                          budget=spec.budget, viscous=viscous, max_scale=ro.max_scale)
+        # the smooth peaks of the rounded design (cached: no run when it did not move)
+        xr = np.maximum(w.devices, lower)
+        g = r.problem.ratios(xr)
+        ok = bool(np.all(np.isfinite(g)) and np.max(g) <= 1.0)
+        same = viscous and not repair and bool(np.max(np.abs(xr - r.x)) <= SAME_POINT)
+        return Rounding(w, xr, g, ok, r.problem.binding(xr, g), same, repair)
+
+    rd = rounded(rr, ro.round_tolerance, "")
+    emptied = viscous and (rd.whole.counts == 0) & (rr.x > SAME_POINT)
+    if not rd.feasible and np.any(emptied) and not np.all(emptied):
+        # the stories the rounding emptied stay empty; the others take their share again
+        up = np.where(emptied, 0.0, upper)
+        x0 = np.where(emptied, 0.0, rr.x)
+        r2 = refine_sizes(st, exc, spec.limits, durations=dur, options=ro, engine=engine,
+                          budget=spec.budget, progress=progress, x0=x0, lower=lower, upper=up)
+        stories = ", ".join(str(p.story) for p, e in zip(cand.placements, emptied,
+                                                          strict=True) if e)
+        if r2.feasible:
+            rd2 = rounded(r2, ro.round_tolerance, f"stories {stories} (under "
+                          f"{ro.round_tolerance:g} device) left empty and the others "
+                          f"re-solved: {r2.status}, {r2.iterations} iterations")
+            if rd2.feasible:
+                return replace(r2, iterations=rr.iterations + r2.iterations,
+                               simulations=rr.simulations + r2.simulations,
+                               gradients=rr.gradients + r2.gradients,
+                               wall_s=rr.wall_s + r2.wall_s, stages=rr.stages + r2.stages,
+                               x0=rr.x0), rd2
+    # no tolerance: a viscous design is then stage 3's point; friction stories at their
+    # floor (empty) stay empty
+    t0 = 0.0 if viscous else FRICTION_FLOOR
+    if not rd.feasible and ro.round_tolerance > t0:
+        rd0 = rounded(rr, t0, "rounded up with no tolerance")
+        if rd0.feasible:
+            return rr, rd0
+    return rr, rd
 
 
 def _layout(spec: DesignSpec, cand: Layout, w: WholeDevices) -> tuple[Layout, np.ndarray | None]:
@@ -342,7 +393,8 @@ def _rounding_status(rr: RefineResult, rd: Rounding | None,
             f"infeasible: in whole devices the design needs {n}, over the budget of "
             f"{spec.budget} ([placement] budget); raise it or allow more per story")), ""
     if rd.feasible:
-        return rr, f" (rounded to {n} whole devices{cut}; largest KS/limit " \
+        how = f"; {rd.repair}" if rd.repair else ""
+        return rr, f" (rounded to {n} whole devices{cut}{how}; largest KS/limit " \
                    f"{np.max(rd.ratios):.4f})"
     bd = rd.binding
     miss = (f"rounded to {n} whole devices{cut}, the design misses {bd.key} under "

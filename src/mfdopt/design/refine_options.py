@@ -42,7 +42,11 @@ class RefineOptions:
         bias updates of the aggregates, ``max(tol, bias_tol)``: the raised
         limits are only known to ``bias_tol``.
     constr_viol_tol : float
-        IPOPT ``constr_viol_tol``: allowed excess of ``KS / limit`` over 1.
+        IPOPT ``constr_viol_tol``: allowed excess of a constraint over its
+        bound. It is taken inside the limits: IPOPT's bounds are ``1 -
+        constr_viol_tol`` (module docstring of
+        :mod:`mfdopt.design.refine_solve`), and a point meets the limits when
+        every ``KS / limit`` is at most 1.
     acceptable_tol : float
         IPOPT ``acceptable_tol``.
     max_wall_s : float [s]
@@ -168,7 +172,7 @@ class RefineResult:
     binding : Binding or None
         Largest of ``ratios``.
     feasible : bool
-        Every smooth limit met at ``x`` (within ``constr_viol_tol``).
+        Every smooth limit met at ``x`` (every ``KS / limit`` at most 1).
     status : str
         ``optimal``, ``feasible_not_optimal``, ``max_iterations``,
         ``infeasible`` or ``failed`` (module docstring).

@@ -77,6 +77,19 @@ solutions are further from the sharp problem's: at sharpness 50 the
 uncorrected solve ended at 0.339 (24 iterations), at 150 at 0.2778 (23
 iterations, then 16 in a re-solve that ended 2.4e-4 over a row).
 
+Tolerance inside the limits
+---------------------------
+IPOPT accepts a point whose constraints exceed their bounds by up to
+``constr_viol_tol``. The bounds it is given are therefore ``1 -
+constr_viol_tol`` (raised by the aggregates' bias, below), and a point
+counts as meeting the limits only when every row's ``KS / limit`` is at
+most 1 itself: the smooth peak is never below the true one, so a design
+that stage 3 calls feasible meets its limits in the verification run of the
+same simulations. (Before 2026-12-24 the bounds were 1 and points within
+``constr_viol_tol`` over them were accepted: the ``tall_viscous`` study's
+converged design sat at 1.00007 of the blast drift limit and missed it in
+its verification by 0.014%.)
+
 Status (:class:`RefineResult`)
 -----------------------------
 ``optimal`` (IPOPT ``Solve_Succeeded`` at the last sharpness and, with
@@ -232,6 +245,8 @@ def refine_sizes(
         :attr:`RefineOptions.max_scale`). ``lower`` may be 0 for dashpots
         (an empty block); friction blocks need
         :data:`~mfdopt.design.refine_problem.FRICTION_FLOOR` or more.
+        ``lower == upper`` fixes a block (e.g. a story the design pipeline
+        leaves empty after rounding).
 
     Returns
     -------
@@ -250,7 +265,7 @@ def refine_sizes(
     iters = 0
 
     def result(x, g, status, solver_status, message, binding=None):
-        feas = bool(np.all(np.isfinite(g)) and np.max(g) <= 1.0 + o.constr_viol_tol)
+        feas = _meets(g)
         return RefineResult(np.asarray(x, float), prob.sizes(x), prob.total(x), total0, g,
                             binding or prob.binding(x, g), feas, status, solver_status, message,
                             status in ("optimal", "feasible_not_optimal"), iters,
@@ -266,7 +281,7 @@ def refine_sizes(
         return result(ubx, g_hi, "failed", "",
                       "stage 3: the simulation at the largest allowed sizes failed")
     falls = np.array([r[1] in ("drift_ratio", "stroke_m") for r in prob.rows])
-    if np.any(falls & (g_hi > 1.0 + o.constr_viol_tol)):
+    if np.any(falls & (g_hi > 1.0)):
         bd = prob.binding(ubx, np.where(falls, g_hi, -1.0))
         return result(ubx, g_hi, "infeasible", "",
                       f"infeasible: {bd.key} under {bd.hazard} ({bd.channel}) stays at "
@@ -288,7 +303,9 @@ def refine_sizes(
         gap = np.zeros(prob.n_g) if gap is None else gap
         cb = _Responses(f"mfdopt_refine_g_{len(stages)}", prob)
         gx = cb(X)
-        lbg, ubg = [-np.inf] * prob.n_g, list(1.0 + gap)
+        # IPOPT meets a bound within constr_viol_tol: that tolerance is taken inside the
+        # limit, so a converged point meets every smooth limit itself (module docstring)
+        lbg, ubg = [-np.inf] * prob.n_g, list(1.0 + gap - o.constr_viol_tol)
         if budget is not None:
             gx = ca.vertcat(gx, ca.dot(ca.DM(prob.counts), X) / float(budget))
             lbg.append(-np.inf)
@@ -312,7 +329,7 @@ def refine_sizes(
         iters += it
         xs = np.clip(np.asarray(sol["x"], dtype=float).ravel(), lbx, ubx)
         g = prob.ratios(xs)
-        feas = bool(np.all(np.isfinite(g)) and np.max(g) <= 1.0 + o.constr_viol_tol)
+        feas = _meets(g)
         status = _classify(solver_status, feas)
         stages.append({"sharpness": s, "solver_status": solver_status, "iterations": it,
                        "total": prob.total(xs), "max_ratio": float(np.max(g)),
@@ -342,7 +359,7 @@ def refine_sizes(
         x, status, solver_status, settled = _bias_updates(prob, o, solve, x, status,
                                                           solver_status, lam, t0)
     g = prob.ratios(x)  # cached: the last sharpness's value at the point kept
-    x, g = _snap(prob, x, g, lbx, ubx, o.constr_viol_tol)
+    x, g = _snap(prob, x, g, lbx, ubx)
     bd = prob.binding(x, g)
     head = {"optimal": "optimal", "feasible_not_optimal": "feasible, not optimal",
             "max_iterations": "stopped at the iteration or time budget",
@@ -392,7 +409,12 @@ def _bias_updates(prob: RefineProblem, o: RefineOptions, solve, x, status, solve
 SNAP = 1e-5
 
 
-def _snap(prob: RefineProblem, x, g, lbx, ubx, viol: float):
+def _meets(g: np.ndarray) -> bool:
+    """Every row's ``KS / limit`` at most 1 (no tolerance: IPOPT's is inside the limits)."""
+    return bool(np.all(np.isfinite(g)) and np.max(g) <= 1.0)
+
+
+def _snap(prob: RefineProblem, x, g, lbx, ubx):
     """``(x, ratios)`` with sizes within :data:`SNAP` of their range from a bound on it.
 
     IPOPT's interior point leaves a size whose bound is active at ``O(mu)``
@@ -405,7 +427,7 @@ def _snap(prob: RefineProblem, x, g, lbx, ubx, viol: float):
     if np.array_equal(xs, x):
         return x, g
     gs = prob.ratios(xs)
-    if np.all(np.isfinite(gs)) and np.max(gs) <= max(float(np.max(g)), 1.0 + viol):
+    if np.all(np.isfinite(gs)) and np.max(gs) <= max(float(np.max(g)), 1.0):
         return xs, gs
     return x, g
 
@@ -435,7 +457,8 @@ def _bounds(prob: RefineProblem, o: RefineOptions, x0, lower, upper):
     lo, hi = vec(lower, o.min_scale, "lower"), vec(upper, o.max_scale, "upper")
     x = vec(x0, 1.0, "x0")
     floor = 0.0 if prob.viscous else FRICTION_FLOOR
-    if np.any(lo < floor) or np.any(hi <= lo):
-        raise InputError(f"stage 3 bounds: need {floor:g} <= lower < upper per block "
-                         f"({'dashpots' if prob.viscous else 'friction devices fail at 0'})")
+    if np.any(lo < floor) or np.any(hi < lo) or np.all(hi == lo):
+        raise InputError(f"stage 3 bounds: need {floor:g} <= lower <= upper per block, "
+                         "lower < upper on one at least (lower = upper fixes a block; "
+                         f"{'dashpots' if prob.viscous else 'friction devices fail at 0'})")
     return lo, hi, np.clip(x, lo, hi)
