@@ -55,10 +55,14 @@ warm-up run before either clock starts).
   which channel binds, and its optimum is at most the aggregated one, so the
   target is no harder to reach; every point costs one simulation per
   hazard), ``rhobeg`` 0.25, budget: ``--cobyla-maxiter`` evaluations
-  (default 600) or a wall-clock cap ``cobyla_time_cap_s``, the smaller of
-  ``--cobyla-time-factor`` (default 20) times the gradient method's wall
-  time and ``--cobyla-cap-s`` (default 1200 s), whichever comes first
-  (``cobyla_budget`` says which stopped it).
+  (default 20000, so that on the cases here the time cap or COBYLA's own
+  convergence stops it; before 2026-12-24 the default was 600, which
+  stopped the ``tall`` case after 172 s) or a wall-clock cap
+  ``cobyla_time_cap_s``, the smaller of ``--cobyla-time-factor`` (default
+  25) times the gradient method's wall time and ``--cobyla-cap-s``
+  (default 1800 s), whichever comes first (``cobyla_budget`` says which
+  stopped it). ``cobyla_best_trace``: ``[wall_s, objective]`` at each new
+  best feasible point of COBYLA.
 
 Keys of the ``--json`` line (one object per case under ``cases``; the
 ``--headline`` case's keys (default ``tall`` when it ran, else ``many``,
@@ -174,7 +178,7 @@ def timed(f, repeat):
 
 
 def run_case(case: str, duration: float, maxiter: int, repeat: int, log,
-             time_factor: float = 20.0, cap_s: float = math.inf) -> dict:
+             time_factor: float = 25.0, cap_s: float = math.inf) -> dict:
     spec = make_spec(case, duration)
     agg = case in AGGREGATED
     b, _ = load_building(spec.building)
@@ -255,7 +259,7 @@ def run_case(case: str, duration: float, maxiter: int, repeat: int, log,
     prob = RefineProblem(st, excs, spec.limits, durations=durs, options=eopts)
     prob.set_sharpness(ropts.sharpness[-1])
     w = prob.weights / prob.total(np.ones(st.m))
-    best = {"f": math.inf, "t": None}
+    best = {"f": math.inf, "t": None, "trace": []}
     target = rr.total / rr.total_start * (1 + TARGET)
     t0 = time.perf_counter()
     prob.t0 = t0
@@ -268,6 +272,7 @@ def run_case(case: str, duration: float, maxiter: int, repeat: int, log,
         f = float(w @ x)
         if np.all(np.isfinite(g)) and np.max(g) <= 1 + FEAS and f < best["f"]:
             best["f"] = f
+            best["trace"].append([time.perf_counter() - t0, f])
             if f <= target and best["t"] is None:
                 best["t"] = time.perf_counter() - t0
         return 1.0 - np.where(np.isfinite(g), g, 1e3)
@@ -293,7 +298,7 @@ def run_case(case: str, duration: float, maxiter: int, repeat: int, log,
                cobyla_s=t_dfo, cobyla_best_feasible_objective=best["f"],
                cobyla_final_objective=float(w @ xf) if xf is not None else None,
                baseline_reached=reached,
-               cobyla_time_to_target_s=best["t"])
+               cobyla_time_to_target_s=best["t"], cobyla_best_trace=best["trace"])
     # without a feasible gradient result there is no objective to reach
     out["speedup"] = (best["t"] if reached else t_dfo) / t_grad if rr.success else None
     out["speedup_is_lower_bound"] = (not reached) if rr.success else None
@@ -445,9 +450,9 @@ def main(argv=None) -> int:
                     help="case whose keys go to the top level (default tall if run, else many)")
     ap.add_argument("--duration", type=float, default=8.0, help="record length [s]")
     ap.add_argument("--tall-duration", type=float, default=10.0, help="record length [s]")
-    ap.add_argument("--cobyla-maxiter", type=int, default=600)
-    ap.add_argument("--cobyla-time-factor", type=float, default=20.0)
-    ap.add_argument("--cobyla-cap-s", type=float, default=1200.0,
+    ap.add_argument("--cobyla-maxiter", type=int, default=20000)
+    ap.add_argument("--cobyla-time-factor", type=float, default=25.0)
+    ap.add_argument("--cobyla-cap-s", type=float, default=1800.0,
                     help="wall-clock cap of every COBYLA run [s]")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--blas-threads", type=int, default=1,
