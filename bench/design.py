@@ -61,20 +61,32 @@ warm-up run before either clock starts).
   ``cobyla_time_cap_s``, the smaller of ``--cobyla-time-factor`` (default
   25) times the gradient method's wall time and ``--cobyla-cap-s``
   (default 1800 s), whichever comes first (``cobyla_budget`` says which
-  stopped it). ``cobyla_best_trace``: ``[wall_s, objective]`` at each new
-  best feasible point of COBYLA.
+  stopped it). A COBYLA run that ends by its own test (trust region at
+  ``tol`` 1e-6) before the target is reached is restarted from its best
+  feasible point (``rhobeg`` 0.25 again) until the target, the cap or the
+  evaluation budget (``cobyla_starts``: the runs it took; on 2026-12-24 a
+  single run of the ``tall`` case ended by its own test after 516
+  evaluations and 50.9 s at objective 0.2639, the target being 0.2638). ``cobyla_best_trace``:
+  ``[wall_s, objective]`` at each new best feasible point of COBYLA.
 
 Keys of the ``--json`` line (one object per case under ``cases``; the
 ``--headline`` case's keys (default ``tall`` when it ran, else ``many``,
 else the first case) are repeated at the top level, ``headline`` names it):
 
-* ``speedup``: COBYLA's time to its first feasible point (every
-  ``KS / limit <= 1 + 1e-4``; the gradient method's result has every
-  ``KS / limit <= 1``, its IPOPT tolerance being inside the limits, so the
-  baseline is given the looser test) whose objective is within 0.5% of the
-  gradient method's final one, over the gradient method's wall time. If COBYLA never
+* ``speedup``, time to equal objective: COBYLA's time to its first
+  feasible point (every ``KS / limit <= 1``, the test of the gradient
+  method's own result, its IPOPT tolerance being inside the limits; runs
+  before 2026-12-24 allowed both ``1 + 1e-4``) whose objective is
+  within 0.5% of the gradient method's final one, over the gradient
+  method's time to the same (``gradient_time_to_target_s``: its first
+  simulated point, in its ``trace``, that passes the same test and is
+  within the same 0.5%; points simulated at a smoother KS sharpness
+  count, their smooth peaks being above the sharp ones). If COBYLA never
   gets there ``baseline_reached`` is false and ``speedup`` is a **lower
-  bound**: COBYLA's whole wall time over the gradient method's.
+  bound**: COBYLA's whole wall time over that. ``speedup_vs_gradient_wall``:
+  the same over the gradient method's whole wall time (its convergence
+  to IPOPT's tolerance and the bias updates included; the ``speedup`` of
+  runs before 2026-12-24).
 * ``objective_ratio``: the gradient method's final total over COBYLA's best
   feasible total (goal <= 1).
 * Both are null (and ``speedup_is_lower_bound`` too) when the gradient
@@ -127,9 +139,9 @@ from mfdopt.simulate.structure import build_structure
 
 HAZARD = "eq:elcentro1940_ns"
 TARGET = 0.005  # within 0.5% of the gradient method's objective
-# COBYLA's points count as feasible within IPOPT's default constr_viol_tol over the limits,
-# the gradient method's only at or under them (its tolerance is inside): in the baseline's favour
-FEAS = 1e-4
+# a point is feasible when every KS / limit is at most 1 + FEAS, for both methods: the test
+# the gradient method's result passes (its IPOPT tolerance is inside the limits)
+FEAS = 0.0
 
 
 ACCEL = 5.0  # m/s^2, case many
@@ -234,9 +246,9 @@ def run_case(case: str, duration: float, maxiter: int, repeat: int, log,
     out["start_max_ratio"] = float(np.max(warm.ratios(np.ones(st.m))))
 
     # 1. gradient method
-    t0 = time.perf_counter()
+    t_grad0 = time.perf_counter()
     rr = refine_sizes(st, excs, spec.limits, durations=durs, options=ropts, engine=eopts)
-    t_grad = time.perf_counter() - t0
+    t_grad = time.perf_counter() - t_grad0
     out.update(gradient_options={"continuation": list(ropts.continuation),
                                  "max_iter": ropts.max_iter, "tol": ropts.tol,
                                  "acceptable_tol": ropts.acceptable_tol, "ipopt": ropts.ipopt,
@@ -259,7 +271,7 @@ def run_case(case: str, duration: float, maxiter: int, repeat: int, log,
     prob = RefineProblem(st, excs, spec.limits, durations=durs, options=eopts)
     prob.set_sharpness(ropts.sharpness[-1])
     w = prob.weights / prob.total(np.ones(st.m))
-    best = {"f": math.inf, "t": None, "trace": []}
+    best = {"f": math.inf, "t": None, "trace": [], "x": None}
     target = rr.total / rr.total_start * (1 + TARGET)
     t0 = time.perf_counter()
     prob.t0 = t0
@@ -271,21 +283,33 @@ def run_case(case: str, duration: float, maxiter: int, repeat: int, log,
         g = prob.constraints(np.clip(x, ropts.min_scale, ropts.max_scale))
         f = float(w @ x)
         if np.all(np.isfinite(g)) and np.max(g) <= 1 + FEAS and f < best["f"]:
-            best["f"] = f
+            best["f"], best["x"] = f, np.array(x, dtype=float)
             best["trace"].append([time.perf_counter() - t0, f])
             if f <= target and best["t"] is None:
                 best["t"] = time.perf_counter() - t0
         return 1.0 - np.where(np.isfinite(g), g, 1e3)
 
+    starts, xs = 0, np.ones(st.m)
     try:
-        res = scipy.optimize.minimize(
-            lambda x: float(w @ x), np.ones(st.m), method="COBYLA",
-            constraints=[{"type": "ineq", "fun": cons}],
-            bounds=[(ropts.min_scale, ropts.max_scale)] * st.m,
-            options={"maxiter": maxiter, "rhobeg": 0.25, "tol": 1e-6})
-        msg, xf = str(res.message), res.x
-        budget = ("evaluations" if any(w in msg.lower() for w in ("maximum", "maxfun"))
-                  else "converged")
+        # restarted from its best feasible point while it has budget and has not reached
+        # the target: a converged COBYLA run is given the rest of its time, too
+        while True:
+            res = scipy.optimize.minimize(
+                lambda x: float(w @ x), xs, method="COBYLA",
+                constraints=[{"type": "ineq", "fun": cons}],
+                bounds=[(ropts.min_scale, ropts.max_scale)] * st.m,
+                options={"maxiter": max(maxiter - prob.simulations, 1), "rhobeg": 0.25,
+                         "tol": 1e-6})
+            starts += 1
+            msg, xf = str(res.message), res.x
+            if any(k in msg.lower() for k in ("maximum", "maxfun")) or (
+                    prob.simulations >= maxiter):
+                budget = "evaluations"
+                break
+            if best["t"] is not None:
+                budget = "converged"
+                break
+            xs = best["x"] if best["x"] is not None else res.x
     except _Budget:
         msg, xf = (f"stopped at the wall-clock cap of {cap:.0f} s (the smaller of "
                    f"{time_factor:g} x the gradient method's time and {cap_s:g} s)"), None
@@ -294,20 +318,31 @@ def run_case(case: str, duration: float, maxiter: int, repeat: int, log,
     reached = best["t"] is not None
     out.update(cobyla_message=msg, cobyla_evaluations=int(prob.simulations),
                cobyla_budget=budget, cobyla_time_cap_s=cap, cobyla_cap_limit_s=cap_s,
-               cobyla_maxiter=maxiter,
+               cobyla_maxiter=maxiter, cobyla_starts=starts,
                cobyla_s=t_dfo, cobyla_best_feasible_objective=best["f"],
                cobyla_final_objective=float(w @ xf) if xf is not None else None,
                baseline_reached=reached,
                cobyla_time_to_target_s=best["t"], cobyla_best_trace=best["trace"])
+    # the gradient method's own time to the target: its first simulated point that meets the
+    # same feasibility test as COBYLA's and is within TARGET of its final objective
+    off = rr.problem.t0 - t_grad0 if rr.problem is not None else 0.0
+    t_gt = next((off + t for t, tot, g in rr.trace
+                 if g <= 1 + FEAS and tot / rr.total_start <= target), t_grad)
+    out["gradient_time_to_target_s"] = t_gt
     # without a feasible gradient result there is no objective to reach
-    out["speedup"] = (best["t"] if reached else t_dfo) / t_grad if rr.success else None
+    t_c = best["t"] if reached else t_dfo
+    out["speedup"] = t_c / t_gt if rr.success else None
+    out["speedup_vs_gradient_wall"] = t_c / t_grad if rr.success else None
     out["speedup_is_lower_bound"] = (not reached) if rr.success else None
     out["objective_ratio"] = (rr.total / rr.total_start) / best["f"] if math.isfinite(
         best["f"]) and rr.success else None
     log(f"[{case}] COBYLA: {msg} {prob.simulations} runs, {t_dfo:.1f} s, best feasible "
         f"objective {best['f']:.4f}; target {target:.4f} "
         + (f"reached at {best['t']:.1f} s" if reached else "not reached")
-        + f"; speedup {'>= ' if not reached else ''}{out['speedup'] or float('nan'):.2f}")
+        + f"; speedup {'>= ' if not reached else ''}{out['speedup'] or float('nan'):.2f} "
+        f"(gradient method at the target after {t_gt:.1f} s of its {t_grad:.1f} s; over its "
+        f"whole time {'>= ' if not reached else ''}"
+        f"{out['speedup_vs_gradient_wall'] or float('nan'):.2f})")
 
     # 3. one adjoint gradient against forward differences
     x = rr.x
@@ -486,7 +521,8 @@ def main(argv=None) -> int:
     head = args.headline or next((c for c in ("tall", "many") if c in results), cases[0])
     head = head if head in results else cases[0]
     first = results[head]
-    out = {k: first.get(k) for k in ("speedup", "speedup_is_lower_bound", "baseline_reached",
+    out = {k: first.get(k) for k in ("speedup", "speedup_vs_gradient_wall",
+                                     "speedup_is_lower_bound", "baseline_reached",
                                      "objective_ratio", "gradient_cost_ratio")}
     out.update(headline=head, cases=results, uptime=up, duration_s=args.duration,
                tall_duration_s=args.tall_duration, cobyla_maxiter=args.cobyla_maxiter,
