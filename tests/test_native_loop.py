@@ -148,3 +148,40 @@ def test_a_compiler_rejecting_an_extra_flag_gets_the_optimisation_level_alone(
     with pytest.warns(RuntimeWarning, match="retrying with -O1 only"):
         (g,), ok = compile_mod.compile_functions([f], flags=graph.NATIVE_FLAGS)
     assert ok and float(g(0.5)) == pytest.approx(float(f(0.5)), rel=1e-15)
+
+
+@pytest.mark.parametrize("flat_max", [graph.FLAT_MAX, 0])
+def test_the_c_loop_gives_the_mapaccum_chunks_bit_for_bit(lab_structure, cache, monkeypatch,
+                                                          flat_max):
+    """The chunks' C loop (flat period, or the period calling the sub-step when it is too
+    large to inline) against :func:`graph.law_chunk`: full runs with a law state (a
+    computation delay), chunks of 7 periods and a rest, and a lean chunk called directly."""
+    monkeypatch.setattr(graph, "FLAT_MAX", flat_max)
+    graph.CHUNKS.clear()
+    ctrl = PassiveController(3e5)
+    exc = _quake(0.05)
+    o = EngineOptions(dt=0.001, dt_control=0.002, jit=True, chunk=7, computation_delay=1)
+    native = Engine(lab_structure, o).run(exc, ctrl)
+
+    def interpreted(cfg, law, key, nc, J, kind="full", sizes=()):
+        return graph.law_chunk(cfg, law, key, nc, J, kind)
+
+    with monkeypatch.context() as m:
+        m.setattr(engine_mod, "native_chunk", interpreted)
+        ref = Engine(lab_structure, o).run(exc, ctrl)
+    assert native.success and native.commands.shape[0] == 25
+    _same(native, ref, 0.0)
+    np.testing.assert_array_equal(native.measurements, ref.measurements)
+    r = Engine(lab_structure, o).prepare(exc, ctrl)
+    J, k1 = 7, 7 * r.n_sub
+    ins = [r.X0, r.y0, r.c0, graph.flat(r.E[:, :k1]), graph.flat(r.W[:, :k1]),
+           graph.flat(r.noise[:, 1 : J + 1]), graph.flat(r.drop[:, 1 : J + 1]), r.Ps, r.Pm, r.g]
+    outs = []
+    for f in (graph.native_chunk(r.cfg, r.law, r.law_key, r.c0.size, J, kind="lean"),
+              graph.law_chunk(r.cfg, r.law, r.law_key, r.c0.size, J, kind="lean")):
+        o_ = [np.empty(f.nnz_out(i)) for i in range(f.n_out())]
+        graph.call(f, ins, o_)
+        outs.append(o_)
+    assert outs[1][2].size == r.c0.size > 0
+    for a, b in zip(*outs, strict=True):
+        np.testing.assert_array_equal(a, b)

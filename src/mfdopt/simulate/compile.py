@@ -63,7 +63,8 @@ def _fallback(functions: list[ca.Function], why: str) -> tuple[list[ca.Function]
     return functions, False
 
 
-def compile_functions(functions: list[ca.Function], *, flags: tuple[str, ...] = ("-O2",)
+def compile_functions(functions: list[ca.Function], *, flags: tuple[str, ...] = ("-O2",),
+                      extra_code: str = "", extra_names: tuple[str, ...] = ()
                       ) -> tuple[list[ca.Function], bool]:
     """Native versions of ``functions`` (same names and signatures), cached on disk.
 
@@ -73,12 +74,20 @@ def compile_functions(functions: list[ca.Function], *, flags: tuple[str, ...] = 
         Code-generatable Functions; they go into one shared library.
     flags : tuple of str
         Compiler flags (part of the cache key).
+    extra_code : str
+        Further C source appended to the generated code (it may call the
+        exported entry points of ``functions``).
+    extra_names : tuple of str
+        Functions of ``extra_code`` with CasADi's external interface, loaded
+        after ``functions``.
 
     Returns
     -------
     functions : list of casadi.Function
-        ``casadi.external`` Functions, or the originals when no compiler was
-        found or compilation failed (a ``RuntimeWarning`` says which).
+        ``casadi.external`` Functions (``functions`` then ``extra_names``), or
+        the originals when no compiler was found or compilation failed (a
+        ``RuntimeWarning`` says which; callers that pass ``extra_names``
+        check the flag).
     compiled : bool
         False when the originals are returned.
     """
@@ -87,7 +96,7 @@ def compile_functions(functions: list[ca.Function], *, flags: tuple[str, ...] = 
     cg = ca.CodeGenerator("mfdopt_gen.c", {"with_header": False})
     for f in functions:
         cg.add(f)
-    code = cg.dump()
+    code = cg.dump() + extra_code
     key = hashlib.sha256(
         "\n".join([code, str(cc), " ".join(flags), ca.__version__]).encode()
     ).hexdigest()[:20]
@@ -119,9 +128,11 @@ def compile_functions(functions: list[ca.Function], *, flags: tuple[str, ...] = 
             # a compiler that rejects an extra flag still gets the optimisation level alone
             warnings.warn(f"compiling with {cc} {' '.join(flags)} failed ({last}); retrying "
                           f"with {flags[0]} only", RuntimeWarning, stacklevel=2)
-            return compile_functions(functions, flags=flags[:1])
+            return compile_functions(functions, flags=flags[:1], extra_code=extra_code,
+                                     extra_names=extra_names)
     try:
-        return [ca.external(f.name(), str(lib)) for f in functions], True
+        names = [f.name() for f in functions] + list(extra_names)
+        return [ca.external(nm, str(lib)) for nm in names], True
     except RuntimeError as exc:
         return _fallback(functions, f"loading {lib} failed ({exc})")
 
