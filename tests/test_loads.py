@@ -169,3 +169,20 @@ def test_constant_load_from_the_static_state_stays_at_rest():
         Excitation(t, floor_forces=np.tile(mean, (t.size, 1))), duration=0.9)
     dev_rest = np.abs(moved.displacement - x_static).max() / np.abs(x_static).max()
     assert dev_rest > 50 * dev
+
+
+def test_floor_forces_are_sampled_as_numpy_interp_per_column():
+    """One search for all columns gives np.interp of each column bit for bit: an irregular
+    grid, times on and between the samples, at the last one, past the end (0)."""
+    rng = np.random.default_rng(3)
+    tp = np.concatenate([[0.0], np.cumsum(rng.uniform(1e-3, 0.3, 400))])
+    f = rng.standard_normal((tp.size, 5)) * np.array([1.0, 1e3, 1e-3, 1e6, 1.0])
+    exc = Excitation(tp, floor_forces=f, ground_accel=rng.standard_normal(tp.size))
+    t = np.sort(np.concatenate([rng.uniform(0.0, 1.3 * tp[-1], 2000), tp[::3], [tp[-1]]]))
+    for tt in (t, t[t < tp[-1]]):  # with and without times at or past the end
+        ff, ag = exc.sample(tt, 5)
+        ref = np.column_stack([np.interp(tt, tp, f[:, i], right=0.0) for i in range(5)])
+        np.testing.assert_array_equal(ff, ref)
+        np.testing.assert_array_equal(ag, np.interp(tt, tp, exc.ground_accel, right=0.0))
+    assert np.all(exc.sample(t[t > tp[-1]], 5)[0] == 0.0)
+    np.testing.assert_array_equal(exc.sample(np.array([tp[-1]]), 5)[0][0], f[-1])

@@ -185,3 +185,23 @@ def test_the_c_loop_gives_the_mapaccum_chunks_bit_for_bit(lab_structure, cache, 
     assert outs[1][2].size == r.c0.size > 0
     for a, b in zip(*outs, strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+def test_chunk_sizes_do_not_change_the_history(lab_structure, cache):
+    """Runs split into chunks of 100/10/1 (default), 7 and 1 periods give the same history
+    bit for bit: every chunk writes its records, measurements and commands in place."""
+    exc = _quake(0.237)
+    ctrl = PassiveController(3e5)
+    runs = [Engine(lab_structure, EngineOptions(dt=0.001, jit=True, chunk=ch)).run(exc, ctrl)
+            for ch in (None, 7, 1)]
+    r0 = runs[0]
+    # the default sensors read the state [x; xd] at the start of each period
+    n_sub = round(r0.dt_control / r0.dt)
+    np.testing.assert_array_equal(
+        r0.measurements, np.hstack([r0.displacement, r0.velocity])[:-1:n_sub])
+    for r in runs[1:]:
+        for k in ("displacement", "velocity", "acceleration", "device_force", "stroke",
+                  "stroke_rate", "actuation", "commands", "measurements"):
+            np.testing.assert_array_equal(getattr(r, k), getattr(runs[0], k), err_msg=k)
+        for k in MEASURE_NAMES:
+            np.testing.assert_array_equal(getattr(r.measures, k), getattr(runs[0].measures, k))

@@ -565,8 +565,6 @@ class Engine:
         # chunks write columns 1..K in place and the history's rows are views of its transpose
         rec_all = np.empty((cfg.n_rec, K + 1), order="F")
         rec = rec_all[:, 1:]
-        cmds = np.zeros((n_ctrl, mm))
-        meas = np.zeros((n_ctrl, ny))
         umax = np.asarray(r.params.actuation_max, dtype=float)
         progress = _Progress(o.progress, n_ctrl)
         inv_h = 1.0 / st.building.heights
@@ -599,28 +597,31 @@ class Engine:
         D = o.computation_delay
         u_off = 2 * n + cfg.nd + mm  # applied actuation in the loop state X = [s; D; F; u; A]
         loop = r.loop
-        Z = np.zeros((n_ctrl, sum(sz for _, sz in loop.internals) if loop else 0))
+        nz = sum(sz for _, sz in loop.internals) if loop else 0
         if r.symbolic:
+            # the chunks write the measurements, commands and internals in place: column j
+            # of these column-major arrays is row j of the result (its rows are views)
+            measT = np.empty((ny, n_ctrl + 1), order="F")  # column j: y at the start of period j
+            measT[:, 0] = y
+            cmdT = np.empty((mm, n_ctrl), order="F")
+            ZT = np.empty((nz, n_ctrl), order="F")
+            meas, cmds, Z = measT[:, :n_ctrl].T, cmdT.T, ZT.T
             c = r.c0
             j = 0
             sizes = chunk_sizes(n_ctrl, o.chunk)
-            for J in sizes:
-                f = native_chunk(cfg, r.law, r.law_key, c.size, J, sizes=sizes)
+            chunks = {J: native_chunk(cfg, r.law, r.law_key, c.size, J, sizes=sizes)
+                      for J in dict.fromkeys(sizes)}
+            # two state buffers: a chunk never writes the one it reads
+            Xb, cb = (np.empty(X.size), np.empty(X.size)), (np.empty(c.size), np.empty(c.size))
+            for i, J in enumerate(sizes):
                 k0, k1 = j * n_sub, (j + J) * n_sub
-                X1, c1 = np.empty(X.size), np.empty(c.size)
-                ys, U = np.empty((ny, J), order="F"), np.empty((mm, J), order="F")
-                Zj = np.empty((Z.shape[1], J), order="F")
-                call(f, [X, y, c, flat(E[:, k0:k1]), flat(W[:, k0:k1]),
-                         flat(noise[:, j + 1 : j + J + 1]), flat(drop[:, j + 1 : j + J + 1]),
-                         Ps, Pm, r.g],
-                     [X1, flat(ys), c1, flat(rec[:, k0:k1]), flat(U), flat(Zj)])
+                X1, c1 = Xb[i % 2], cb[i % 2]
+                call(chunks[J], [X, measT[:, j], c, flat(E[:, k0:k1]), flat(W[:, k0:k1]),
+                                 flat(noise[:, j + 1 : j + J + 1]),
+                                 flat(drop[:, j + 1 : j + J + 1]), Ps, Pm, r.g],
+                     [X1, flat(measT[:, j + 1 : j + J + 1]), c1, flat(rec[:, k0:k1]),
+                      flat(cmdT[:, j : j + J]), flat(ZT[:, j : j + J])])
                 X, c = X1, c1
-                meas[j] = y
-                if J > 1:
-                    meas[j + 1 : j + J] = ys[:, :-1].T
-                cmds[j : j + J] = U.T
-                Z[j : j + J] = Zj.T
-                y = ys[:, -1]
                 j += J
                 j_done = j
                 fail = check(k0, k1)
@@ -628,6 +629,9 @@ class Engine:
                     break
                 progress.update(j)
         else:
+            cmds = np.zeros((n_ctrl, mm))
+            meas = np.zeros((n_ctrl, ny))
+            Z = np.zeros((n_ctrl, nz))
             lagged = bool(np.any(r.lag > 0))
             period = sequence_period(cfg) if lagged else cfg.period
             act = actuator_function(r.lag, n_sub, h, o.rate_limit) if lagged else None
@@ -709,7 +713,10 @@ class Engine:
         acc = full[:, 2 * n + 2 * mm : 3 * n + 2 * mm]
         stroke = full[:, 3 * n + 2 * mm : 3 * n + 2 * mm + st.m]  # recorded by the loop
         stroke_rate = full[:, 3 * n + 2 * mm + st.m :]
-        force = st.device_forces(f_nl, stroke_rate)
+        if np.array_equal(st.nonlinear, np.arange(st.m)) and not np.any(st.viscous_c):
+            force = f_nl  # model devices only: their forces as recorded (a view, no copy)
+        else:
+            force = st.device_forces(f_nl, stroke_rate)
         if np.array_equal(st.nonlinear, np.arange(st.m)):  # model devices only
             act = u_nl
         else:

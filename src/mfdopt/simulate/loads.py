@@ -144,15 +144,39 @@ class Excitation:
     def sample(self, t: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
         """Floor forces (len(t), n) [N] and ground acceleration [m/s^2] at ``t``; 0 past the end."""
         self._check_columns(n)
-        t = np.asarray(t, dtype=float)
-        ff = np.zeros((t.size, n))
-        if self.floor_forces is not None:
-            for i in range(n):
-                ff[:, i] = np.interp(t, self.time, self.floor_forces[:, i], right=0.0)
+        t = np.asarray(t, dtype=float).ravel()
         ag = np.zeros(t.size)
         if self.ground_accel is not None:
             ag = np.interp(t, self.time, self.ground_accel, right=0.0)
-        return ff, ag
+        if self.floor_forces is None:
+            return np.zeros((t.size, n)), ag
+        return _interp_rows(t, self.time, self.floor_forces), ag
+
+
+def _interp_rows(t: np.ndarray, tp: np.ndarray, fp: np.ndarray) -> np.ndarray:
+    """``np.interp(t, tp, fp[:, i], right=0)`` for every column ``i`` of ``fp`` at once.
+
+    One search for all columns, and numpy's own formula
+    ``slope (t - tp[j]) + fp[j]`` with ``slope = (fp[j+1] - fp[j]) / (tp[j+1] - tp[j])``
+    (the same operations, so the same values bit for bit); ``fp[j]`` exactly at a sample,
+    ``fp[0]`` before the first (``t >= 0`` here: the first sample is at 0), 0 past the last.
+    """
+    j = np.searchsorted(tp, t, side="right") - 1
+    inside = (j >= 0) & (j < tp.size - 1)
+    slope = np.diff(fp, axis=0)
+    slope /= np.diff(tp)[:, None]
+    if inside.all():
+        # one product and one sum per entry, in numpy's order, in place
+        out = np.take(slope, j, axis=0)
+        out *= (t - tp[j])[:, None]
+        out += np.take(fp, j, axis=0)
+        return out
+    out = np.zeros((t.size, fp.shape[1]))
+    out[t == tp[-1]] = fp[-1]
+    out[j < 0] = fp[0]
+    ji = j[inside]
+    out[inside] = slope[ji] * (t[inside] - tp[ji])[:, None] + fp[ji]
+    return out
 
     def integral(self, t: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
         """Loads integrated from 0 to ``t``, exactly for the linear pieces.
