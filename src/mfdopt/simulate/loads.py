@@ -152,32 +152,6 @@ class Excitation:
             return np.zeros((t.size, n)), ag
         return _interp_rows(t, self.time, self.floor_forces), ag
 
-
-def _interp_rows(t: np.ndarray, tp: np.ndarray, fp: np.ndarray) -> np.ndarray:
-    """``np.interp(t, tp, fp[:, i], right=0)`` for every column ``i`` of ``fp`` at once.
-
-    One search for all columns, and numpy's own formula
-    ``slope (t - tp[j]) + fp[j]`` with ``slope = (fp[j+1] - fp[j]) / (tp[j+1] - tp[j])``
-    (the same operations, so the same values bit for bit); ``fp[j]`` exactly at a sample,
-    ``fp[0]`` before the first (``t >= 0`` here: the first sample is at 0), 0 past the last.
-    """
-    j = np.searchsorted(tp, t, side="right") - 1
-    inside = (j >= 0) & (j < tp.size - 1)
-    slope = np.diff(fp, axis=0)
-    slope /= np.diff(tp)[:, None]
-    if inside.all():
-        # one product and one sum per entry, in numpy's order, in place
-        out = np.take(slope, j, axis=0)
-        out *= (t - tp[j])[:, None]
-        out += np.take(fp, j, axis=0)
-        return out
-    out = np.zeros((t.size, fp.shape[1]))
-    out[t == tp[-1]] = fp[-1]
-    out[j < 0] = fp[0]
-    ji = j[inside]
-    out[inside] = slope[ji] * (t[inside] - tp[ji])[:, None] + fp[ji]
-    return out
-
     def integral(self, t: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
         """Loads integrated from 0 to ``t``, exactly for the linear pieces.
 
@@ -204,6 +178,32 @@ def _interp_rows(t: np.ndarray, tp: np.ndarray, fp: np.ndarray) -> np.ndarray:
         ground = (cum(self.ground_accel[:, None])[:, 0] if self.ground_accel is not None
                   else np.zeros(t.size))
         return floor, ground
+
+
+def _interp_rows(t: np.ndarray, tp: np.ndarray, fp: np.ndarray) -> np.ndarray:
+    """``np.interp(t, tp, fp[:, i], right=0)`` for every column ``i`` of ``fp`` at once.
+
+    One search for all columns, and numpy's own formula
+    ``slope (t - tp[j]) + fp[j]`` with ``slope = (fp[j+1] - fp[j]) / (tp[j+1] - tp[j])``
+    (the same operations, so the same values bit for bit); ``fp[j]`` exactly at a sample,
+    ``fp[0]`` before the first (``t >= 0`` here: the first sample is at 0), 0 past the last.
+    """
+    j = np.searchsorted(tp, t, side="right") - 1
+    inside = (j >= 0) & (j < tp.size - 1)
+    slope = np.diff(fp, axis=0)
+    slope /= np.diff(tp)[:, None]
+    if inside.all():
+        # one product and one sum per entry, in numpy's order, in place
+        out = np.take(slope, j, axis=0)
+        out *= (t - tp[j])[:, None]
+        out += np.take(fp, j, axis=0)
+        return out
+    out = np.zeros((t.size, fp.shape[1]))
+    out[t == tp[-1]] = fp[-1]
+    out[j < 0] = fp[0]
+    ji = j[inside]
+    out[inside] = slope[ji] * (t[inside] - tp[ji])[:, None] + fp[ji]
+    return out
 
 
 def samples_per_step(excitation: Excitation, h: float) -> int:
