@@ -206,6 +206,23 @@ def _interp_rows(t: np.ndarray, tp: np.ndarray, fp: np.ndarray) -> np.ndarray:
     return out
 
 
+_BLAS: list = []
+
+
+def _one_blas_thread():
+    """Context that holds BLAS to one thread (threadpoolctl; its controller built once).
+
+    The load products have an inner dimension of one row per floor: memory-bound, a
+    second OpenBLAS thread did not make them shorter, and it spins on after them (CPU
+    time taken from the compiled loop or other jobs on a shared machine).
+    """
+    if not _BLAS:
+        from threadpoolctl import ThreadpoolController
+
+        _BLAS.append(ThreadpoolController().select(user_api="blas"))
+    return _BLAS[0].limit(limits=1)
+
+
 def samples_per_step(excitation: Excitation, h: float) -> int:
     """Load samples per engine step ``h`` [s]: ``ceil(h / dt)`` (1 when the load is sampled
     no finer than the step; :func:`load_increments` integrates over them otherwise)."""
@@ -251,9 +268,10 @@ def load_increments(structure: Structure, excitation: Excitation, h: float, K: i
         # E = G0 p[:-1]^T + G1 p[1:]^T, column-major as the engine reads it: the second
         # product is accumulated into the first by BLAS (no temporary, no extra pass)
         if np.isrealobj(p) and np.isrealobj(G0) and np.isrealobj(G1):
-            E = scipy.linalg.blas.dgemm(1.0, G0, p[:-1].T)
-            return p, ff, ag, scipy.linalg.blas.dgemm(1.0, G1, p[1:].T, beta=1.0, c=E,
-                                                      overwrite_c=True)
+            with _one_blas_thread():
+                E = scipy.linalg.blas.dgemm(1.0, G0, p[:-1].T)
+                E = scipy.linalg.blas.dgemm(1.0, G1, p[1:].T, beta=1.0, c=E, overwrite_c=True)
+            return p, ff, ag, E
         return p, ff, ag, (p[:-1] @ G0.T + p[1:] @ G1.T).T
     tf0 = t[:-1]
     E = np.zeros((2 * n, K))
