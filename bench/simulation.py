@@ -112,10 +112,25 @@ the minimum is the run least disturbed by other jobs (a run of the engine
 lasts longer than one of the floor and is preempted more often); the ratio of
 the median CPU times of this process (``time.process_time``, not counting the
 time other jobs hold the core), ``ratio_to_floor_cpu``, is the steadier figure
-on a loaded machine (BLAS threads of the engine's load products count in it). Also timed
+on a loaded machine. (Before 2026-12-24 the engine's load products ran on two
+OpenBLAS threads, and the second one's spinning after them, about 0.1 s of CPU time per
+run, counted in it; they now run on one, :mod:`mfdopt.simulate.loads`.) Also timed
 alongside: the engine with its chunks run by CasADi's virtual machine around
 the compiled sub-step and period (the method before
 :func:`mfdopt.simulate.graph.native_chunk`), ``interpreted_loop``.
+
+Where the time of a tall run goes (2026-12-24, branch wip-speed, the coordinator's
+one-core job on the other core, load 1.2-1.5; ``Engine.run`` timed with its chunk calls
+and ``prepare`` timed apart, medians of 11 warm runs, in three processes (four for the
+new tree) alternating with the tree before, 4eb6dd7): run 308-326 ms (before: 347-363),
+of which the 300 compiled chunk calls of 100 control periods 278-292 ms (311-324),
+``prepare`` 20-25 ms (19-20; the load products 10 ms on one thread, the floor-force
+sampling 3 ms) and the rest of the run's Python (slicing, divergence checks, history
+views) 10-13 ms (17-19). One chunk alone, cache-warm: 0.79 ms against 0.95 ms with
+CasADi's ``mapaccum`` (the chunk is now a C loop over one flat period Function, writing
+its outputs in place). Five ``--ratio-only --repeat 11`` runs of each tree, alternating
+(load 1.2-1.8): tall ``ratio_to_floor`` 2.75-3.03, its CPU-time ratio the same, against
+2.97-3.52 and 3.83-4.01 before; the floor 117-119 ms (127 in the first run).
 """
 
 from __future__ import annotations

@@ -873,7 +873,8 @@ def native_chunk(cfg: Config, law: ca.Function, law_key: str, nc: int, n_periods
         step = control_step(src, law, nc)
         if cfg.n_sub * cfg.substep_sx.n_instructions() <= FLAT_MAX:
             # one SX Function per period (law, sub-steps and sensors inlined): no calls and
-            # copies between them; on the tall bench case 18% less time per chunk
+            # copies between them (tall bench case, chunk of 100 periods, cache-warm:
+            # 0.95 ms with CasADi's mapaccum, 0.79 ms this way)
             try:
                 step = step.expand(f"mfdopt_{kind}_step", {})
             except RuntimeError:  # a law that has no SX form (e.g. a callback)

@@ -212,9 +212,11 @@ _BLAS: list = []
 def _one_blas_thread():
     """Context that holds BLAS to one thread (threadpoolctl; its controller built once).
 
-    The load products have an inner dimension of one row per floor: memory-bound, a
-    second OpenBLAS thread did not make them shorter, and it spins on after them (CPU
-    time taken from the compiled loop or other jobs on a shared machine).
+    The pair of load products of the tall bench case (78 x 39 by 39 x 30 000) took
+    6.0 ms on OpenBLAS's two threads against 9.9 ms on one, but the second thread then
+    spun on for about 104 ms of CPU time after them (2026-12-24, load 1.4): time taken
+    from other jobs on a shared machine, and the engine's CPU time 30% above its wall
+    time. One thread costs a few milliseconds of wall time when a core is idle.
     """
     if not _BLAS:
         from threadpoolctl import ThreadpoolController
