@@ -15,6 +15,7 @@ from mfdopt.simulate import engine as engine_mod
 from mfdopt.simulate import graph
 from mfdopt.simulate.engine import Engine, EngineOptions, Excitation
 from mfdopt.simulate.measures import MEASURE_NAMES
+from mfdopt.simulate.structure import build_structure
 
 pytestmark = pytest.mark.skipif(compile_mod.find_compiler() is None, reason="no C compiler")
 
@@ -150,29 +151,37 @@ def test_a_compiler_rejecting_an_extra_flag_gets_the_optimisation_level_alone(
     assert ok and float(g(0.5)) == pytest.approx(float(f(0.5)), rel=1e-15)
 
 
-@pytest.mark.parametrize("flat_max", [graph.FLAT_MAX, 0])
+@pytest.mark.parametrize(("flat_max", "tau"), [(graph.FLAT_MAX, None), (0, None),
+                                               (graph.FLAT_MAX, 0.003)])
 def test_the_c_loop_gives_the_mapaccum_chunks_bit_for_bit(lab_structure, cache, monkeypatch,
-                                                          flat_max):
+                                                          flat_max, tau):
     """The chunks' C loop (flat period, or the period calling the sub-step when it is too
-    large to inline) against :func:`graph.law_chunk`: full runs with a law state (a
-    computation delay), chunks of 7 periods and a rest, and a lean chunk called directly."""
+    large to inline; with an actuator lag, one command per sub-step) against
+    :func:`graph.law_chunk`: full runs with a law state (a computation delay), chunks of 7
+    periods and a rest, and a lean chunk called directly."""
     monkeypatch.setattr(graph, "FLAT_MAX", flat_max)
     graph.CHUNKS.clear()
+    st = lab_structure
+    if tau is not None:
+        ps = replace(st.params[int(st.nonlinear[0])], actuator_tau_s=tau,
+                     actuator_tau_source="test value")
+        st = build_structure(st.building, st.layout, params={0: ps})
     ctrl = PassiveController(3e5)
     exc = _quake(0.05)
     o = EngineOptions(dt=0.001, dt_control=0.002, jit=True, chunk=7, computation_delay=1)
-    native = Engine(lab_structure, o).run(exc, ctrl)
+    native = Engine(st, o).run(exc, ctrl)
 
     def interpreted(cfg, law, key, nc, J, kind="full", sizes=()):
         return graph.law_chunk(cfg, law, key, nc, J, kind)
 
     with monkeypatch.context() as m:
         m.setattr(engine_mod, "native_chunk", interpreted)
-        ref = Engine(lab_structure, o).run(exc, ctrl)
+        ref = Engine(st, o).run(exc, ctrl)
     assert native.success and native.commands.shape[0] == 25
     _same(native, ref, 0.0)
     np.testing.assert_array_equal(native.measurements, ref.measurements)
-    r = Engine(lab_structure, o).prepare(exc, ctrl)
+    r = Engine(st, o).prepare(exc, ctrl)
+    assert (r.law.size2_out(0) > 1) == (tau is not None)  # one command per sub-step
     J, k1 = 7, 7 * r.n_sub
     ins = [r.X0, r.y0, r.c0, graph.flat(r.E[:, :k1]), graph.flat(r.W[:, :k1]),
            graph.flat(r.noise[:, 1 : J + 1]), graph.flat(r.drop[:, 1 : J + 1]), r.Ps, r.Pm, r.g]
