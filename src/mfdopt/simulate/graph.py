@@ -871,16 +871,20 @@ def native_chunk(cfg: Config, law: ca.Function, law_key: str, nc: int, n_periods
     src = cfg.source()
     try:
         step = control_step(src, law, nc)
+        # the loops call the period by its exported name: one name per configuration and
+        # law, so that no other loaded library's period can stand in for it
+        tag_step = hashlib.sha1(repr((cfg.key, law_key)).encode()).hexdigest()[:12]
+        step_name = f"mfdopt_{kind}_step_{tag_step}"
         if cfg.n_sub * cfg.substep_sx.n_instructions() <= FLAT_MAX:
             # one SX Function per period (law, sub-steps and sensors inlined): no calls and
             # copies between them (tall bench case, chunk of 100 periods, cache-warm:
             # 0.95 ms with CasADi's mapaccum, 0.79 ms this way)
             try:
-                step = step.expand(f"mfdopt_{kind}_step", {})
+                step = step.expand(step_name, {})
             except RuntimeError:  # a law that has no SX form (e.g. a callback)
-                step = _renamed(step, f"mfdopt_{kind}_step")
+                step = _renamed(step, step_name)
         else:
-            step = _renamed(step, f"mfdopt_{kind}_step")
+            step = _renamed(step, step_name)
         n_out = 6 if law.n_in() == 5 else 5
         names = tuple(f"mfdopt_{kind}_chunk_{J}" for J in want)
         code = "".join(_loop_code(step, J, kind == "full", n_out, nm)
