@@ -144,15 +144,13 @@ class Excitation:
     def sample(self, t: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
         """Floor forces (len(t), n) [N] and ground acceleration [m/s^2] at ``t``; 0 past the end."""
         self._check_columns(n)
-        t = np.asarray(t, dtype=float)
-        ff = np.zeros((t.size, n))
-        if self.floor_forces is not None:
-            for i in range(n):
-                ff[:, i] = np.interp(t, self.time, self.floor_forces[:, i], right=0.0)
+        t = np.asarray(t, dtype=float).ravel()
         ag = np.zeros(t.size)
         if self.ground_accel is not None:
             ag = np.interp(t, self.time, self.ground_accel, right=0.0)
-        return ff, ag
+        if self.floor_forces is None:
+            return np.zeros((t.size, n)), ag
+        return _interp_rows(t, self.time, self.floor_forces), ag
 
     def integral(self, t: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
         """Loads integrated from 0 to ``t``, exactly for the linear pieces.
@@ -180,6 +178,51 @@ class Excitation:
         ground = (cum(self.ground_accel[:, None])[:, 0] if self.ground_accel is not None
                   else np.zeros(t.size))
         return floor, ground
+
+
+def _interp_rows(t: np.ndarray, tp: np.ndarray, fp: np.ndarray) -> np.ndarray:
+    """``np.interp(t, tp, fp[:, i], right=0)`` for every column ``i`` of ``fp`` at once.
+
+    One search for all columns, and numpy's own formula
+    ``slope (t - tp[j]) + fp[j]`` with ``slope = (fp[j+1] - fp[j]) / (tp[j+1] - tp[j])``
+    (the same operations, so the same values bit for bit); ``fp[j]`` exactly at a sample,
+    ``fp[0]`` before the first (``t >= 0`` here: the first sample is at 0), 0 past the last.
+    """
+    j = np.searchsorted(tp, t, side="right") - 1
+    inside = (j >= 0) & (j < tp.size - 1)
+    slope = np.diff(fp, axis=0)
+    slope /= np.diff(tp)[:, None]
+    if inside.all():
+        # one product and one sum per entry, in numpy's order, in place
+        out = np.take(slope, j, axis=0)
+        out *= (t - tp[j])[:, None]
+        out += np.take(fp, j, axis=0)
+        return out
+    out = np.zeros((t.size, fp.shape[1]))
+    out[t == tp[-1]] = fp[-1]
+    out[j < 0] = fp[0]
+    ji = j[inside]
+    out[inside] = slope[ji] * (t[inside] - tp[ji])[:, None] + fp[ji]
+    return out
+
+
+_BLAS: list = []
+
+
+def _one_blas_thread():
+    """Context that holds BLAS to one thread (threadpoolctl; its controller built once).
+
+    The pair of load products of the tall bench case (78 x 39 by 39 x 30 000) took
+    6.0 ms on OpenBLAS's two threads against 9.9 ms on one, but the second thread then
+    spun on for about 104 ms of CPU time after them (2026-12-24, load 1.4): time taken
+    from other jobs on a shared machine, and the engine's CPU time 30% above its wall
+    time. One thread costs a few milliseconds of wall time when a core is idle.
+    """
+    if not _BLAS:
+        from threadpoolctl import ThreadpoolController
+
+        _BLAS.append(ThreadpoolController().select(user_api="blas"))
+    return _BLAS[0].limit(limits=1)
 
 
 def samples_per_step(excitation: Excitation, h: float) -> int:
@@ -227,9 +270,10 @@ def load_increments(structure: Structure, excitation: Excitation, h: float, K: i
         # E = G0 p[:-1]^T + G1 p[1:]^T, column-major as the engine reads it: the second
         # product is accumulated into the first by BLAS (no temporary, no extra pass)
         if np.isrealobj(p) and np.isrealobj(G0) and np.isrealobj(G1):
-            E = scipy.linalg.blas.dgemm(1.0, G0, p[:-1].T)
-            return p, ff, ag, scipy.linalg.blas.dgemm(1.0, G1, p[1:].T, beta=1.0, c=E,
-                                                      overwrite_c=True)
+            with _one_blas_thread():
+                E = scipy.linalg.blas.dgemm(1.0, G0, p[:-1].T)
+                E = scipy.linalg.blas.dgemm(1.0, G1, p[1:].T, beta=1.0, c=E, overwrite_c=True)
+            return p, ff, ag, E
         return p, ff, ag, (p[:-1] @ G0.T + p[1:] @ G1.T).T
     tf0 = t[:-1]
     E = np.zeros((2 * n, K))
