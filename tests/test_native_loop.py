@@ -214,3 +214,28 @@ def test_chunk_sizes_do_not_change_the_history(lab_structure, cache):
             np.testing.assert_array_equal(getattr(r, k), getattr(runs[0], k), err_msg=k)
         for k in MEASURE_NAMES:
             np.testing.assert_array_equal(getattr(r.measures, k), getattr(runs[0].measures, k))
+
+
+class _SparseZeroController(PassiveController):
+    """A symbolic law whose command is a structural zero (``ca.SX(m, 1)``, no entries)."""
+
+    def build_law(self, n_devices, n_measurements, dt_control):
+        y, c = ca.SX.sym("y", n_measurements), ca.SX.sym("c", 0)
+        g = ca.SX.sym("g", n_devices)  # the passive gains, unused
+        return ca.Function("law_sparse_zero", [y, c, g], [ca.SX(n_devices, 1), c]), np.zeros(0)
+
+
+def test_a_law_with_structural_zeros_gives_zero_commands(lab_structure, cache, monkeypatch):
+    # the C loop steps through the period's outputs by their size: they must be dense
+    exc = _quake(0.05)
+    o = EngineOptions(dt=0.001, dt_control=0.002, jit=True, chunk=7)
+    res = Engine(lab_structure, o).run(exc, _SparseZeroController(3e5))
+
+    def interpreted(cfg, law, key, nc, J, kind="full", sizes=()):
+        return graph.law_chunk(cfg, law, key, nc, J, kind)
+
+    with monkeypatch.context() as m:
+        m.setattr(engine_mod, "native_chunk", interpreted)
+        ref = Engine(lab_structure, o).run(exc, _SparseZeroController(3e5))
+    assert res.success and np.all(res.commands == 0) and np.all(res.actuation == 0)
+    _same(res, ref, 0.0)

@@ -723,10 +723,12 @@ def control_step(cfg: Config, law: ca.Function, nc: int, kind: str = "full") -> 
     else:
         period = sequence_period(cfg, ad=kind == "ad")
     X1, y1, rec = period(X, E, W, U, y, noise, drop, Ps, Pm)
+    # dense outputs: the chunks' C loop (_loop_code) steps through them by their size
+    # (a law may return structural zeros, e.g. ca.SX(m, 1))
     return ca.Function(
         "mfdopt_ctrl_step",
         [X, y, c, E, W, noise, drop, Ps, Pm, g],
-        [X1, y1, c1, rec, cmd, z],
+        [ca.densify(v) for v in (X1, y1, c1, rec, cmd, z)],
     )
 
 
@@ -757,6 +759,9 @@ def _loop_code(step: ca.Function, J: int, full: bool, n_out: int, name: str) -> 
     buffers (a period never writes the buffer it reads).
     """
     sn = step.name()
+    if not all(step.sparsity_in(i).is_dense() for i in range(step.n_in())) or not all(
+            step.sparsity_out(i).is_dense() for i in range(step.n_out())):
+        raise ValueError(f"{sn}: the chunk loop needs dense inputs and outputs")
     nx, ny, nc = (step.nnz_in(i) for i in range(3))
     se, sw_, sn_, sd = (step.nnz_in(i) for i in (3, 4, 5, 6))
     sr, su, sz = (step.nnz_out(i) for i in (3, 4, 5))
