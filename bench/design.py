@@ -69,6 +69,17 @@ warm-up run before either clock starts).
   evaluations and 50.9 s at objective 0.2639, the target being 0.2638). ``cobyla_best_trace``:
   ``[wall_s, objective]`` at each new best feasible point of COBYLA.
 
+* Second derivative-free baseline (the issue's other choice, skipped with
+  ``--no-de``): scipy ``differential_evolution`` on the same problem
+  (objective, per-channel constraints, bounds, sharpness), population 15
+  per size, the start among its members, no convergence test and no polish,
+  seed 0, the same cap as COBYLA; stopped as soon as it has a feasible
+  member within 0.5% of the gradient method's objective. ``speedup_vs_de``:
+  its time to that over the gradient method's (a lower bound when
+  ``speedup_vs_de_is_lower_bound``); ``de_*`` keys as COBYLA's. COBYLA, a
+  local method started at the same point as the gradient method, is the
+  stronger baseline and gives the headline ``speedup``.
+
 Keys of the ``--json`` line (one object per case under ``cases``; the
 ``--headline`` case's keys (default ``tall`` when it ran, else ``many``,
 else the first case) are repeated at the top level, ``headline`` names it):
@@ -190,7 +201,7 @@ def timed(f, repeat):
 
 
 def run_case(case: str, duration: float, maxiter: int, repeat: int, log,
-             time_factor: float = 25.0, cap_s: float = math.inf) -> dict:
+             time_factor: float = 25.0, cap_s: float = math.inf, de: bool = True) -> dict:
     spec = make_spec(case, duration)
     agg = case in AGGREGATED
     b, _ = load_building(spec.building)
@@ -343,6 +354,9 @@ def run_case(case: str, duration: float, maxiter: int, repeat: int, log,
         f"(gradient method at the target after {t_gt:.1f} s of its {t_grad:.1f} s; over its "
         f"whole time {'>= ' if not reached else ''}"
         f"{out['speedup_vs_gradient_wall'] or float('nan'):.2f})")
+    if de:
+        out.update(_differential_evolution(st, excs, spec.limits, durs, eopts, ropts, w,
+                                           target, cap, t_gt, rr.success, case, log))
 
     # 3. one adjoint gradient against forward differences
     x = rr.x
@@ -432,6 +446,65 @@ def run_case(case: str, duration: float, maxiter: int, repeat: int, log,
     return out
 
 
+class _Reached(Exception):
+    """The baseline reached the target (no need to spend the rest of its budget)."""
+
+
+def _differential_evolution(st, excs, limits, durs, eopts, ropts, w, target: float, cap: float,
+                            t_gt: float, success: bool, case: str, log) -> dict:
+    """scipy ``differential_evolution`` on the same problem as COBYLA: ``de_*`` keys.
+
+    Population ``popsize`` 15 per size (scipy's default), the start among its members
+    (``x0``), ``tol = atol = 0`` (no convergence test: it runs until the target or the
+    cap), no polish (scipy polishes with finite-difference gradients), seed 0. Each
+    member costs one simulation per hazard; stopped as soon as a feasible member is within
+    ``TARGET`` of the gradient method's objective.
+    """
+    prob = RefineProblem(st, excs, limits, durations=durs, options=eopts)
+    prob.set_sharpness(ropts.sharpness[-1])
+    best = {"f": math.inf, "t": None, "trace": []}
+    t0 = time.perf_counter()
+
+    def g_of(x):
+        if time.perf_counter() - t0 > cap:
+            raise _Budget
+        g = prob.constraints(np.clip(x, ropts.min_scale, ropts.max_scale))
+        f = float(w @ x)
+        if np.all(np.isfinite(g)) and np.max(g) <= 1 + FEAS and f < best["f"]:
+            best["f"] = f
+            best["trace"].append([time.perf_counter() - t0, f])
+            if f <= target:
+                best["t"] = time.perf_counter() - t0
+                raise _Reached
+        return np.where(np.isfinite(g), g, 1e3)
+
+    try:
+        scipy.optimize.differential_evolution(
+            lambda x: float(w @ x), [(ropts.min_scale, ropts.max_scale)] * st.m,
+            constraints=scipy.optimize.NonlinearConstraint(g_of, -np.inf, 1.0 + FEAS),
+            x0=np.ones(st.m), popsize=15, maxiter=100000, tol=0.0, atol=0.0, seed=0,
+            polish=False, updating="immediate")
+        budget = "converged"
+    except _Budget:
+        budget = "time"
+    except _Reached:
+        budget = "target"
+    t_de = time.perf_counter() - t0
+    reached = best["t"] is not None
+    t_c = best["t"] if reached else t_de
+    out = {"de_s": t_de, "de_evaluations": int(prob.simulations), "de_budget": budget,
+           "de_reached": reached, "de_time_to_target_s": best["t"],
+           "de_best_feasible_objective": best["f"], "de_best_trace": best["trace"],
+           "speedup_vs_de": t_c / t_gt if success else None,
+           "speedup_vs_de_is_lower_bound": (not reached) if success else None}
+    log(f"[{case}] differential evolution: {prob.simulations} runs, {t_de:.1f} s ({budget}), "
+        f"best feasible objective {best['f']:.4f}; target {target:.4f} "
+        + (f"reached at {best['t']:.1f} s" if reached else "not reached")
+        + f"; speedup {'>= ' if not reached else ''}"
+        f"{out['speedup_vs_de'] or float('nan'):.2f}")
+    return out
+
+
 def blas_check(duration: float, repeat: int, log) -> dict:
     """One run and one aggregated gradient of case ``tall``'s start, BLAS threads default vs 1.
 
@@ -489,6 +562,8 @@ def main(argv=None) -> int:
     ap.add_argument("--cobyla-time-factor", type=float, default=25.0)
     ap.add_argument("--cobyla-cap-s", type=float, default=1800.0,
                     help="wall-clock cap of every COBYLA run [s]")
+    ap.add_argument("--no-de", action="store_true",
+                    help="skip the differential-evolution baseline")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--blas-threads", type=int, default=1,
                     help="BLAS threads (threadpoolctl) for both methods; 0: the library's")
@@ -516,14 +591,15 @@ def main(argv=None) -> int:
         cases += ["viscous", "uniform", "friction", "many", "tall"] if c == "all" else [c]
     results = {c: run_case(c, args.tall_duration if c == "tall" else args.duration,
                            args.cobyla_maxiter, args.tall_repeat if c == "tall" else args.repeat,
-                           log, args.cobyla_time_factor, args.cobyla_cap_s)
+                           log, args.cobyla_time_factor, args.cobyla_cap_s, not args.no_de)
                for c in cases}
     head = args.headline or next((c for c in ("tall", "many") if c in results), cases[0])
     head = head if head in results else cases[0]
     first = results[head]
     out = {k: first.get(k) for k in ("speedup", "speedup_vs_gradient_wall",
                                      "speedup_is_lower_bound", "baseline_reached",
-                                     "objective_ratio", "gradient_cost_ratio")}
+                                     "objective_ratio", "speedup_vs_de",
+                                     "speedup_vs_de_is_lower_bound", "gradient_cost_ratio")}
     out.update(headline=head, cases=results, uptime=up, duration_s=args.duration,
                tall_duration_s=args.tall_duration, cobyla_maxiter=args.cobyla_maxiter,
                cobyla_time_factor=args.cobyla_time_factor, cobyla_cap_s=args.cobyla_cap_s,
