@@ -549,7 +549,7 @@ def report(folder: Path, cfg: dict, results: dict) -> str:
                 L += ["Stage 1's own SRSS estimates at its continuous sizes: " + "; ".join(
                     f"{h}: " + ", ".join(f"{k} {v:.4g}" for k, v in e.items() if v is not None)
                     for h, e in est.items()) + ".", ""]
-            if s.get("capacity_N"):
+            if s.get("capacity_N") and s.get("total_devices"):  # no devices: nothing to say
                 worst = max((r.get("peak_force_over_capacity", 0.0)
                              for r in ver["per_hazard"].values()), default=0.0)
                 L += [f"Device force: the largest peak force of one device is "
