@@ -168,6 +168,32 @@ class _Budget(Exception):
     """COBYLA's time budget ran out."""
 
 
+def _tracked(prob, w, ropts, target: float, cap: float, best: dict, stop: bool = False):
+    """``g(x)``: the rows' ``KS / limit`` at ``x`` (non-finite as 1e3), keeping ``best``.
+
+    ``best`` gets the best feasible objective ``f``, its point ``x``, the time ``t`` it
+    first came within ``target`` and a ``trace`` of ``[wall_s, objective]`` (wall time from
+    ``best["t0"]``); raises :class:`_Budget` past ``cap`` seconds and, with ``stop``,
+    :class:`_Reached` at the target.
+    """
+    def g_of(x):
+        now = time.perf_counter() - best["t0"]
+        if now > cap:
+            raise _Budget
+        g = prob.constraints(np.clip(x, ropts.min_scale, ropts.max_scale))
+        f = float(w @ x)
+        if np.all(np.isfinite(g)) and np.max(g) <= 1 + FEAS and f < best["f"]:
+            best["f"], best["x"] = f, np.array(x, dtype=float)
+            best["trace"].append([time.perf_counter() - best["t0"], f])
+            if f <= target and best["t"] is None:
+                best["t"] = time.perf_counter() - best["t0"]
+                if stop:
+                    raise _Reached
+        return np.where(np.isfinite(g), g, 1e3)
+
+    return g_of
+
+
 def make_spec(case: str, duration: float) -> DesignSpec:
     """The design of a case (``uniform`` starts from the viscous one's convex sizing)."""
     common = dict(name=f"bench-{case}", building="tall" if case == "tall" else "short",
@@ -282,23 +308,15 @@ def run_case(case: str, duration: float, maxiter: int, repeat: int, log,
     prob = RefineProblem(st, excs, spec.limits, durations=durs, options=eopts)
     prob.set_sharpness(ropts.sharpness[-1])
     w = prob.weights / prob.total(np.ones(st.m))
-    best = {"f": math.inf, "t": None, "trace": [], "x": None}
     target = rr.total / rr.total_start * (1 + TARGET)
     t0 = time.perf_counter()
+    best = {"f": math.inf, "t": None, "trace": [], "x": None, "t0": t0}
     prob.t0 = t0
     cap = min(time_factor * t_grad, cap_s)
+    g_of = _tracked(prob, w, ropts, target, cap, best)
 
     def cons(x):
-        if time.perf_counter() - t0 > cap:
-            raise _Budget
-        g = prob.constraints(np.clip(x, ropts.min_scale, ropts.max_scale))
-        f = float(w @ x)
-        if np.all(np.isfinite(g)) and np.max(g) <= 1 + FEAS and f < best["f"]:
-            best["f"], best["x"] = f, np.array(x, dtype=float)
-            best["trace"].append([time.perf_counter() - t0, f])
-            if f <= target and best["t"] is None:
-                best["t"] = time.perf_counter() - t0
-        return 1.0 - np.where(np.isfinite(g), g, 1e3)
+        return 1.0 - g_of(x)
 
     starts, xs = 0, np.ones(st.m)
     try:
@@ -462,21 +480,9 @@ def _differential_evolution(st, excs, limits, durs, eopts, ropts, w, target: flo
     """
     prob = RefineProblem(st, excs, limits, durations=durs, options=eopts)
     prob.set_sharpness(ropts.sharpness[-1])
-    best = {"f": math.inf, "t": None, "trace": []}
     t0 = time.perf_counter()
-
-    def g_of(x):
-        if time.perf_counter() - t0 > cap:
-            raise _Budget
-        g = prob.constraints(np.clip(x, ropts.min_scale, ropts.max_scale))
-        f = float(w @ x)
-        if np.all(np.isfinite(g)) and np.max(g) <= 1 + FEAS and f < best["f"]:
-            best["f"] = f
-            best["trace"].append([time.perf_counter() - t0, f])
-            if f <= target:
-                best["t"] = time.perf_counter() - t0
-                raise _Reached
-        return np.where(np.isfinite(g), g, 1e3)
+    best = {"f": math.inf, "t": None, "trace": [], "x": None, "t0": t0}
+    g_of = _tracked(prob, w, ropts, target, cap, best, stop=True)
 
     try:
         scipy.optimize.differential_evolution(
