@@ -83,6 +83,7 @@ from mfdopt.design.refine import (
     RefineOptions,
     RefineResult,
     WholeDevices,
+    meets_limits,
     refine_sizes,
     whole_devices,
 )
@@ -333,12 +334,12 @@ def _refine(spec: DesignSpec, b, cand: Layout, counts: np.ndarray, exc, dur,
         # the smooth peaks of the rounded design (cached: no run when it did not move)
         xr = np.maximum(w.devices, lower)
         g = r.problem.ratios(xr)
-        ok = bool(np.all(np.isfinite(g)) and np.max(g) <= 1.0)
         same = viscous and not repair and bool(np.max(np.abs(xr - r.x)) <= SAME_POINT)
-        return Rounding(w, xr, g, ok, r.problem.binding(xr, g), same, repair)
+        return Rounding(w, xr, g, meets_limits(g), r.problem.binding(xr, g), same, repair)
 
     rd = rounded(rr, ro.round_tolerance, "")
-    emptied = viscous and (rd.whole.counts == 0) & (rr.x > SAME_POINT)
+    # viscous stories with capacity at stage 3's point that the rounding left empty
+    emptied = (rd.whole.counts == 0) & (rr.x > SAME_POINT) & viscous
     if not rd.feasible and np.any(emptied) and not np.all(emptied):
         # the stories the rounding emptied stay empty; the others take their share again
         up = np.where(emptied, 0.0, upper)
@@ -359,9 +360,9 @@ def _refine(spec: DesignSpec, b, cand: Layout, counts: np.ndarray, exc, dur,
                                x0=rr.x0), rd2
     # no tolerance: a viscous design is then stage 3's point; friction stories at their
     # floor (empty) stay empty
-    t0 = 0.0 if viscous else FRICTION_FLOOR
-    if not rd.feasible and ro.round_tolerance > t0:
-        rd0 = rounded(rr, t0, "rounded up with no tolerance")
+    no_tol = 0.0 if viscous else FRICTION_FLOOR
+    if not rd.feasible and ro.round_tolerance > no_tol:
+        rd0 = rounded(rr, no_tol, "rounded up with no tolerance")
         if rd0.feasible:
             return rr, rd0
     return rr, rd

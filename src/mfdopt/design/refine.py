@@ -46,11 +46,13 @@ from mfdopt.design.refine_solve import (
     RefineOptions,
     RefineResult,
     _classify,  # noqa: F401  (tests of the statuses)
+    meets_limits,
     refine_sizes,
 )
 
 __all__ = ["FRICTION_FLOOR", "MEASURE_OF", "Binding", "RefineOptions", "RefineProblem",
-           "RefineResult", "WholeDevices", "refine_sizes", "round_counts", "whole_devices"]
+           "RefineResult", "WholeDevices", "meets_limits", "refine_sizes", "round_counts",
+           "whole_devices"]
 
 def round_counts(counts: np.ndarray, x: np.ndarray, tolerance: float = 0.05) -> np.ndarray:
     """Whole catalogue devices per block from refined scales: ``ceil(count x - tolerance)``.

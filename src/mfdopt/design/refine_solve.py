@@ -121,7 +121,7 @@ from mfdopt.errors import InputError
 from mfdopt.simulate.engine import EngineOptions, Excitation
 from mfdopt.simulate.structure import Structure
 
-__all__ = ["RefineOptions", "RefineResult", "refine_sizes"]
+__all__ = ["RefineOptions", "RefineResult", "meets_limits", "refine_sizes"]
 
 #: IPOPT return statuses that mean "stopped at a budget"
 _BUDGET = {"Maximum_Iterations_Exceeded", "Maximum_CpuTime_Exceeded",
@@ -265,7 +265,7 @@ def refine_sizes(
     iters = 0
 
     def result(x, g, status, solver_status, message, binding=None):
-        feas = _meets(g)
+        feas = meets_limits(g)
         return RefineResult(np.asarray(x, float), prob.sizes(x), prob.total(x), total0, g,
                             binding or prob.binding(x, g), feas, status, solver_status, message,
                             status in ("optimal", "feasible_not_optimal"), iters,
@@ -329,7 +329,7 @@ def refine_sizes(
         iters += it
         xs = np.clip(np.asarray(sol["x"], dtype=float).ravel(), lbx, ubx)
         g = prob.ratios(xs)
-        feas = _meets(g)
+        feas = meets_limits(g)
         status = _classify(solver_status, feas)
         stages.append({"sharpness": s, "solver_status": solver_status, "iterations": it,
                        "total": prob.total(xs), "max_ratio": float(np.max(g)),
@@ -409,8 +409,9 @@ def _bias_updates(prob: RefineProblem, o: RefineOptions, solve, x, status, solve
 SNAP = 1e-5
 
 
-def _meets(g: np.ndarray) -> bool:
-    """Every row's ``KS / limit`` at most 1 (no tolerance: IPOPT's is inside the limits)."""
+def meets_limits(g: np.ndarray) -> bool:
+    """Every row's ``KS / limit`` ``g`` finite and at most 1 (no tolerance: IPOPT's is inside
+    the limits)."""
     return bool(np.all(np.isfinite(g)) and np.max(g) <= 1.0)
 
 
