@@ -64,9 +64,9 @@ warm-up run before either clock starts).
   stopped it). A COBYLA run that ends by its own test (trust region at
   ``tol`` 1e-6) before the target is reached is restarted from its best
   feasible point (``rhobeg`` 0.25 again) until the target, the cap or the
-  evaluation budget (``cobyla_starts``: the runs it took; on 2026-12-24 a
-  single run of the ``tall`` case ended by its own test after 516
-  evaluations and 50.9 s at objective 0.2639, the target being 0.2638). ``cobyla_best_trace``:
+  evaluation budget (``cobyla_starts``: the runs it took; in
+  ``bench/results/design_2026-12-24_de.json`` the first run of the ``tall``
+  case ended by its own test short of the target, the second reached it). ``cobyla_best_trace``:
   ``[wall_s, objective]`` at each new best feasible point of COBYLA.
 
 * Second derivative-free baseline (the issue's other choice, skipped with
