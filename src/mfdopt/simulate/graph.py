@@ -20,6 +20,10 @@ explicit predictor-corrector (which would limit the step for stiff
 dashpots). For structures with model devices only, ``Phi``, ``G0`` and ``G1``
 depend on the building alone and stay compiled in (a product with constant
 entries is cheaper than one whose entries are read from an input).
+Structures of many stories get the same Functions from
+:mod:`mfdopt.simulate.graph_dense` instead (one dense product per matrix, the
+devices of a model mapped): their code does not grow with the building, where
+the unrolled SX code here grows with its square.
 
 Functions built here:
 
@@ -113,7 +117,8 @@ class ConfigKey(NamedTuple):
     """Cache key of one engine configuration (:class:`Config`): its shape only.
 
     ``shape`` hashes what is compiled in (:func:`shape_key`: the building,
-    the layout, the device models and their count); the device parameters,
+    the layout, the device models and their count; ``":dense"`` appended on
+    the dense path of :mod:`mfdopt.simulate.graph_dense`); the device parameters,
     capacities, limits, dashpot coefficients and gains are inputs and are
     not part of it.
     """
@@ -434,13 +439,13 @@ def substep_function(st: Structure, h: float, rate_limit: float, measures: bool 
         vb = ca.mtimes(Sx, base[n:])
         Kx = _mat(Snl @ G1L[:n])
         Kv = _mat(Snl @ G1L[n:])
-        thetas = []
+        thetas = {}  # by device (groups of two models may interleave)
         for gi, g in enumerate(st.groups):
             npg = steps[gi][2].np
             mask = capacity_mask(g.model)
             for j in g.index:
                 # forces and stiffnesses scale with capacity, travels do not
-                thetas.append(theta[:npg, j] * (1 + (cap[j] - 1) * ca.DM(mask)))
+                thetas[j] = theta[:npg, j] * (1 + (cap[j] - 1) * ca.DM(mask))
 
         def evaluate(x1, v1):
             d_next = []
@@ -621,28 +626,34 @@ def configuration(st: Structure, h: float, n_sub: int, *, rate_limit: float,
     measures : bool
         Accumulate the response measures in the loop state.
     """
-    key = ConfigKey(shape_key(st), round(h, 15), n_sub, rate_limit,
-                    sensors.channels, bool(jit) if jit != "auto" else "auto", bool(measures))
+    from mfdopt.simulate import graph_dense as gd  # large structures (lazy: no cycle)
+
+    dense = gd.use_dense(st)
+    # the path is part of the key: the two never share compiled code
+    key = ConfigKey(shape_key(st) + (":dense" if dense else ""), round(h, 15), n_sub,
+                    rate_limit, sensors.channels, bool(jit) if jit != "auto" else "auto",
+                    bool(measures))
     cached = CONFIGS.peek(key)
     if cached is not None:
         # "auto": a configuration first run briefly in the VM is compiled when a long run comes
         if cached.jit or jit != "auto" or find_compiler() is None:
             return cached
-        if cached.substep_sx.n_instructions() * n_steps <= JIT_THRESHOLD \
+        if gd.instructions(cached.substep_sx) * n_steps <= JIT_THRESHOLD \
                 and not was_compiled(_mark_key(key)):
             return cached
-    sub, Phi, G0, G1, nd, na, lay = substep_function(st, h, rate_limit, measures)
+    build = gd.substep_dense if dense else substep_function
+    sub, Phi, G0, G1, nd, na, lay = build(st, h, rate_limit, measures)
     # "auto": long runs, and every run of a configuration compiled before (its libraries are
     # on disk: loading them costs less than one run on the virtual machine)
     use_jit = jit is True or (
         jit == "auto" and find_compiler() is not None
-        and (sub.n_instructions() * n_steps > JIT_THRESHOLD or was_compiled(_mark_key(key)))
+        and (gd.instructions(sub) * n_steps > JIT_THRESHOLD or was_compiled(_mark_key(key)))
     )
     if use_jit and find_compiler() is None:
         warnings.warn("no C compiler ($CC, gcc or cc) found: the engine runs on CasADi's "
                       "virtual machine (slower, same results)", RuntimeWarning, stacklevel=3)
         use_jit = False
-    meas, ny = measure_function(st, sensors, nd, na)
+    meas, ny = (gd.measure_dense if dense else measure_function)(st, sensors, nd, na)
     lay = ParamLayout(lay.n, lay.m, lay.mm, lay.np_max, ny, lay.viscous)
     nx = sub.size1_in(0)
     n_rec = sub.size1_out(1)
@@ -907,7 +918,10 @@ def native_chunk(cfg: Config, law: ca.Function, law_key: str, nc: int, n_periods
         # law, so that no other loaded library's period can stand in for it
         tag_step = hashlib.sha1(repr((_mark_key(cfg.key), law_key)).encode()).hexdigest()[:12]
         step_name = f"mfdopt_{kind}_step_{tag_step}"
-        if cfg.n_sub * cfg.substep_sx.n_instructions() <= FLAT_MAX:
+        # (a dense sub-step, mfdopt.simulate.graph_dense, is never expanded: its code would
+        # grow with the building again)
+        if cfg.substep_sx.is_a("SXFunction") \
+                and cfg.n_sub * cfg.substep_sx.n_instructions() <= FLAT_MAX:
             # one SX Function per period (law, sub-steps and sensors inlined): no calls and
             # copies between them (tall bench case, chunk of 100 periods, cache-warm:
             # 0.95 ms with CasADi's mapaccum, 0.79 ms this way)
