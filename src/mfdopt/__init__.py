@@ -18,6 +18,8 @@ hazards                     :func:`hazard` (:class:`Hazard`, :class:`HazardSetti
 closed-loop runs            :func:`simulate` -> :class:`SimulationResult`,
                             :func:`control_case` (strings, settings objects, controllers),
                             :class:`EngineOptions`, :func:`export_controller` (C code)
+control limits              :func:`control_bound` -> :class:`BoundResult` (the best command
+                            history knowing the hazard, :class:`BoundOptions`)
 design                      :func:`design` -> :class:`DesignResult` (:class:`DesignSpec`,
                             :func:`design_spec`, :func:`read_design_spec`,
                             :class:`Limits`, :class:`RefineOptions`), :func:`write_design`
@@ -75,6 +77,9 @@ _EXPORTS = {
     "design_spec": "mfdopt.design.spec:design_spec",
     "read_design_spec": "mfdopt.design.spec:read_design_spec",
     "export_controller": "mfdopt.control.export:export_controller",
+    "control_bound": "mfdopt.api:control_bound",
+    "BoundResult": "mfdopt.control.bound:BoundResult",
+    "BoundOptions": "mfdopt.control.bound:BoundOptions",
     "load_clipped_optimal_settings":
         "mfdopt.control.clipped_optimal_settings:load_clipped_optimal_settings",
     "load_parameter_set": "mfdopt.models.parameters:load_parameter_set",

@@ -32,7 +32,8 @@ if TYPE_CHECKING:
     from mfdopt.models.layout import Layout
     from mfdopt.simulate.results import SimulationResult
 
-__all__ = ["design", "fit", "layout_for", "read_lab_csv", "run_campaign", "simulate"]
+__all__ = ["control_bound", "design", "fit", "layout_for", "read_lab_csv", "run_campaign",
+           "simulate"]
 
 
 # ---------------------------------------------------------------------------
@@ -240,6 +241,54 @@ def simulate(building, layout=None, hazard=None, control="passive-on", *, sensor
 
         save_reference(key, res.reference)
     return res
+
+
+def control_bound(building, layout=None, hazard=None, objective: str = "J1", *,
+                  duration: float | None = None, seed: int = 0, scale: str | None = None,
+                  time_scale: float | None = None, site=None, options=None,
+                  bound_options=None, progress=None, **hazard_values):
+    """The clairvoyant bound: the best command history found for a building, layout, hazard.
+
+    Parameters
+    ----------
+    building, layout, hazard, duration, seed, scale, time_scale, site, **hazard_values
+        As :func:`simulate`.
+    objective : str
+        ``"J1"``, ``"J2"`` or a weighted sum such as ``"J1+0.5*J2"``.
+    options : EngineOptions, optional
+        Step and control period (as the runs compared with it).
+    bound_options : BoundOptions, optional
+        Solver settings (:class:`mfdopt.control.bound.BoundOptions`).
+    progress : callable, optional
+        ``progress(text)`` about every 4 s.
+
+    Returns
+    -------
+    BoundResult
+        ``status``, ``success``, ``message``, ``objective``, ``J1``, ``J2``, the
+        command history (``commands`` [Pa or V], ``time`` [s]) and the constant
+        levels tried first (:mod:`mfdopt.control.bound`).
+    """
+    from mfdopt.control.bound import clairvoyant_bound, parse_objective
+    from mfdopt.models.building_io import load_building
+    from mfdopt.simulate.engine import EngineOptions
+    from mfdopt.simulate.scenarios import hazard as make_hazard
+    from mfdopt.simulate.structure import build_structure
+
+    parse_objective(objective)  # a bad objective fails before anything is loaded or run
+    b = load_building(building)
+    lay = layout_for(layout, b)
+    if hazard is None:
+        raise InputError("hazard is missing; give e.g. 'eq:elcentro1940_ns', 'wind' or 'blast'")
+    if lay is None:
+        raise InputError(f"building {b.name!r} has no damper layout; give a layout with "
+                         "friction or MR devices")
+    if options is not None and not isinstance(options, EngineOptions):
+        raise InputTypeError(f"options: expected EngineOptions, not {type(options).__name__}")
+    hz = make_hazard(hazard, duration=duration, seed=seed, scale=scale, time_scale=time_scale,
+                     site=site, **hazard_values)
+    return clairvoyant_bound(build_structure(b, lay), hz.scenario(b), objective,
+                             engine_options=options, options=bound_options, progress=progress)
 
 
 # ---------------------------------------------------------------------------

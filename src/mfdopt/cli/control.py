@@ -1,4 +1,13 @@
-"""CLI of ``mfdopt control export``: C code of a symbolic control law.
+"""CLI of ``mfdopt control export`` (C code of a symbolic law) and ``mfdopt control bound``.
+
+``mfdopt control bound --building B [--layout L] --hazard H --objective J1|J2|"J1+0.5*J2"
+[--out FILE.csv] [--json]`` is :func:`mfdopt.api.control_bound`: the best
+command history found knowing the hazard (:mod:`mfdopt.control.bound`); it
+prints the constant levels tried, the solver's status and the J1/J2 reached,
+writes the history with ``--out`` (``--control schedule:FILE.csv`` replays
+it through ``mfdopt simulate``), and with ``--json`` prints as its last line
+``{"status", "success", "objective", "J1", "J2", "iterations", "evaluations",
+"wall_s", "levels", ...}``.
 
 ``mfdopt control export --control SPEC --building B --out DIR`` designs the
 controller as ``mfdopt simulate`` would (same sensors, control period and
@@ -17,8 +26,9 @@ from __future__ import annotations
 import argparse
 
 from mfdopt import jsonout
+from mfdopt.errors import InputError
 
-__all__ = ["add_parsers", "cmd_control_export"]
+__all__ = ["add_parsers", "cmd_control_bound", "cmd_control_export"]
 
 def cmd_control_export(args: argparse.Namespace) -> int:
     """``mfdopt control export``: :func:`mfdopt.control.export.export_controller`."""
@@ -42,6 +52,39 @@ def cmd_control_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_control_bound(args: argparse.Namespace) -> int:
+    """``mfdopt control bound``: :func:`mfdopt.api.control_bound`."""
+    import sys
+
+    from mfdopt.api import control_bound
+    from mfdopt.cli.simulate import hazard_values
+    from mfdopt.control.bound import BoundOptions
+    from mfdopt.control.schedule import write_schedule
+
+    if args.out is not None and not str(args.out).lower().endswith(".csv"):
+        raise InputError(f"out {args.out}: give a .csv file name")
+    say = None if args.quiet else (lambda text: print(f"mfdopt: {text}", file=sys.stderr,
+                                                      flush=True))
+    res = control_bound(args.building, args.layout, args.hazard, args.objective,
+                        duration=args.duration, seed=args.seed, scale=args.scale,
+                        site=args.site, bound_options=BoundOptions(max_iter=args.max_iter),
+                        progress=say, **hazard_values(args))
+    for lv in res.levels:
+        print(f"constant {lv['level']:.2f} of full actuation: J1 {lv['J1']:.4f}  "
+              f"J2 {lv['J2']:.4f}  objective {lv['objective']:.4f}")
+    print(f"bound ({args.objective}): {res.status}, objective {res.objective:.4f}  J1 "
+          f"{res.J1:.4f}  J2 {res.J2:.4f}; {res.iterations} iterations, {res.evaluations} "
+          f"runs with gradient, {res.wall_s:.1f} s; {res.message}")
+    out = None
+    if args.out is not None:
+        out = write_schedule(args.out, res.time, res.commands)
+        print(f"wrote {out} ({res.commands.shape[0]} devices x {res.commands.shape[1]} periods "
+              f"of {res.dt_control:.6g} s)")
+    if args.json:
+        print(jsonout.dumps({**res.summary(), "out": None if out is None else str(out)}))
+    return 0
+
+
 def add_parsers(subparsers) -> None:
     """Register ``control export``.
 
@@ -50,7 +93,8 @@ def add_parsers(subparsers) -> None:
     subparsers : argparse._SubParsersAction
         The ``add_subparsers()`` object of the ``mfdopt`` parser.
     """
-    ctl = subparsers.add_parser("control", help="controllers: C export of a symbolic law")
+    ctl = subparsers.add_parser("control",
+                                help="controllers: C export of a law, the clairvoyant bound")
     csub = ctl.add_subparsers(dest="control_command", required=True)
     ex = csub.add_parser(
         "export", help="C code (CasADi code generation) of a symbolic law, with a harness"
@@ -76,3 +120,26 @@ def add_parsers(subparsers) -> None:
     ex.add_argument("--name", default="mfd_law", help="C name of the law (default mfd_law)")
     ex.add_argument("--json", action="store_true", help="print a JSON summary line")
     ex.set_defaults(func=cmd_control_export)
+
+    bd = csub.add_parser(
+        "bound", help="the best command history knowing the hazard (IPOPT on engine gradients)"
+    )
+    bd.add_argument("--building", required=True, help="shipped building name or TOML file")
+    bd.add_argument("--layout", default=None, metavar="FILE",
+                    help="damper layout TOML (default: the building's)")
+    bd.add_argument("--hazard", required=True, help="wind, blast or eq:NAME_OR_PATH")
+    bd.add_argument("--objective", default="J1", metavar="EXPR",
+                    help='J1, J2 or a weighted sum such as "J1+0.5*J2" (default J1)')
+    bd.add_argument("--duration", type=float, default=None, help="length of the run [s]")
+    bd.add_argument("--scale", choices=("design",), default=None,
+                    help="scale the record to the site's ASCE 7 design spectrum")
+    bd.add_argument("--seed", type=int, default=0, help="seed of the wind phases")
+    bd.add_argument("--max-iter", type=int, default=300, metavar="N",
+                    help="IPOPT iterations (default 300)")
+    bd.add_argument("--out", default=None, metavar="FILE.csv", help="the command history")
+    bd.add_argument("--json", action="store_true", help="print a JSON summary line")
+    bd.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    from mfdopt.cli.simulate import add_hazard_options
+
+    add_hazard_options(bd)
+    bd.set_defaults(func=cmd_control_bound)

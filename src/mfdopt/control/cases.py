@@ -10,6 +10,11 @@ strings (:data:`CONTROL_FORMS`):
   ``passive-on`` (every command at the device's maximum), ``viscous`` (each
   device replaced by its equivalent dashpot, design strokes from the
   passive-on run, which it needs);
+* ``passive:FRACTION``: every device held at that fraction of its full
+  actuation (``passive:0`` is passive-off, ``passive:1`` passive-on);
+* ``schedule:FILE.csv``: a command history played as it is (one row per
+  control period, :func:`mfdopt.control.schedule.read_schedule`), e.g. the
+  clairvoyant bound's (``mfdopt control bound --out``);
 * ``clipped-optimal``: :func:`mfdopt.control.clipped_optimal.design_clipped_optimal`
   with its default weights; ``clipped-optimal:FILE.toml``: the design of a
   settings file (:func:`~mfdopt.control.clipped_optimal_settings.load_clipped_optimal_settings`:
@@ -70,7 +75,8 @@ __all__ = ["CONTROL_FORMS", "SEMIACTIVE_KINDS", "ControlCase", "control_case",
 SEMIACTIVE_KINDS = ("clipped-optimal[:FILE]", "smc:1..5", "smc:FILE.toml", "mdc[:FILE]",
                     "vmdc[:FILE]", "isdc[:FILE]")
 #: every control string :func:`control_case` knows
-CONTROL_FORMS = ("uncontrolled", "passive-off", "passive-on", "viscous", *SEMIACTIVE_KINDS)
+CONTROL_FORMS = ("uncontrolled", "passive-off", "passive-on", "passive:FRACTION", "viscous",
+                 *SEMIACTIVE_KINDS, "schedule:FILE.csv")
 
 _MODEL_SENSORS = ("accel:all", "stroke:all", "force:all")
 _DELAY_SENSORS = ("stroke:all",)
@@ -211,6 +217,43 @@ def _passive(case: str) -> Callable[[str | None], ControlCase]:
 
 for _case in ("uncontrolled", "passive-off", "passive-on", "viscous"):
     register_control(_case, _passive(_case))
+
+
+def _passive_level(arg: str | None) -> ControlCase:
+    """``passive:FRACTION``: every device held at FRACTION of its full actuation."""
+    try:
+        level = float(arg) if arg is not None else float("nan")
+    except ValueError:
+        level = float("nan")
+    if not (0.0 <= level <= 1.0):
+        raise InputError(f"control passive:{arg}: give a fraction of full actuation in [0, 1], "
+                         "e.g. passive:0.5")
+
+    def make(structure, needed, setup: CaseSetup):
+        from mfdopt.control.passive import PassiveController
+
+        a = np.asarray(structure.actuation_max, dtype=float)[: structure.n_nonlinear]
+        return structure, PassiveController(level * a, f"passive:{arg}")
+
+    return ControlCase(f"passive:{arg}", True, (), make)
+
+
+def _schedule(arg: str | None) -> ControlCase:
+    """``schedule:FILE.csv``: a command history (:func:`mfdopt.control.schedule.read_schedule`)."""
+    if not arg:
+        raise InputError("control schedule: give the file, e.g. schedule:bound.csv (written by "
+                         "`mfdopt control bound --out`)")
+
+    def make(structure, needed, setup: CaseSetup):
+        from mfdopt.control.schedule import schedule_controller
+
+        return structure, schedule_controller(arg, structure, setup.dt_control)
+
+    return ControlCase(f"schedule:{arg}", True, (), make, semiactive=False)
+
+
+register_control("passive", _passive_level)
+register_control("schedule", _schedule, lambda arg: True)
 
 
 # ---------------------------------------------------------------------------
