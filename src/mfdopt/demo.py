@@ -148,8 +148,10 @@ def _design_chain(fitted, out: Path, quick: bool) -> dict:
         max_per_story=dd["max_per_story"],
         limits=Limits(drift_ratio=dd["drift_limit"], source="mfdopt demo"),
         # one KS aggregate of the story drifts: one adjoint sweep per gradient instead of
-        # one forward direction per size
-        refine=RefineOptions(aggregate=True), source="mfdopt demo")
+        # one forward direction per size. No bias updates: they move the continuous total by
+        # about 0.1 device (0.8 %), below the rounding to whole devices that follows, and
+        # cost a third of the refinement; tol is the one the bias updates would stop at.
+        refine=RefineOptions(aggregate=True, bias_updates=0, tol=1e-3), source="mfdopt demo")
     _say(f"6/8 designing {dev.name} dampers for building {dd['building']} under "
          f"{dd['hazard']}" + (f" ({dur:g} s)" if dur else "")
          + f", drift ratio <= {dd['drift_limit']:g}")
@@ -281,18 +283,23 @@ def run_demo(out: str | Path = "out/demo", quick: bool = False) -> dict:
     result.update(chain)
 
     _say("8/8 writing the reports and the summary")
+    # the two notebooks run in their own kernels: side by side on two cores
+    from concurrent.futures import ThreadPoolExecutor
+
     from mfdopt.report.notebooks import render_report
 
-    rep = render_report("design", {"design": str((out / "design.toml").resolve()),
-                                   "controls": list(DEMO_CONTROLS), "duration_s": None},
-                        out / "report.html")
+    with ThreadPoolExecutor(2) as pool:
+        job = pool.submit(render_report, "design", {
+            "design": str((out / "design.toml").resolve()), "controls": list(DEMO_CONTROLS),
+            "duration_s": None}, out / "report.html")
+        job_id = pool.submit(render_report, "identification", {
+            "params": str((out / "fitted_synthetic.json").resolve()),
+            "tests": [str(f) for f in train],
+            "fit_results": str((out / "fit_results.json").resolve())},
+            out / "identification_report.html")
+        rep, rep_id = job.result(), job_id.result()
     _say(f"  report.html: {rep.cells} cells, {rep.figures} figures, {rep.bytes / 1e6:.2f} MB, "
          f"{rep.wall_s:.1f} s")
-    rep_id = render_report("identification", {
-        "params": str((out / "fitted_synthetic.json").resolve()),
-        "tests": [str(f) for f in train],
-        "fit_results": str((out / "fit_results.json").resolve())},
-        out / "identification_report.html")
     _say(f"  identification_report.html: {rep_id.figures} figures, {rep_id.wall_s:.1f} s")
     result["reports"] = {
         "design": {"file": "report.html", "figures": rep.figures, "bytes": rep.bytes,
