@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
+import control
 import numpy as np
 import pytest
 import scipy.linalg
 
-import control
 from mfdopt.control.clipped_optimal import (
     ClippedOptimalController,
     LQRWeights,

@@ -9,11 +9,11 @@ import sys
 import warnings
 from pathlib import Path
 
+import control
 import numpy as np
 import pytest
 import scipy.linalg
 
-import control
 from mfdopt.control.clipped_optimal import (
     ClippedOptimalController,
     design_clipped_optimal,

@@ -93,6 +93,12 @@ def test_bound_beats_passive_levels_and_controllers(case, bound):
         assert bound.objective <= value, control
 
 
+def test_passive_level_control():
+    with pytest.raises(ValueError, match=r"passive:1.5: give a fraction of full actuation"):
+        control_case("passive:1.5")
+    assert control_case("passive:0.5").name == "passive:0.5"
+
+
 def test_schedule_file_errors(tmp_path, case):
     st, _, _ = case
     p = tmp_path / "s.csv"

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import casadi as ca
+import control
 import numpy as np
 import pytest
 import scipy.linalg
 
-import control
 from mfdopt.control.context import controller_context
 from mfdopt.control.passive import passive_case
 from mfdopt.control.smc import (

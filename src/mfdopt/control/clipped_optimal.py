@@ -74,10 +74,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import casadi as ca
+import control
 import numpy as np
 import scipy.linalg
 
-import control
 from mfdopt.control.base import SymbolicController
 from mfdopt.control.clipped_optimal_settings import (
     ClippedOptimalSettings,

@@ -32,7 +32,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg
 
 from mfdopt.errors import InputError, InputTypeError
 from mfdopt.models.layout import Layout
@@ -422,6 +421,10 @@ def _shear_form(M: np.ndarray, K: np.ndarray) -> bool:
     return not np.any(np.triu(K, 2)) and not np.any(np.tril(K, -2))
 
 
+#: shear buildings up to this many stories are solved densely by numpy (all modes)
+DENSE_EIG_MAX = 200
+
+
 def _eig(
     M: np.ndarray, K: np.ndarray, modes: int | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -439,12 +442,23 @@ def _eig(
         r = 1.0 / np.sqrt(np.diag(M))
         d = np.diag(K) * r * r
         e = np.diag(K, 1) * r[:-1] * r[1:]
-        if sub is None:
-            lam, v = scipy.linalg.eigh_tridiagonal(d, e)
+        if n <= DENSE_EIG_MAX:
+            # a small symmetric solve needs no scipy (whose import costs a short run more
+            # than the solve); every mode, then the ones asked for
+            lam, v = np.linalg.eigh(np.diag(d) + np.diag(e, 1) + np.diag(e, -1))
+            if sub is not None:
+                lam, v = lam[: sub[1] + 1], v[:, : sub[1] + 1]
         else:
-            lam, v = scipy.linalg.eigh_tridiagonal(d, e, select="i", select_range=sub)
+            import scipy.linalg
+
+            if sub is None:
+                lam, v = scipy.linalg.eigh_tridiagonal(d, e)
+            else:
+                lam, v = scipy.linalg.eigh_tridiagonal(d, e, select="i", select_range=sub)
         phi = v * r[:, np.newaxis]
     else:
+        import scipy.linalg
+
         lam, phi = scipy.linalg.eigh(K, M, subset_by_index=sub)
     # eigh returns M-orthonormal vectors; fix the sign so shapes are reproducible
     signs = np.where(phi[-1, :] < 0.0, -1.0, 1.0)

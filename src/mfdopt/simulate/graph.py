@@ -49,12 +49,12 @@ from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
-import scipy.linalg
 
 from mfdopt.errors import InputError, SolverError
 from mfdopt.models.friction import DeviceModel
 from mfdopt.simulate.compile import (
     LRUCache,
+    cache_dir,
     compile_functions,
     find_compiler,
     indexed_functions,
@@ -173,11 +173,43 @@ def discretize(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, ...]
     Z[:N, :N] = A * h
     Z[:N, N : N + q] = B * h
     Z[N : N + q, N + q :] = np.eye(q)
-    E = scipy.linalg.expm(Z)
+    E = _expm_remembered(Z)
     Phi = E[:N, :N]
     E12 = E[:N, N : N + q]
     E13 = E[:N, N + q :]
     return Phi, E12 - E13, E13
+
+
+def _expm_remembered(Z: np.ndarray) -> np.ndarray:
+    """``expm(Z)``, kept in the compile cache for real ``Z``: a later process of the same
+    building and step reads it instead of importing scipy (most of a short run's set-up)."""
+    import os
+    import tempfile
+
+    path = None
+    if np.isrealobj(Z):
+        key = hashlib.sha256(np.ascontiguousarray(Z).tobytes()
+                             + repr(Z.shape).encode()).hexdigest()[:24]
+        path = cache_dir() / "expm" / f"{key}.npy"
+        try:
+            E = np.load(path)
+            if E.shape == Z.shape:
+                return E
+        except (OSError, ValueError):
+            pass
+    import scipy.linalg
+
+    E = scipy.linalg.expm(Z)
+    if path is not None:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npy")
+            with os.fdopen(fd, "wb") as fh:
+                np.save(fh, E)
+            os.replace(tmp, path)  # atomic: a reader never sees half a file
+        except OSError:
+            pass  # an unwritable cache only costs the next process the solve
+    return E
 
 
 def device_functions(structure: Structure) -> list[tuple[ca.Function, ca.Function, DeviceModel]]:

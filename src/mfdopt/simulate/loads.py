@@ -21,7 +21,6 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg.blas
 
 from mfdopt.errors import InputError
 from mfdopt.simulate.graph import discretize
@@ -209,6 +208,10 @@ def _interp_rows(t: np.ndarray, tp: np.ndarray, fp: np.ndarray) -> np.ndarray:
 _BLAS: list = []
 
 
+#: columns of the load increments computed per block [steps]
+LOAD_BLOCK = 4096
+
+
 def _one_blas_thread():
     """Context that holds BLAS to one thread (threadpoolctl; its controller built once).
 
@@ -267,12 +270,15 @@ def load_increments(structure: Structure, excitation: Excitation, h: float, K: i
     p = st.floor_load(ff, ag, K + 1)
     r = samples_per_step(excitation, h)
     if r <= 1:
-        # E = G0 p[:-1]^T + G1 p[1:]^T, column-major as the engine reads it: the second
-        # product is accumulated into the first by BLAS (no temporary, no extra pass)
+        # E = G0 p[:-1]^T + G1 p[1:]^T, column-major as the engine reads it, in blocks of
+        # columns (numpy's BLAS products; a block's temporary stays small)
         if np.isrealobj(p) and np.isrealobj(G0) and np.isrealobj(G1):
+            E = np.empty((G0.shape[0], K), order="F")
             with _one_blas_thread():
-                E = scipy.linalg.blas.dgemm(1.0, G0, p[:-1].T)
-                E = scipy.linalg.blas.dgemm(1.0, G1, p[1:].T, beta=1.0, c=E, overwrite_c=True)
+                for a in range(0, K, LOAD_BLOCK):
+                    b = min(K, a + LOAD_BLOCK)
+                    np.matmul(G0, p[a:b].T, out=E[:, a:b])
+                    E[:, a:b] += G1 @ p[a + 1 : b + 1].T
             return p, ff, ag, E
         return p, ff, ag, (p[:-1] @ G0.T + p[1:] @ G1.T).T
     tf0 = t[:-1]
