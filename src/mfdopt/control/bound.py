@@ -370,9 +370,9 @@ def clairvoyant_bound(structure, scenario, objective: str = "J1", *, reference=N
     status = _classify(ipopt_status)
     msg = f"IPOPT {ipopt_status} after {int(stats.get('iter_count', 0))} iterations"
     best_true, best_x, best_r = obj.best
-    if best_true < true - 1e-12:
-        msg += (f"; its last point ({true:.5g}) is worse in the true objective than a point "
-                f"it visited ({best_true:.5g}), which is returned")
+    if best_true < true * (1 - 1e-9):
+        msg += (f"; its last point ({true:.7g}) is worse in the true objective than a point "
+                f"it visited ({best_true:.7g}), which is returned")
         xs, r, true = best_x, best_r, best_true
     U = xs.reshape(P, m).T * ol.actuation_max[:, None]
     labels = [f"device{j + 1}" for j in range(m)]

@@ -38,7 +38,7 @@ observation window by the two classical rules of delay embedding:
 pieces (one tree build, or one query of ``chunk`` points) with the same
 result, so that ISDC can spread it over control periods. The cost of the MI
 curve, of the FNN fractions and of ISDC's update pieces on a 200- and a
-1000-sample window is measured by ``bench/control.py``.
+1000-sample window is measured by ``bench/controller_cost.py``.
 """
 
 from __future__ import annotations

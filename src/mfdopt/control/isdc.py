@@ -49,7 +49,7 @@ so the sequence of candidates and verdicts is that of the one-shot update
 at the default 64) after its window instead of at once
 (tests/test_isdc_anytime.py). An update due while one is still running
 waits for the next due period, so keep ``recompute_every`` above the longest
-update. The per-period cost is measured by ``bench/control.py``.
+update. The per-period cost is measured by ``bench/controller_cost.py``.
 
 Every event is recorded in ``updates`` (time of the verdict, time of the
 window, quantity, candidate, accepted, spectral abscissa).
