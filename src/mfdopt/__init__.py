@@ -19,7 +19,9 @@ closed-loop runs            :func:`simulate` -> :class:`SimulationResult`,
                             :func:`control_case` (strings, settings objects, controllers),
                             :class:`EngineOptions`, :func:`export_controller` (C code)
 control limits              :func:`control_bound` -> :class:`BoundResult` (the best command
-                            history knowing the hazard, :class:`BoundOptions`)
+                            history knowing the hazard, :class:`BoundOptions`),
+                            :func:`control_tune` -> :class:`TuneResult` (tuned settings,
+                            :class:`TuneOptions`, :func:`write_tuned_settings`)
 design                      :func:`design` -> :class:`DesignResult` (:class:`DesignSpec`,
                             :func:`design_spec`, :func:`read_design_spec`,
                             :class:`Limits`, :class:`RefineOptions`), :func:`write_design`
@@ -80,6 +82,10 @@ _EXPORTS = {
     "control_bound": "mfdopt.api:control_bound",
     "BoundResult": "mfdopt.control.bound:BoundResult",
     "BoundOptions": "mfdopt.control.bound:BoundOptions",
+    "control_tune": "mfdopt.api:control_tune",
+    "TuneResult": "mfdopt.control.tune:TuneResult",
+    "TuneOptions": "mfdopt.control.tune:TuneOptions",
+    "write_tuned_settings": "mfdopt.control.tune:write_settings",
     "load_clipped_optimal_settings":
         "mfdopt.control.clipped_optimal_settings:load_clipped_optimal_settings",
     "load_parameter_set": "mfdopt.models.parameters:load_parameter_set",

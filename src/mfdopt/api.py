@@ -32,8 +32,8 @@ if TYPE_CHECKING:
     from mfdopt.models.layout import Layout
     from mfdopt.simulate.results import SimulationResult
 
-__all__ = ["control_bound", "design", "fit", "layout_for", "read_lab_csv", "run_campaign",
-           "simulate"]
+__all__ = ["control_bound", "control_tune", "design", "fit", "layout_for", "read_lab_csv",
+           "run_campaign", "simulate"]
 
 
 # ---------------------------------------------------------------------------
@@ -289,6 +289,61 @@ def control_bound(building, layout=None, hazard=None, objective: str = "J1", *,
                      site=site, **hazard_values)
     return clairvoyant_bound(build_structure(b, lay), hz.scenario(b), objective,
                              engine_options=options, options=bound_options, progress=progress)
+
+
+def control_tune(kind: str, building, hazards, objective: str = "J1+0.5*J2", *, layout=None,
+                 duration: float | None = None, seed: int = 0, scale: str | None = None,
+                 site=None, options=None, tune_options=None, name: str = "tuned",
+                 progress=None, **hazard_values):
+    """Tune a controller's design parameters over training hazards (``mfdopt control tune``).
+
+    Parameters
+    ----------
+    kind : {"smc", "clipped-optimal"}
+    building, layout, duration, seed, scale, site, **hazard_values
+        As :func:`simulate`.
+    hazards : str, Hazard or a sequence of them
+        The training set.
+    objective : str
+        ``"J1"``, ``"J2"`` or a weighted sum such as ``"J1+0.5*J2"``.
+    options : EngineOptions, optional
+    tune_options : TuneOptions, optional
+        (:class:`mfdopt.control.tune.TuneOptions`).
+    name : str
+        Name of the tuned settings.
+    progress : callable, optional
+
+    Returns
+    -------
+    TuneResult
+        ``settings`` (a settings object any control argument takes), the
+        objective before and after, per-hazard J1/J2 (:mod:`mfdopt.control.tune`);
+        :func:`mfdopt.control.tune.write_settings` writes its file.
+    """
+    from mfdopt.control.bound import parse_objective
+    from mfdopt.control.tune import tune_controller
+    from mfdopt.models.building_io import load_building
+    from mfdopt.simulate.scenarios import hazard as make_hazard
+    from mfdopt.simulate.structure import build_structure
+
+    parse_objective(objective)
+    b = load_building(building)
+    lay = layout_for(layout, b)
+    if lay is None:
+        raise InputError(f"building {b.name!r} has no damper layout; give a layout")
+    if hazards is None or (not isinstance(hazards, str) and len(hazards) == 0):
+        raise InputError("hazards: give at least one training hazard, e.g. 'eq:kobe1995_jma_ns'")
+    items = [hazards] if isinstance(hazards, str) or not isinstance(hazards, Sequence) \
+        else list(hazards)
+    scen = {}
+    for h in items:
+        hz = make_hazard(h, duration=duration, seed=seed, scale=scale, site=site,
+                         **hazard_values)
+        label = h if isinstance(h, str) else getattr(hz, "spec", repr(h))
+        scen[str(label)] = hz.scenario(b)
+    return tune_controller(kind, build_structure(b, lay), scen, objective,
+                           options=tune_options, engine_options=options, name=name,
+                           progress=progress)
 
 
 # ---------------------------------------------------------------------------

@@ -24,11 +24,12 @@ as the last line.
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from mfdopt import jsonout
 from mfdopt.errors import InputError
 
-__all__ = ["add_parsers", "cmd_control_bound", "cmd_control_export"]
+__all__ = ["add_parsers", "cmd_control_bound", "cmd_control_export", "cmd_control_tune"]
 
 def cmd_control_export(args: argparse.Namespace) -> int:
     """``mfdopt control export``: :func:`mfdopt.control.export.export_controller`."""
@@ -82,6 +83,38 @@ def cmd_control_bound(args: argparse.Namespace) -> int:
               f"of {res.dt_control:.6g} s)")
     if args.json:
         print(jsonout.dumps({**res.summary(), "out": None if out is None else str(out)}))
+    return 0
+
+
+def cmd_control_tune(args: argparse.Namespace) -> int:
+    """``mfdopt control tune``: :func:`mfdopt.api.control_tune`, then the settings file."""
+    import sys
+
+    from mfdopt.api import control_tune
+    from mfdopt.cli.simulate import hazard_values
+    from mfdopt.control.tune import TuneOptions, write_settings
+
+    if not str(args.out).endswith(".toml"):
+        raise InputError(f"out {args.out}: give a .toml file name")
+    say = None if args.quiet else (lambda text: print(f"mfdopt: {text}", file=sys.stderr,
+                                                      flush=True))
+    res = control_tune(args.control, args.building, args.hazard, args.objective,
+                       layout=args.layout, duration=args.duration, seed=args.seed,
+                       scale=args.scale, site=args.site,
+                       tune_options=TuneOptions(max_evaluations=args.max_evaluations),
+                       name=args.name or Path(args.out).stem, progress=say,
+                       **hazard_values(args))
+    training = ", ".join(args.hazard) + (f" ({args.duration:g} s)" if args.duration else "")
+    out = write_settings(res, args.out, training)
+    for h in res.hazards:
+        print(f"{h['hazard']}: J1 {h['start_J1']:.4f} -> {h['J1']:.4f}  J2 {h['start_J2']:.4f} "
+              f"-> {h['J2']:.4f}")
+    print(f"tuned {args.control} ({args.objective}): {res.status}, objective "
+          f"{res.start_objective:.4f} -> {res.objective:.4f} after {res.evaluations} "
+          f"evaluations ({res.runs} runs, {res.wall_s:.1f} s); wrote {out} (use --control "
+          f"{args.control}:{out})")
+    if args.json:
+        print(jsonout.dumps({**res.summary(), "out": str(out)}))
     return 0
 
 
@@ -143,3 +176,24 @@ def add_parsers(subparsers) -> None:
 
     add_hazard_options(bd)
     bd.set_defaults(func=cmd_control_bound)
+
+    tn = csub.add_parser("tune", help="tune a controller's design parameters on hazards")
+    tn.add_argument("--control", required=True, choices=("smc", "clipped-optimal"))
+    tn.add_argument("--building", required=True, help="shipped building name or TOML file")
+    tn.add_argument("--layout", default=None, metavar="FILE", help="damper layout TOML")
+    tn.add_argument("--hazard", required=True, action="append",
+                    help="training hazard (repeat for several)")
+    tn.add_argument("--objective", default="J1+0.5*J2", metavar="EXPR",
+                    help='J1, J2 or a weighted sum such as "J1+0.5*J2" (default)')
+    tn.add_argument("--duration", type=float, default=None, help="length of each run [s]")
+    tn.add_argument("--scale", choices=("design",), default=None,
+                    help="scale records to the site's ASCE 7 design spectrum")
+    tn.add_argument("--seed", type=int, default=0, help="seed of the wind phases")
+    tn.add_argument("--max-evaluations", type=int, default=40, metavar="N",
+                    help="objective evaluations (each a run per hazard; default 40)")
+    tn.add_argument("--name", default=None, help="name of the tuned settings (default: file)")
+    tn.add_argument("--out", required=True, metavar="FILE.toml", help="the settings file")
+    tn.add_argument("--json", action="store_true", help="print a JSON summary line")
+    tn.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    add_hazard_options(tn)
+    tn.set_defaults(func=cmd_control_tune)
