@@ -68,8 +68,7 @@ def run(case: str, objectives: list[str], max_iter: int) -> dict:
     b = load_building(bname)
     st = build_structure(b, layout_for(None, b))
     sc = hazard(hz_spec, **kw).scenario(b)
-    ref = run_case(build_structure(b, None), sc, control_case("uncontrolled"),
-                   resolve=control_case).peaks
+    ref = run_case(st, sc, control_case("uncontrolled"), resolve=control_case).peaks
     out = {"case": f"{bname}, {hz_spec} {kw}", "n_devices": st.n_nonlinear,
            "duration_s": sc.duration, "controls": {}, "bounds": {}}
     runs: dict = {}

@@ -49,6 +49,7 @@ def rows(store: Path) -> pd.DataFrame:
 def test_rows_match_direct_runs_and_resume_skips(tmp_path):
     from mfdopt.control.passive import passive_case
     from mfdopt.models.building_io import load_building
+    from mfdopt.simulate.case import reference_options
     from mfdopt.simulate.engine import Engine, EngineOptions
     from mfdopt.simulate.indices import performance_indices
     from mfdopt.simulate.scenarios import hazard_scenario, viscous_design_strokes
@@ -70,7 +71,10 @@ def test_rows_match_direct_runs_and_resume_skips(tmp_path):
         return Engine(st, EngineOptions()).run(sc.excitation, ctrl, duration=sc.duration)
 
     structure = build_structure(b, lay)
-    unc = run(*passive_case("uncontrolled", structure))
+    # the reference at the sub-step of the devices (mfdopt.simulate.case.reference_options)
+    unc = Engine(passive_case("uncontrolled", structure)[0],
+                 reference_options(structure, EngineOptions())).run(sc.excitation, None,
+                                                                    duration=sc.duration)
     on = run(*passive_case("passive-on", structure))
     visc = run(*passive_case("viscous", structure, viscous_design_strokes(on)))
     for name, r in (("passive-on", on), ("viscous", visc)):

@@ -107,19 +107,21 @@ def test_grid_expansion_counts_and_shared_uncontrolled_runs(tmp_path):
              hazards='["eq:elcentro1940_ns"]', controls='["uncontrolled", "passive-on"]')
     s = load_spec(write(tmp_path, text))
     # grid 1: 3 hazards x 3 controls x 2 seeds = 18, plus 3 x 2 uncontrolled runs they need
-    # grid 2: uncontrolled once (no layout), passive-on per layout = 1 + 2
-    assert len(s.grid_ids) == 18 + 3
-    assert len(s.runs) == 18 + 6 + 3
+    # grid 2: uncontrolled and passive-on per layout (the uncontrolled run is made at the
+    # sub-step of the layout's devices) = 2 + 2
+    assert len(s.grid_ids) == 18 + 4
+    assert len(s.runs) == 18 + 6 + 4
     controls = [r.control for r in s.runs.values()]
-    assert controls.count("uncontrolled") == 7
+    assert controls.count("uncontrolled") == 8
     assert controls.count("viscous") == 6
-    # every controlled run needs the uncontrolled run of its building, hazard and seed
+    # every controlled run needs the uncontrolled run of its building, layout, hazard and seed
     for r in s.runs.values():
         if r.control == "uncontrolled":
-            assert r.layout == "-" and r.needs == {}
+            assert r.needs == {}
             continue
         u = s.runs[r.needs["uncontrolled"]]
-        assert (u.building, u.hazard, u.scale, u.seed) == (r.building, r.hazard, r.scale, r.seed)
+        assert (u.building, u.layout, u.hazard, u.scale, u.seed) == (
+            r.building, r.layout, r.hazard, r.scale, r.seed)
         if r.control == "viscous":
             on = s.runs[r.needs["passive-on"]]
             assert on.control == "passive-on" and on.seed == r.seed and on.hazard == r.hazard
@@ -238,9 +240,12 @@ def test_any_input_change_gives_a_new_run_id(tmp_path):
     # the layout as its own file equals the building's own layout only in its placements,
     # not in the file: a new id (the file's bytes are part of the inputs)
     assert on_id(HEAD + grid(layouts='["lay.layout.toml"]', **base), "l.toml") != ref_on.run_id
-    # the uncontrolled run ignores layouts and draws
-    s = load_spec(write(tmp_path, changed["layout"], "l3.toml"))
+    # the uncontrolled run ignores draws, not layouts: it runs at the sub-step of the layout's
+    # devices (mfdopt.simulate.case.reference_options)
+    s = load_spec(write(tmp_path, changed["draw"], "d.toml"))
     assert ref_unc.run_id in s.runs
+    s = load_spec(write(tmp_path, changed["layout"], "l3.toml"))
+    assert ref_unc.run_id not in s.runs
 
 
 def test_cli_bad_spec_exits_2_with_one_line(tmp_path):

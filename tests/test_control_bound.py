@@ -28,8 +28,7 @@ def case():
     b = load_building("short")
     st = build_structure(b, layout_for(None, b))
     sc = hazard("eq:elcentro1940_ns", duration=DURATION).scenario(b)
-    ref = run_case(build_structure(b, None), sc, control_case("uncontrolled"),
-                   resolve=control_case).peaks
+    ref = run_case(st, sc, control_case("uncontrolled"), resolve=control_case).peaks
     return st, sc, ref
 
 

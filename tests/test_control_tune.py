@@ -25,8 +25,7 @@ def setup():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the short runs cut the record before its peak
         sc = {"elcentro": hazard("eq:elcentro1940_ns", duration=3.0).scenario(b)}
-    ref = run_case(build_structure(b, None), sc["elcentro"], control_case("uncontrolled"),
-                   resolve=control_case).peaks
+    ref = run_case(st, sc["elcentro"], control_case("uncontrolled"), resolve=control_case).peaks
     return st, sc, ref
 
 

@@ -227,9 +227,11 @@ def simulate(building, layout=None, hazard=None, control="passive-on", *, sensor
     scenario = hz.scenario(b)
     ref = key = None
     if reuse_reference and case.name != "uncontrolled":
+        from mfdopt.simulate.case import reference_options
         from mfdopt.simulate.reference_store import load_reference, reference_key
 
-        key = reference_key(structure, scenario, options or EngineOptions())
+        key = reference_key(structure, scenario,
+                            reference_options(structure, options or EngineOptions()))
         ref = load_reference(key)
     res = run_case(structure, scenario, case, resolve=control_case, reference=ref,
                    sensors=sensors_of(sensors), control_rate=control_rate,

@@ -65,7 +65,9 @@ def _simulate(task: RunSpec, needed: dict[str, str], seed: int):
     building = load_building(task.building_path)
     layout = None
     params = None
-    if case.uses_devices:
+    # the uncontrolled run keeps the layout too: it runs at the sub-step of the devices
+    # (mfdopt.simulate.case.reference_options) and ignores them otherwise
+    if case.uses_devices or task.layout_path is not None or building.layout is not None:
         layout = building.layout if task.layout_path is None else load_layout(
             task.layout_path, building.n_stories)
         if task.draw_set is not None:

@@ -479,10 +479,14 @@ def _add_run(add, ctx, version, bname, bentry, lay, h, control, seed, di, dset, 
     case = control_case(control, ctx.base)
     bpath, _, _, bdigest = bentry
     spec, resolved, scale, hdigest = h
-    if not case.uses_devices:
-        lay_label, lay_path, lay_digest, di, dset = "-", None, "-", -1, None
+    if lay is None:
+        lay_label, lay_path, lay_digest = "-", None, "-"
     else:
+        # the uncontrolled run too: it runs at the sub-step of the layout's devices
+        # (mfdopt.simulate.case.reference_options)
         lay_label, lay_path, _, lay_digest = lay
+    if not case.uses_devices:
+        di, dset = -1, None
     needs: dict[str, str] = {}
     if control != "uncontrolled":
         needs["uncontrolled"] = _add_run(add, ctx, version, bname, bentry, lay, h,

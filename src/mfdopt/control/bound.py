@@ -339,10 +339,8 @@ def clairvoyant_bound(structure, scenario, objective: str = "J1", *, reference=N
     if reference is None:
         from mfdopt.control.cases import control_case
         from mfdopt.simulate.case import run_case
-        from mfdopt.simulate.structure import build_structure
-
-        bare = build_structure(structure.building, None)
-        reference = run_case(bare, scenario, control_case("uncontrolled"),
+        # the device structure: the reference runs at its sub-step (run_case)
+        reference = run_case(structure, scenario, control_case("uncontrolled"),
                              resolve=control_case, options=eo).peaks
     ref = (float(reference.peak_drift_ratio), float(reference.peak_accel))
     if not all(math.isfinite(v) and v > 0 for v in ref):

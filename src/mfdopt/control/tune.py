@@ -207,7 +207,6 @@ def tune_controller(kind: str, structure, scenarios: Mapping[str, object],
 
     from mfdopt.control.cases import control_case
     from mfdopt.simulate.case import run_case
-    from mfdopt.simulate.structure import build_structure
 
     if kind not in SPACES:
         raise InputError(f"tune: control {kind!r} has no tuning space; use one of "
@@ -218,8 +217,8 @@ def tune_controller(kind: str, structure, scenarios: Mapping[str, object],
     o = options if options is not None else TuneOptions()
     sp = SPACES[kind]
     t0 = time.perf_counter()
-    bare = build_structure(structure.building, None)
-    refs = {k: run_case(bare, sc, control_case("uncontrolled"), resolve=control_case,
+    # the device structure: the reference runs at its sub-step (run_case)
+    refs = {k: run_case(structure, sc, control_case("uncontrolled"), resolve=control_case,
                         options=engine_options).peaks for k, sc in scenarios.items()}
     runs = len(refs)
     best: dict = {}

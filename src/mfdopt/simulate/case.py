@@ -40,7 +40,8 @@ from mfdopt.simulate.scenarios import HazardScenario
 from mfdopt.simulate.sensors import Sensors
 from mfdopt.simulate.structure import Structure
 
-__all__ = ["CAPACITY_MARGIN", "CaseSetup", "ControlCase", "case_setup", "over_capacity", "run_case"]
+__all__ = ["CAPACITY_MARGIN", "CaseSetup", "ControlCase", "case_setup", "over_capacity",
+           "reference_options", "run_case"]
 
 
 @dataclass(frozen=True)
@@ -202,6 +203,35 @@ def case_setup(structure: Structure, case: ControlCase, sensors: Sensors | None 
     return CaseSetup(sens, h * n_sub, seed)
 
 
+def reference_options(structure: Structure, options):
+    """Engine options of the uncontrolled reference of runs of ``structure``.
+
+    The reference is integrated with the sub-step of the structure with its
+    devices (the step their stiffness needs) rather than the bare
+    building's: the indices then compare responses sampled at the same
+    instants. A short load (a blast pulse of a few milliseconds) otherwise
+    enters the case's absolute accelerations at its peak and the reference's
+    between samples, and J2 compares the two samplings instead of the
+    responses. Options that fix ``dt`` are kept.
+
+    Parameters
+    ----------
+    structure : Structure
+        The building with its devices (a bare one is returned unchanged).
+    options : EngineOptions
+
+    Returns
+    -------
+    EngineOptions
+    """
+    from mfdopt.simulate.engine import Engine
+
+    if options.dt is not None or structure.m == 0:
+        return options
+    h, _ = Engine(structure, options).step_sizes()
+    return replace(options, dt=h)
+
+
 def _engine_run(structure: Structure, scenario: HazardScenario, controller, label: str,
                 options, sensors: Sensors | None, progress: bool) -> SimulationResult:
     """One engine run with a labelled progress bar (sub-steps) when ``progress``."""
@@ -338,6 +368,8 @@ def run_case(
     run_opts = replace(opts, dt_control=_period(control_rate) or case.control_period
                        or opts.dt_control, computation_delay=computation_delay)
     st, ctrl = case.make(structure, got, setup)
+    if not case.uses_devices:
+        run_opts = reference_options(structure, run_opts)
     if case.semiactive:
         run_opts = replace(run_opts, dt_control=setup.dt_control)
     res = _engine_run(st, scenario, ctrl, case.name, run_opts, sens if case.semiactive
