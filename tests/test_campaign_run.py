@@ -76,7 +76,10 @@ def test_rows_match_direct_runs_and_resume_skips(tmp_path):
                  reference_options(structure, EngineOptions())).run(sc.excitation, None,
                                                                     duration=sc.duration)
     on = run(*passive_case("passive-on", structure))
-    visc = run(*passive_case("viscous", structure, viscous_design_strokes(on)))
+    st_v, _ = passive_case("viscous", structure, viscous_design_strokes(on))
+    # the dashpot equivalents too run at the devices' sub-step
+    visc = Engine(st_v, reference_options(structure, EngineOptions())).run(
+        sc.excitation, None, duration=sc.duration)
     for name, r in (("passive-on", on), ("viscous", visc)):
         ind = performance_indices(r, unc)
         for j in ("J1", "J2", "J3", "J4"):

@@ -29,7 +29,8 @@ from pathlib import Path
 from mfdopt import jsonout
 from mfdopt.errors import InputError
 
-__all__ = ["add_parsers", "cmd_control_bound", "cmd_control_export", "cmd_control_tune"]
+__all__ = ["add_parsers", "cmd_control_bound", "cmd_control_export", "cmd_control_pareto",
+           "cmd_control_tune"]
 
 def cmd_control_export(args: argparse.Namespace) -> int:
     """``mfdopt control export``: :func:`mfdopt.control.export.export_controller`."""
@@ -118,6 +119,48 @@ def cmd_control_tune(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_control_pareto(args: argparse.Namespace) -> int:
+    """``mfdopt control pareto``: :func:`mfdopt.control.pareto.pareto_front`, a figure."""
+    import sys
+
+    from mfdopt.api import layout_for
+    from mfdopt.cli.simulate import hazard_values
+    from mfdopt.control.bound import BoundOptions, parse_objective
+    from mfdopt.control.pareto import DEFAULT_PARETO_CONTROLS, pareto_front
+    from mfdopt.models.building_io import load_building
+    from mfdopt.plots.figures import save_png
+    from mfdopt.plots.report import pareto_figure
+    from mfdopt.simulate.scenarios import hazard
+    from mfdopt.simulate.structure import build_structure
+
+    if not str(args.out).endswith(".png"):
+        raise InputError(f"out {args.out}: give a .png file name")
+    for obj in args.bound or ():
+        parse_objective(obj)
+    b = load_building(args.building)
+    lay = layout_for(args.layout, b)
+    if lay is None:
+        raise InputError(f"building {b.name!r} has no damper layout; give --layout")
+    sc = hazard(args.hazard, duration=args.duration, seed=args.seed, scale=args.scale,
+                site=args.site, **hazard_values(args)).scenario(b)
+    say = None if args.quiet else (lambda text: print(f"mfdopt: {text}", file=sys.stderr,
+                                                      flush=True))
+    controls = args.controls.split(",") if args.controls else DEFAULT_PARETO_CONTROLS
+    front = pareto_front(build_structure(b, lay), sc, hazard_label=args.hazard,
+                         levels=args.levels, controls=controls, bounds=args.bound or (),
+                         bound_options=BoundOptions(max_iter=args.bound_iter), progress=say)
+    rows = front.rows()
+    for r in rows:
+        print(f"{r['label']:24s} {r['family']:10s} J1 {r['J1']:.4f}  J2 {r['J2']:.4f}"
+              + ("  (not beaten in both)" if r["nondominated"] else "")
+              + ("" if r["status"] == "ok" else f"  {r['status']}"))
+    out = save_png(pareto_figure(front), args.out)
+    print(f"wrote {out}")
+    if args.json:
+        print(jsonout.dumps({"hazard": args.hazard, "points": rows, "out": str(out)}))
+    return 0
+
+
 def add_parsers(subparsers) -> None:
     """Register ``control export``.
 
@@ -197,3 +240,24 @@ def add_parsers(subparsers) -> None:
     tn.add_argument("--quiet", action="store_true", help="no progress on stderr")
     add_hazard_options(tn)
     tn.set_defaults(func=cmd_control_tune)
+
+    pf = csub.add_parser("pareto", help="J1 against J2: passive levels, controllers, bounds")
+    pf.add_argument("--building", required=True, help="shipped building name or TOML file")
+    pf.add_argument("--layout", default=None, metavar="FILE", help="damper layout TOML")
+    pf.add_argument("--hazard", required=True, help="wind, blast or eq:NAME_OR_PATH")
+    pf.add_argument("--duration", type=float, default=None, help="length of the run [s]")
+    pf.add_argument("--scale", choices=("design",), default=None,
+                    help="scale the record to the site's ASCE 7 design spectrum")
+    pf.add_argument("--seed", type=int, default=0, help="seed of the wind phases")
+    pf.add_argument("--levels", type=int, default=11, help="constant actuation levels (11)")
+    pf.add_argument("--controls", default=None, metavar="LIST",
+                    help="comma-separated controls (default smc:1..5 and clipped-optimal)")
+    pf.add_argument("--bound", action="append", metavar="EXPR",
+                    help='add the clairvoyant bound of this objective, e.g. "J1+0.5*J2"')
+    pf.add_argument("--bound-iter", type=int, default=150, metavar="N",
+                    help="IPOPT iterations of each bound (default 150)")
+    pf.add_argument("--out", required=True, metavar="FILE.png", help="the figure")
+    pf.add_argument("--json", action="store_true", help="print the points as one JSON line")
+    pf.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    add_hazard_options(pf)
+    pf.set_defaults(func=cmd_control_pareto)

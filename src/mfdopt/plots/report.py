@@ -28,6 +28,7 @@ __all__ = [
     "fmt",
     "grouped_indices_figure",
     "interval_figure",
+    "pareto_figure",
     "placement_figure",
     "png_of",
     "residual_figure",
@@ -317,4 +318,52 @@ def correlation_figure(names: Sequence[str], corr: np.ndarray, title: str) -> Fi
                 ax.text(j, i, f"{c[i, j]:.2f}", ha="center", va="center", fontsize=6)
     fig.colorbar(im, ax=ax, label="correlation [-]")
     ax.set_title(title)
+    return fig
+
+
+_FAMILY_STYLE = {"passive": ("o", "tab:gray"), "viscous": ("s", "tab:green"),
+                 "controller": ("^", "tab:blue"), "bound": ("*", "tab:red")}
+
+
+def pareto_figure(front, title: str | None = None) -> Figure:
+    """J1 against J2 of a :class:`~mfdopt.control.pareto.ParetoFront`.
+
+    The passive levels are joined in order of actuation (labelled at off
+    and on), controllers and bounds are labelled, the points no other point
+    of the same device beats in both indices are ringed, and the
+    uncontrolled building is the point (1, 1).
+    """
+    fig = Figure(figsize=(7.0, 5.2))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    pts = [p for p in front.points if np.isfinite(p.J1 + p.J2)]
+    passive = sorted((p for p in pts if p.family == "passive"),
+                     key=lambda p: p.detail.get("level", 0.0))
+    if passive:
+        ax.plot([p.J1 for p in passive], [p.J2 for p in passive], "-o", color="tab:gray",
+                ms=4, label="passive, constant actuation")
+        for p in (passive[0], passive[-1]):
+            ax.annotate("off" if p.detail.get("level", 0) == 0 else "on", (p.J1, p.J2),
+                        textcoords="offset points", xytext=(4, 4), fontsize=8)
+    for fam in ("viscous", "controller", "bound"):
+        sel = [p for p in pts if p.family == fam]
+        if not sel:
+            continue
+        m, c = _FAMILY_STYLE[fam]
+        ax.scatter([p.J1 for p in sel], [p.J2 for p in sel], marker=m, color=c,
+                   s=90 if fam == "bound" else 40, label=fam, zorder=3)
+        for p in sel:
+            ax.annotate(p.label.replace("bound ", ""), (p.J1, p.J2), textcoords="offset points",
+                        xytext=(4, -10), fontsize=7, color=c)
+    nd = front.nondominated()
+    if nd:
+        ax.scatter([p.J1 for p in nd], [p.J2 for p in nd], s=160, facecolors="none",
+                   edgecolors="k", linewidths=0.8, label="not beaten in both", zorder=4)
+    ax.scatter([1.0], [1.0], marker="x", color="k", label="uncontrolled", zorder=3)
+    ax.set_xlabel("J1: peak drift ratio / uncontrolled [-]")
+    ax.set_ylabel("J2: peak acceleration / uncontrolled [-]")
+    ax.set_title(title or f"J1 against J2: {front.hazard}")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    fig.tight_layout()
     return fig

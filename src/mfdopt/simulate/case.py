@@ -204,7 +204,7 @@ def case_setup(structure: Structure, case: ControlCase, sensors: Sensors | None 
 
 
 def reference_options(structure: Structure, options):
-    """Engine options of the uncontrolled reference of runs of ``structure``.
+    """Engine options of the uncontrolled reference (and dashpot equivalents) of ``structure``.
 
     The reference is integrated with the sub-step of the structure with its
     devices (the step their stiffness needs) rather than the bare
@@ -368,7 +368,9 @@ def run_case(
     run_opts = replace(opts, dt_control=_period(control_rate) or case.control_period
                        or opts.dt_control, computation_delay=computation_delay)
     st, ctrl = case.make(structure, got, setup)
-    if not case.uses_devices:
+    if not case.uses_devices or st.n_nonlinear == 0 < structure.n_nonlinear:
+        # the bare building and the dashpot equivalents at the devices' sub-step, as the
+        # reference: the same sampling as the cases they are compared with
         run_opts = reference_options(structure, run_opts)
     if case.semiactive:
         run_opts = replace(run_opts, dt_control=setup.dt_control)
