@@ -19,6 +19,8 @@
 design = "design.toml"  # design file written by `mfdopt design --out`
 controls = None  # control cases to compare (None: the default set of the design kind)
 duration_s = None  # run length of the comparison [s] (None: the design's)
+pareto_levels = 5  # constant actuation levels of the J1-J2 figure (0 to full)
+pareto_bounds = []  # clairvoyant-bound objectives to add, e.g. ["J1+0.5*J2"] (minutes each)
 
 # %%
 import numpy as np
@@ -182,6 +184,26 @@ for h, (unc, runs) in comparison.items():
     story = int(np.argmax(ref.peak_drift_ratio_per_story)) + 1
     rp.show(rp.story_history_figure(unc, [(r.control, r.result) for r in ok], story,
                                     f"{h}: drift of story {story} (largest uncontrolled peak)"))
+
+# %% [markdown]
+# ### J1 against J2
+#
+# Each device held at a constant fraction of its full actuation (the grey line,
+# off to on), the equivalent dashpots, the semi-active controllers and, when
+# the parameters ask for them, the clairvoyant bound: the best command history
+# found knowing the hazard in advance (`mfdopt control bound`). Ringed: the
+# points no other point of the same device beats in both indices.
+
+# %%
+for h in d.hazards:
+    front = dd.pareto(d, h, levels=pareto_levels, controls=controls, bounds=pareto_bounds,
+                      duration=duration_s)
+    if front is None:
+        print(f"{h}: a design of dashpots has no command to vary")
+        continue
+    display(rp.table(front.rows(), {"label": "case", "family": "kind", "J1": "J1", "J2": "J2",
+                                    "nondominated": "not beaten", "status": "status"}))
+    rp.show(rp.pareto_figure(front, f"{h}: J1 against J2"))
 
 # %% [markdown]
 # ## 7. Robustness

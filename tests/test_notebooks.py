@@ -104,6 +104,11 @@ def test_design_report_tables_hold_the_design_numbers(design):
     # the default comparison of a friction design, J1 of the passive-on case < 1
     for c in ("passive-off", "passive-on", "smc:1", "viscous"):
         assert re.search(rf"{re.escape(c)} ok 0\.\d+", text), c
+    # J1 against J2: the constant-actuation levels and the semi-active controllers
+    assert "J1 against J2" in text
+    for label in ("passive 0.00 passive", "passive 0.50 passive", "passive 1.00 passive",
+                  "smc:1 controller"):
+        assert label in text, label
     # the device's parameters (chosen: no intervals) with their values
     ps = load_parameter_set("mfd-200kN")
     assert f"sigma0_0 {fmt(ps.values['sigma0_0'])} N/m" in text

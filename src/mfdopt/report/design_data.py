@@ -37,6 +37,7 @@ __all__ = [
     "design_stages",
     "device_parameter_rows",
     "limits_from_info",
+    "pareto",
     "placement_rows",
     "hazard_rows",
     "read_design_result",
@@ -360,6 +361,30 @@ class ControlRun:
 def default_controls(d: DesignReportInputs) -> tuple[str, ...]:
     """The comparison of the report: the design's dashpots, or the friction cases."""
     return ("viscous",) if d.viscous_c is not None else FRICTION_CONTROLS
+
+
+def pareto(d: DesignReportInputs, hazard: str, *, levels: int = 5,
+           controls: Sequence[str] | None = None, bounds: Sequence[str] = (),
+           duration: float | None = None):
+    """J1 against J2 of the design under ``hazard`` (:func:`mfdopt.control.pareto.pareto_front`).
+
+    Returns None for a design without commanded devices (a viscous design).
+    The controls default to the semi-active ones of :func:`default_controls`.
+    """
+    from mfdopt.control.cases import is_semiactive
+    from mfdopt.control.pareto import pareto_front
+    from mfdopt.simulate.scenarios import hazard_scenario
+    from mfdopt.simulate.structure import build_structure
+
+    structure = build_structure(d.building, d.layout)
+    if structure.n_nonlinear == 0:
+        return None
+    T = duration if duration is not None else d.duration
+    sc = hazard_scenario(hazard, d.building, duration=T, seed=d.seed, scale=d.scale)
+    ctl = [c for c in (controls if controls is not None else default_controls(d))
+           if is_semiactive(c)]
+    return pareto_front(structure, sc, hazard_label=hazard, levels=levels, controls=ctl,
+                        bounds=tuple(bounds))
 
 
 def compare_controls(
