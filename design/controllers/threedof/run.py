@@ -242,6 +242,70 @@ def _f(v, nd=3):
     return "-" if v is None else f"{v:.{nd}f}"
 
 
+def stability_paragraphs(path: Path) -> list[str]:
+    """Why every sensor-1 candidate is rejected, from ``stability_check.py``'s figures."""
+    import json
+
+    if not path.exists():
+        return ["Why the sensor-1 candidates are rejected: run `stability_check.py` (its "
+                "`stability_check.json` is missing).", ""]
+    e = json.loads(path.read_text())
+    hz = e["modes_Hz"]
+    m1, m2, m3 = e["modal_prediction_s1"]
+    cq = e["candidate_ceq_over_initial"]
+    return [
+        "### Why every sensor-1 candidate is rejected (`stability_check.py`)", "",
+        "The rejection is right for the loop that is checked, and it follows from the design "
+        "rule:", "",
+        f"* The check is right. Its plant is the one built from M, K, C (relative difference "
+        f"{e['plant_difference_s1']:.0e}; `u = -F` pushes floor 1 by 1/m1). For the initial "
+        f"setting, its rightmost root is {e['abscissa_s1']:+.3f} 1/s at "
+        f"{e['rightmost_Hz_s1']:.2f} Hz (the same at Chebyshev degree 12, 24, 40 and 80). "
+        f"Independent methods agree: the sampled-data (zero-order hold) loop gives "
+        f"{e['zoh_0.1ms_s1']:+.3f} 1/s at 0.1 ms and {e['zoh_1ms_s1']:+.3f} 1/s at the 1 ms "
+        f"control period; a 3 s time simulation of that loop grows at "
+        f"{e['time_sim_growth_s1']:+.3f} 1/s; the argument principle counts "
+        f"{e['rhp_roots_s1']} roots with Re > 0 (a conjugate pair). For sensor 3 the same "
+        f"methods give {e['abscissa_s3']:+.3f}, {e['zoh_0.1ms_s3']:+.3f} and "
+        f"{e['time_sim_growth_s3']:+.3f} 1/s, and {e['rhp_roots_s3']} such roots.",
+        f"* The cause is spillover into mode 2 ({hz[1]:.2f} Hz) through the collocated "
+        f"sensor. ISDC's gain shape puts damping at omega = pi / (2 tau), i.e. it treats "
+        f"tau as T/4. The delay T1/4 = 0.046 s is 0.73 T2, and a delayed displacement "
+        f"feedback `g y(t - tau)` adds the decay rate `-phi_1 phi_s g sin(omega tau) / "
+        f"(2 omega)` to each mode. With sensor 1, phi_1 phi_s = phi_1^2 > 0 for every mode, "
+        f"and sin(omega_2 tau) < 0, so mode 2 is driven unstable. The first-order modal "
+        f"prediction for sensor 1 is {m1:+.2f} / {m2:+.2f} / {m3:+.2f} 1/s for modes 1 / 2 "
+        f"/ 3. With sensor 3, phi_1 phi_3 < 0 for mode 2, so the same delay damps it "
+        f"(prediction {e['modal_prediction_s3'][1]:+.2f} 1/s).",
+        f"* The stable settings are far from the initial one. At tau = 46 ms, sensor 1 is "
+        f"stable only for c_eq < {e['crit_ceq_46ms_s1_d2']:.0f} N s/m, which is "
+        f"{e['crit_ceq_46ms_s1_d2'] / e['initial_ceq']:.3f} x the initial c_eq of "
+        f"{e['initial_ceq']:.0f} N s/m. At the "
+        f"initial c_eq the loop is stable only for tau = "
+        f"{e['stable_tau_ms_at_initial_ceq_s1_d2']} ms (d = 2) or "
+        f"{e['stable_tau_ms_at_initial_ceq_s1_d4']} ms (d = 4).",
+        f"* The candidates the rule makes cannot reach those settings. Rejected candidates "
+        f"leave the state unchanged, so every candidate is built from the initial setting: "
+        f"tau and d candidates keep its c_eq ({cq['tau'][0]:.2f} x); every gains candidate is "
+        f"the largest allowed step up ({cq['gains'][0]:.2f} x), because the target RMS force "
+        f"asks for more. The mutual-information delays are "
+        f"{e['candidate_tau_ms'][0]}-{e['candidate_tau_ms'][1]} ms, where the critical c_eq "
+        f"(d = 2) is at most {e['crit_ceq_max_over_candidate_taus_s1_d2']:.0f} N s/m. d "
+        f"stays at 2: its only candidate is d = 3, and the d = 3 shape gives the d = 2 loop "
+        f"(its third gain is zero), so {e['candidates_initial_loop']} of the "
+        f"{e['candidates']} rejected candidates are the initial loop itself. Each "
+        f"candidate's c_eq is "
+        f"{e['candidate_over_critical'][0]:.2f} to {e['candidate_over_critical'][1]:.1f} x "
+        f"the critical c_eq along its own gain shape.",
+        f"* The run that is made is not the loop that is checked. In the run the initial "
+        f"setting stays in force for the whole record, and the MR damper can only dissipate. "
+        f"In the engine, free vibration from a mode-2 displacement under that setting decays "
+        f"at {e['semiactive_free_decay_rate']:+.2f} 1/s (passive-off "
+        f"{e['passive_off_free_decay_rate']:+.2f} 1/s); the ideal-actuator loop grows at "
+        f"{e['abscissa_s1']:+.2f} 1/s. The check therefore speaks for an active actuator. "
+        f"For a semi-active device it only limits how the controller may adapt.", ""]
+
+
 def report_markdown(res: dict) -> str:
     cfg, ec = res["config"], res["elcentro"]
     s = res["isdc_settings"]
@@ -297,9 +361,9 @@ def report_markdown(res: dict) -> str:
                  f"{_f(u['abscissa_min_1_s'], 3)} to {_f(u['abscissa_max_1_s'], 3)} 1/s.")
     L += ["", "The check is made on the linear structure driven by the desired force itself "
           "(an ideal actuator, the controller context's plant); a positive abscissa means that "
-          "loop is unstable, and the candidate is rejected. The run itself stays bounded "
-          "because the MR damper can only dissipate. The initial setting is not checked by "
-          "the controller (it is the user's).", ""]
+          "loop is unstable, and the candidate is rejected. The initial setting is not checked "
+          "by the controller (it is the user's).", ""]
+    L += stability_paragraphs(HERE / "stability_check.json")
     L += ["Harmonic runs start from rest and last "
           f"{cfg['harmonic_duration_s']:g} s; with the model's 0.3-0.6% modal damping the "
           "uncontrolled response near resonance is still growing at the end, so J1 and J2 "
