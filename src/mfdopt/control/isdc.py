@@ -53,6 +53,40 @@ update. The per-period cost is measured by ``bench/controller_cost.py``.
 
 Every event is recorded in ``updates`` (time of the verdict, time of the
 window, quantity, candidate, accepted, spectral abscissa).
+
+**Limitation: collocated displacement sensors and higher modes.** The gain shape
+treats ``tau`` as a quarter period. A delayed displacement ``g y(t - tau)`` adds
+the decay rate ``-phi_k,dev phi_k,y g sin(w_k tau) / (2 w_k)`` to mode ``k``
+(``phi`` mass-normalised). With a collocated sensor (``y`` moves with the
+device), ``phi_k,dev phi_k,y > 0`` for every mode. So a ``tau`` near ``T1/4``
+drives any mode with ``sin(w_k tau) < 0`` unstable in the checked loop.
+
+On ``dyke3`` with the damper and the sensor at floor 1
+(``design/controllers/threedof/stability_check.py``), ``tau = T1/4 = 0.046 s``
+is ``0.73 T2``. The loop of the initial setting (gains ``[0, 3e5]`` N/m,
+``c_eq`` 8785 N s/m) has its rightmost roots at +5.97 1/s and 15.97 Hz
+(mode 2). Two independent computations give the same root: a sampled-data
+model (+5.97 1/s) and the argument principle (one conjugate pair in
+Re > 0). The loop is stable only for ``c_eq`` < 623 N s/m at that delay.
+The candidates cannot get there:
+
+* rejected candidates leave the state as it was, so every candidate starts
+  from the initial setting;
+* ``tau`` and ``d`` candidates keep ``c_eq``, and the RMS force target pushes
+  the gains up by ``max_gain_step``;
+* the step from ``d = 2`` to ``d = 3`` gives the same loop (the third gain
+  of the least-norm shape is zero).
+
+So the check rejects all 107 candidates under El Centro. This is correct for
+an ideal actuator. The rejection is right, and the rule that makes the
+candidates is what limits it.
+
+A semi-active device cannot inject energy, so the rejected loop is not the
+one that runs. The MR damper at the unstable initial setting decays in free
+vibration (-6.8 1/s in the engine). For such devices the ``"context"`` check
+is conservative: it limits the adaptation, not the run. With the sensor
+at floor 3 the sign of the mode-2 term flips, and the same setting is
+stable (-2.06 1/s).
 """
 
 from __future__ import annotations
