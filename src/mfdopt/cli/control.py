@@ -102,7 +102,8 @@ def cmd_control_tune(args: argparse.Namespace) -> int:
     res = control_tune(args.control, args.building, args.hazard, args.objective,
                        layout=args.layout, duration=args.duration, seed=args.seed,
                        scale=args.scale, site=args.site,
-                       tune_options=TuneOptions(max_evaluations=args.max_evaluations),
+                       tune_options=TuneOptions(max_evaluations=args.max_evaluations,
+                                                max_iter=args.max_iter, method=args.method),
                        name=args.name or Path(args.out).stem, progress=say,
                        **hazard_values(args))
     training = ", ".join(args.hazard) + (f" ({args.duration:g} s)" if args.duration else "")
@@ -232,8 +233,13 @@ def add_parsers(subparsers) -> None:
     tn.add_argument("--scale", choices=("design",), default=None,
                     help="scale records to the site's ASCE 7 design spectrum")
     tn.add_argument("--seed", type=int, default=0, help="seed of the wind phases")
+    tn.add_argument("--method", choices=("auto", "gradient", "nelder-mead"), default="auto",
+                    help="auto: exact closed-loop gradients for smc (its gains), Nelder-Mead "
+                         "for clipped-optimal (its weights)")
+    tn.add_argument("--max-iter", type=int, default=20, metavar="N",
+                    help="IPOPT iterations of the gradient method (default 20)")
     tn.add_argument("--max-evaluations", type=int, default=40, metavar="N",
-                    help="objective evaluations (each a run per hazard; default 40)")
+                    help="Nelder-Mead evaluations (each a run per hazard; default 40)")
     tn.add_argument("--name", default=None, help="name of the tuned settings (default: file)")
     tn.add_argument("--out", required=True, metavar="FILE.toml", help="the settings file")
     tn.add_argument("--json", action="store_true", help="print a JSON summary line")

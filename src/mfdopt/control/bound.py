@@ -40,6 +40,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from mfdopt.control.nlp_callbacks import objective_function
 from mfdopt.errors import InputError
 
 __all__ = ["BoundOptions", "BoundResult", "clairvoyant_bound", "parse_objective"]
@@ -242,58 +243,6 @@ class _Objective:
         return r
 
 
-class _Gradient(ca.Callback):
-    def __init__(self, name, obj: _Objective, n: int, opts) -> None:
-        ca.Callback.__init__(self)
-        self.obj, self.n = obj, n
-        self.construct(name, opts)
-
-    def get_n_in(self) -> int:
-        return 2
-
-    def get_n_out(self) -> int:
-        return 1
-
-    def get_sparsity_in(self, i: int) -> ca.Sparsity:
-        return ca.Sparsity.dense(self.n, 1) if i == 0 else ca.Sparsity.dense(1, 1)
-
-    def get_sparsity_out(self, i: int) -> ca.Sparsity:
-        return ca.Sparsity.dense(1, self.n)
-
-    def eval(self, arg):
-        return [ca.DM(self.obj.at(np.asarray(arg[0]).ravel())["grad_x"]).T]
-
-
-class _Function(ca.Callback):
-    def __init__(self, name, obj: _Objective, n: int, opts=None) -> None:
-        ca.Callback.__init__(self)
-        self.obj, self.n = obj, n
-        self._jac = None  # CasADi does not own Python callbacks: keep a reference
-        self.construct(name, opts or {})
-
-    def get_n_in(self) -> int:
-        return 1
-
-    def get_n_out(self) -> int:
-        return 1
-
-    def get_sparsity_in(self, i: int) -> ca.Sparsity:
-        return ca.Sparsity.dense(self.n, 1)
-
-    def get_sparsity_out(self, i: int) -> ca.Sparsity:
-        return ca.Sparsity.dense(1, 1)
-
-    def eval(self, arg):
-        return [ca.DM(self.obj.at(np.asarray(arg[0]).ravel())["f"])]
-
-    def has_jacobian(self) -> bool:
-        return True
-
-    def get_jacobian(self, name, inames, onames, opts):
-        self._jac = _Gradient(name, self.obj, self.n, opts)
-        return self._jac
-
-
 def _classify(ipopt_status: str) -> str:
     if ipopt_status == "Solve_Succeeded":
         return "optimal"
@@ -356,7 +305,7 @@ def clairvoyant_bound(structure, scenario, objective: str = "J1", *, reference=N
                        "objective": w[0] * r["J1"] + w[1] * r["J2"], "smooth": r["f"]})
     start = min(levels, key=lambda d: d["smooth"])["level"]
     x0 = np.full(n, start)
-    fcb = _Function("mfdopt_bound_f", obj, n)
+    fcb = objective_function("mfdopt_bound_f", obj.at, n)
     x = ca.MX.sym("x", n)
     solver = ca.nlpsol("mfdopt_bound", "ipopt", {"x": x, "f": fcb(x)}, o.solver_options())
     sol = solver(x0=x0, lbx=0.0, ubx=1.0)

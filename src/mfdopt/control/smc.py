@@ -66,7 +66,7 @@ over ``(h omega_1)^2``, which keeps ``Q`` positive definite.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 import casadi as ca
@@ -92,6 +92,7 @@ __all__ = [
     "SMC_SET_DIR",
     "SMCController",
     "SMCDesign",
+    "SMCGainController",
     "SMCOptions",
     "SMCWeights",
     "available_smc_sets",
@@ -122,6 +123,16 @@ class SMCWeights:
     regularization : float [-]
         Weight of the normalised floor displacements and velocities, > 0.
     description, provenance : str
+    surface_scale : float [-]
+        Factor on the designed surface ``Lambda`` (and so on the equivalent-control
+        gain ``G_eq``, proportional to it).
+    switching_scale, boundary_layer_scale : float or tuple of float [-]
+        Factors on the switching gain ``rho`` and the boundary layer ``delta``, one
+        for all devices or one per device (tuned by :mod:`mfdopt.control.tune`).
+    smooth_switch : bool
+        The semi-active rule's continuous switch
+        (:class:`~mfdopt.control.semiactive.SemiActiveOptions` ``smooth``), the
+        surrogate the gradient tuning differentiates.
     """
 
     name: str
@@ -131,6 +142,10 @@ class SMCWeights:
     regularization: float = 1e-4
     description: str = ""
     provenance: str = "ours"
+    surface_scale: float = 1.0
+    switching_scale: float | tuple[float, ...] = 1.0
+    boundary_layer_scale: float | tuple[float, ...] = 1.0
+    smooth_switch: bool = False
 
     def __post_init__(self) -> None:
         for f in ("drift", "velocity", "accel", "regularization"):
@@ -139,6 +154,16 @@ class SMCWeights:
             if x is None or x < 0:
                 raise InputError(f"SMC weight set {self.name!r}: {f} = {v!r} must be a number "
                                  ">= 0")
+        for f in ("surface_scale", "switching_scale", "boundary_layer_scale"):
+            v = getattr(self, f)
+            vals = v if isinstance(v, tuple) else (v,)
+            if not vals or any(finite_number(x) is None or not finite_number(x) > 0
+                               for x in vals):
+                raise InputError(f"SMC weight set {self.name!r}: {f} = {v!r} must be a number "
+                                 "> 0 or one per device")
+        if not isinstance(self.smooth_switch, bool):
+            raise InputError(f"SMC weight set {self.name!r}: smooth_switch must be true or "
+                             "false")
         if self.regularization <= 0:
             raise InputError(f"SMC weight set {self.name!r}: regularization must be > 0 "
                              "(it keeps the state weight positive definite)")
@@ -223,10 +248,19 @@ def load_smc_weights(name_or_path: str | Path) -> SMCWeights:
     for k in ("drift", "velocity", "accel", "regularization"):
         if k in t and finite_number(t[k]) is None:
             raise InputError(f"{p}: [smc] {k} = {repr(t[k])[:40]} must be a number >= 0")
+    def value(k, v):
+        if k in ("drift", "velocity", "accel", "regularization", "surface_scale"):
+            return finite_number(v)
+        if k in ("switching_scale", "boundary_layer_scale"):
+            if isinstance(v, list):
+                return tuple(finite_number(x) for x in v)
+            return finite_number(v)
+        if k == "smooth_switch":
+            return v
+        return str(v)
+
     try:
-        return SMCWeights(**{k: (finite_number(v) if k in ("drift", "velocity", "accel",
-                                                            "regularization") else str(v))
-                             for k, v in t.items()})
+        return SMCWeights(**{k: value(k, v) for k, v in t.items()})
     except InputError as exc:
         raise InputError(f"{p}: {exc}") from None
 
@@ -404,6 +438,16 @@ class SMCDesign:
         return np.concatenate(parts)
 
 
+def _per_device(v, k: int, what: str, name: str) -> np.ndarray:
+    a = np.atleast_1d(np.asarray(v, dtype=float))
+    if a.size == 1:
+        return np.full(k, a[0])
+    if a.size != k:
+        raise InputError(f"SMC weight set {name!r}: {what} has {a.size} values for {k} "
+                         "devices; give one or one per device")
+    return a
+
+
 def design_smc(ctx: ControllerContext, weights: SMCWeights | str = "smc1",
                options: SMCOptions | None = None) -> SMCDesign:
     """Sliding surface, switching gains and semi-active map of an SMC controller.
@@ -417,6 +461,8 @@ def design_smc(ctx: ControllerContext, weights: SMCWeights | str = "smc1",
     """
     w = load_smc_weights(weights) if isinstance(weights, (str, Path)) else weights
     o = options or SMCOptions()
+    if w.smooth_switch and not o.semiactive.smooth:
+        o = replace(o, semiactive=replace(o.semiactive, smooth=True))
     Bf = ctx.B @ ctx.Lam
     Q = smc_state_weight(ctx, w)
     sf = sliding_surface(ctx.A, Bf, Q)
@@ -425,6 +471,10 @@ def design_smc(ctx: ControllerContext, weights: SMCWeights | str = "smc1",
     k = Bf.shape[1]
     rho = np.abs(Lam @ ctx.E_ground) * o.ag_max + o.reaching_rate
     delta = np.full(k, o.boundary_layer)
+    # the tuned factors (1 by default: the design as it is)
+    Lam = Lam * float(w.surface_scale)
+    rho = rho * _per_device(w.switching_scale, k, "switching_scale", w.name)
+    delta = delta * _per_device(w.boundary_layer_scale, k, "boundary_layer_scale", w.name)
     if o.observer:
         Lc, _, _, _ = kalman_design(ctx, o.noise)
         Ad, Bd, _ = discretize_plant(ctx)
@@ -560,3 +610,40 @@ class SMCController(SymbolicController):
         law = ca.Function("law_smc", [y, c], [u, ca.vertcat(z_next, c[nz:]), f_des, S],
                           ["y", "c"], ["u", "c_next", "force", "sliding"])
         return law, np.concatenate([np.zeros(nz), g])
+
+
+class SMCGainController(SMCController):
+    """The same sliding mode law with its gains ``p`` as the law's input ``g``.
+
+    ``law(y, c, g) -> (u, c_next, force, sliding)`` with ``c`` the state
+    estimate and ``g`` :attr:`SMCDesign.gains`: the engine can then take
+    derivatives of a run with respect to every gain
+    (:meth:`mfdopt.simulate.engine.Engine.gradient`, ``wrt="gains[i]"``).
+    Numerically the same law as :class:`SMCController` (whose gains sit in
+    its state).
+    """
+
+    def gains(self) -> np.ndarray:
+        """:attr:`SMCDesign.gains`."""
+        return self.design.gains
+
+    def build_law(self, n_devices: int, n_measurements: int, dt_control: float):
+        """``law(y, c, g)`` (class docstring) and ``c0`` (the estimate's start, zeros)."""
+        d = self.design
+        k, N = d.Lambda.shape
+        if n_devices != k or n_measurements != d.Cy.shape[0]:
+            raise InputError(
+                f"{self.name}: designed for {k} devices and {d.Cy.shape[0]} channels, run "
+                f"with {n_devices} and {n_measurements}; design it from the context of this "
+                "run")
+        if d.Lc is not None:
+            check_period(self.name, d.dt_control, dt_control)
+        law_p = self.parametric_law(n_measurements)
+        nz = N if d.Lc is not None else 0
+        y = ca.SX.sym("y", n_measurements)
+        c = ca.SX.sym("c", nz)
+        g = ca.SX.sym("g", d.gains.size)
+        u, z_next, f_des, S = law_p(y, c, g)
+        law = ca.Function("law_smc_g", [y, c, g], [u, z_next, f_des, S],
+                          ["y", "c", "g"], ["u", "c_next", "force", "sliding"])
+        return law, np.zeros(nz)

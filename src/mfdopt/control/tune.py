@@ -2,33 +2,45 @@
 
 The objective is the mean over the training hazards of ``w1 J1 + w2 J2``
 (true peak ratios against each hazard's uncontrolled run,
-:mod:`mfdopt.simulate.indices`), each run through
-:func:`mfdopt.simulate.case.run_case` exactly as ``mfdopt simulate`` runs
-the settings. The parameters are searched in decades (``log10``) within
-bounds, from the shipped default, by scipy's bounded Nelder-Mead with an
-evaluation budget; the result is the best point evaluated.
+:mod:`mfdopt.simulate.indices`), each run as ``mfdopt simulate`` runs the
+settings. Two methods (:attr:`TuneOptions.method`):
 
-Parameters tuned, per kind (:data:`SPACES`):
+``gradient`` (SMC, the default for it): the sliding mode law's gains are
+inputs of the engine's loop (:class:`~mfdopt.control.smc.SMCGainController`),
+so the closed-loop run has an exact reverse gradient with respect to them
+(:func:`mfdopt.simulate.gradients.gradient`, one seeded sweep per hazard).
+Tuned: log10 factors on the designed surface (with the equivalent-control
+gain, proportional to it), on each device's switching gain and on each
+device's boundary layer (``1 + 2 m`` values,
+:class:`~mfdopt.control.smc.SMCWeights` ``surface_scale``,
+``switching_scale``, ``boundary_layer_scale``), from ``smc:1``'s design. The
+semi-active rule's step is replaced by its continuous switch
+(:class:`~mfdopt.control.semiactive.SemiActiveOptions` ``smooth``, a tanh of
+width 1e-3 m/s times the reference force) during tuning and in the tuned
+settings (``smooth_switch = true``): the exact rule's derivative with
+respect to the gains is zero wherever the command sits at a limit. The
+smooth objective is the KS maximum over stories (sharpness
+:attr:`TuneOptions.sharpness`) of the engine's KS peaks over the
+reference's. The loop is piecewise smooth (the devices' stage and direction changes are
+events): the reverse sweep is the derivative of the piece a run is on, which central
+differences confirm away from events (``tests/test_control_tune.py``); IPOPT
+(limited-memory Hessian) starts from the best point of a scan of
+one common factor (a law whose desired forces exceed the capacities is flat
+in its gains). The result is the best point by the true objective.
 
-* ``smc``: the weights of the sliding-surface design (:class:`~mfdopt.control.smc.SMCWeights`:
-  ``drift``, ``velocity``, ``accel``; ``regularization`` stays 1e-4), start ``smc:1``
-  (velocity and accel weights 0: a weight at its lower bound, 1e-4, is 0);
-* ``clipped-optimal``: the control weight ``r``, the weight of the floor accelerations next
-  to the drift ratios (weight 1) and the Kalman filter's accelerometer noise, start the
-  package default (:class:`~mfdopt.control.clipped_optimal_settings.ClippedOptimalSettings`,
-  semi-active rule ``auto``; an acceleration weight at its lower bound, 1e-6, is 0).
+``nelder-mead`` (clipped-optimal, and SMC's surface weights): scipy's bounded
+Nelder-Mead in decades from the shipped default, with an evaluation budget.
+Parameters (:data:`SPACES`): SMC's ``drift``, ``velocity``, ``accel``
+weights (start ``smc:1``; a weight at its lower bound is 0); clipped-optimal's
+control weight ``r``, the weight of the floor accelerations next to the
+drift ratios and the Kalman filter's accelerometer noise (start the package
+default, semi-active rule ``auto``). Derivative-free because these enter
+through the controllers' Riccati designs (in numpy), not through the law
+the engine differentiates.
 
-Why derivative-free [decision]: these parameters enter the controller
-through its design (a Riccati solution in numpy for both kinds), not
-through the law the engine differentiates, so the closed-loop gradient with
-respect to them is not available; the engine's reverse gradient serves the
-clairvoyant bound (:mod:`mfdopt.control.bound`), whose decisions enter the
-loop directly. With three parameters a simplex costs a few tens of runs per
-hazard.
-
-The result is written as the settings file the ``--control KIND:FILE``
-option reads (:func:`write_settings`), with the training set, objective and
-values in its description.
+The result is written as the settings file ``--control KIND:FILE`` reads
+(:func:`write_settings`), with the training set and objective in its
+description.
 """
 
 from __future__ import annotations
@@ -45,7 +57,8 @@ from mfdopt.control.bound import parse_objective
 from mfdopt.errors import InputError
 from mfdopt.fileio import write_text_atomic
 
-__all__ = ["SPACES", "TuneOptions", "TuneResult", "tune_controller", "write_settings"]
+__all__ = ["SPACES", "TuneOptions", "TuneResult", "smc_gain_problem", "tune_controller",
+           "write_settings"]
 
 
 @dataclass(frozen=True)
@@ -106,14 +119,36 @@ class TuneOptions:
         Nelder-Mead ``fatol``.
     step : float [decades]
         Size of the initial simplex.
+    method : {"auto", "gradient", "nelder-mead"}
+        ``"auto"``: the gradient method for ``smc``, Nelder-Mead for
+        ``clipped-optimal`` (module docstring).
+    max_iter : int
+        IPOPT iterations of the gradient method.
+    sharpness : float [-]
+        KS sharpness over stories of the gradient method's smooth objective.
+    scale_bound : float [decades]
+        The gradient method's factors stay within ``10**-scale_bound`` and 10; its start
+        is the best of a scan of one common factor on the surface and switching gains
+        from 1 down to ``10**-scale_bound`` in half decades.
     """
 
     max_evaluations: int = 40
     xatol: float = 0.05
     fatol: float = 1e-4
     step: float = 1.0
+    method: str = "auto"
+    max_iter: int = 20
+    sharpness: float = 300.0
+    scale_bound: float = 3.0
 
     def __post_init__(self) -> None:
+        if self.method not in ("auto", "gradient", "nelder-mead"):
+            raise InputError(f"tune method {self.method!r}: use auto, gradient or nelder-mead")
+        if self.max_iter < 1:
+            raise InputError(f"tune max_iter {self.max_iter!r}: need >= 1")
+        if not (math.isfinite(self.scale_bound) and self.scale_bound > 0):
+            raise InputError(f"tune scale_bound {self.scale_bound!r}: give a positive number "
+                             "[decades]")
         if self.max_evaluations < 2:
             raise InputError(f"tune max_evaluations {self.max_evaluations!r}: need >= 2")
         for k in ("xatol", "fatol", "step"):
@@ -149,6 +184,8 @@ class TuneResult:
     wall_s : float [s]
     history : list of (int, float)
         ``(evaluation, objective)`` at each new best.
+    scan_objective : float or None [-]
+        Gradient method: the true objective at IPOPT's start (the scan's best).
     """
 
     status: str
@@ -166,6 +203,7 @@ class TuneResult:
     runs: int
     wall_s: float
     history: list = field(default_factory=list)
+    scan_objective: float | None = None
 
     def summary(self) -> dict:
         """JSON-ready fields (without the settings object)."""
@@ -174,7 +212,7 @@ class TuneResult:
                 "objective": self.objective, "start_objective": self.start_objective,
                 "parameters": self.parameters, "start_parameters": self.start_parameters,
                 "hazards": self.hazards, "evaluations": self.evaluations, "runs": self.runs,
-                "wall_s": self.wall_s}
+                "wall_s": self.wall_s, "scan_objective": self.scan_objective}
 
 
 def tune_controller(kind: str, structure, scenarios: Mapping[str, object],
@@ -215,6 +253,13 @@ def tune_controller(kind: str, structure, scenarios: Mapping[str, object],
         raise InputError("tune: give at least one training hazard")
     w = parse_objective(objective)
     o = options if options is not None else TuneOptions()
+    method = o.method if o.method != "auto" else ("gradient" if kind == "smc" else "nelder-mead")
+    if method == "gradient":
+        if kind != "smc":
+            raise InputError(f"tune: the gradient method tunes smc only (the law's gains are "
+                             f"engine inputs there); use method nelder-mead for {kind}")
+        return _tune_smc_gradient(structure, scenarios, objective, w, o, engine_options, name,
+                                  progress)
     sp = SPACES[kind]
     t0 = time.perf_counter()
     # the device structure: the reference runs at its sub-step (run_case)
@@ -314,10 +359,18 @@ def write_settings(result: TuneResult, path: str | Path, training: str = "") -> 
     desc = _toml_str(f"tuned on {training or 'the training hazards'}: {result.objective_text} "
                      f"{result.objective:.4g} (start {result.start_objective:.4g})")
     if result.kind == "smc":
+        def num(x):
+            return (("[" + ", ".join(repr(float(a)) for a in x) + "]")
+                    if isinstance(x, tuple) else repr(float(x)))
+
         body = ["[smc]", f"name = {_toml_str(s.name)}", f"description = {desc}",
-                'provenance = "ours"', f"drift = {v['drift']!r}",
-                f"velocity = {v['velocity']!r}", f"accel = {v['accel']!r}",
-                f"regularization = {s.regularization!r}"]
+                'provenance = "ours"', f"drift = {s.drift!r}",
+                f"velocity = {s.velocity!r}", f"accel = {s.accel!r}",
+                f"regularization = {s.regularization!r}",
+                f"surface_scale = {num(s.surface_scale)}",
+                f"switching_scale = {num(s.switching_scale)}",
+                f"boundary_layer_scale = {num(s.boundary_layer_scale)}",
+                f"smooth_switch = {str(s.smooth_switch).lower()}"]
     else:
         n = s.noise
         body = ["[clipped_optimal]", f"name = {_toml_str(s.name)}", f"description = {desc}",
@@ -334,3 +387,180 @@ def write_settings(result: TuneResult, path: str | Path, training: str = "") -> 
                 'rule = "auto"', f"smooth = {str(s.semiactive.smooth).lower()}"]
     write_text_atomic("\n".join(head + [""] + body) + "\n", p)
     return p
+
+
+def smc_gain_problem(structure, scenarios, w, o, engine_options=None, name: str = "tuned",
+                     progress=None):
+    """The gradient method's problem in the log10 factors ``x`` (module docstring).
+
+    Returns a namespace with ``evaluate(x)`` (runs: ``f`` the smooth objective, ``true``
+    the mean of ``w1 J1 + w2 J2``, ``rows``), ``at(x)`` (also ``grad_x``, one reverse
+    sweep per hazard), ``nx``, ``k``, ``base`` (the start's SMCWeights), ``best``,
+    ``cache``, ``runs`` and ``grads`` (counters).
+    """
+    import types
+    from dataclasses import replace as dc_replace
+
+    from mfdopt.control.cases import _context, control_case
+    from mfdopt.control.smc import SMCGainController, design_smc, load_smc_weights
+    from mfdopt.simulate.case import case_setup, run_case
+    from mfdopt.simulate.engine import Engine, EngineOptions
+    from mfdopt.simulate.gradients import gradient
+    from mfdopt.simulate.inputs import EngineParameters
+
+    base = dc_replace(load_smc_weights("smc1"), name=name, smooth_switch=True,
+                      description="tuned by mfdopt control tune")
+    case = control_case(base)
+    eo = engine_options if engine_options is not None else EngineOptions()
+    setup = case_setup(structure, case, None, None, eo)
+    design = design_smc(_context(structure, setup, case.name), base)
+    k, N = design.Lambda.shape
+    p0 = design.gains
+    lam_idx = np.arange(2 * k * N)  # Lambda and G_eq (proportional to it)
+    off = 2 * k * N + k * k
+    rho_idx, delta_idx = off + np.arange(k), off + k + np.arange(k)
+    wrt_idx = np.concatenate([lam_idx, rho_idx, delta_idx])
+    wrt = [f"gains[{i}]" for i in wrt_idx]
+    eng = Engine(structure, dc_replace(eo, dt_control=setup.dt_control), setup.sensors)
+    ctrl = SMCGainController(design, name=case.name)
+    refs = {kk: run_case(structure, sc, control_case("uncontrolled"), resolve=control_case,
+                         options=eo).peaks for kk, sc in scenarios.items()}
+    cache: dict = {}
+    runs = [len(refs)]
+    grads = [0]
+    best: dict = {}
+
+    def gains_of(x):
+        g = p0.copy()
+        f = 10.0 ** np.asarray(x, float)
+        g[lam_idx] *= f[0]
+        g[rho_idx] *= f[1:1 + k]
+        g[delta_idx] *= f[1 + k:]
+        return g
+
+    def softmax_ks(r, a):
+        m = r.max()
+        e = np.exp(a * (r - m))
+        return m + np.log(e.sum()) / a, e / e.sum()
+
+    def evaluate(x) -> dict:
+        """The runs at ``x`` (objective, true indices); the gradient on first request."""
+        key = np.asarray(x, float).tobytes()
+        if key in cache:
+            return cache[key]
+        g = gains_of(x)
+        params = EngineParameters.nominal(structure, g)
+        f_tot, rows, seeds_of = 0.0, [], {}
+        for kk, sc in scenarios.items():
+            ref = refs[kk]
+            r = eng.run(sc.excitation, ctrl, duration=sc.duration, params=params)
+            runs[0] += 1
+            if not r.success:
+                cache[key] = {"f": 1e3, "grad_x": np.zeros(1 + 2 * k), "rows": None,
+                              "true": math.inf}
+                return cache[key]
+            m = r.measures
+            j1s, p1 = softmax_ks(np.asarray(m.ks_drift_ratio) / ref.peak_drift_ratio,
+                                 o.sharpness)
+            j2s, p2 = softmax_ks(np.asarray(m.ks_acceleration) / ref.peak_accel, o.sharpness)
+            f_tot += (w[0] * j1s + w[1] * j2s) / len(scenarios)
+            seeds_of[kk] = np.concatenate([w[0] * p1 / ref.peak_drift_ratio,
+                                           w[1] * p2 / ref.peak_accel])[:, None] / len(scenarios)
+            rows.append({"hazard": kk, "J1": r.peaks.peak_drift_ratio / ref.peak_drift_ratio,
+                         "J2": r.peaks.peak_accel / ref.peak_accel})
+        true = float(np.mean([w[0] * rr["J1"] + w[1] * rr["J2"] for rr in rows]))
+        out = {"f": f_tot, "rows": rows, "true": true, "params": params, "g": g,
+               "seeds": seeds_of}
+        cache[key] = out
+        if not best or true < best["true"]:
+            best.update(true=true, x=np.asarray(x, float).copy(), rows=rows)
+            if progress is not None:
+                progress(f"tune smc (gradient): {len(cache)} points: objective {true:.4f}")
+        return out
+
+    def at(x) -> dict:
+        out = evaluate(x)
+        if "grad_x" not in out:
+            grad_p = np.zeros(wrt_idx.size)
+            for kk, sc in scenarios.items():
+                gr = gradient(eng, sc.excitation, ctrl,
+                              measures=["ks_drift_ratio", "ks_acceleration"], wrt=wrt,
+                              mode="reverse", params=out["params"], seeds=out["seeds"][kk],
+                              duration=sc.duration)
+                grads[0] += 1
+                grad_p += np.asarray(gr.jacobian).ravel()
+            # chain rule to the log10 factors: d g_i / d x = ln(10) g_i on the factor's entries
+            gp = grad_p * out["g"][wrt_idx] * math.log(10.0)
+            nl = lam_idx.size
+            out["grad_x"] = np.concatenate([[gp[:nl].sum()], gp[nl:nl + k], gp[nl + k:]])
+        return out
+
+    class _Lazy(dict):
+        """``f`` at once, ``grad_x`` (a reverse sweep per hazard) only when IPOPT asks."""
+
+        def __init__(self, x):
+            super().__init__()
+            self.x = x
+
+        def __getitem__(self, item):
+            return evaluate(self.x)["f"] if item == "f" else at(self.x)[item]
+
+    return types.SimpleNamespace(evaluate=evaluate, at=at, lazy=_Lazy, nx=1 + 2 * k, k=k,
+                                 base=base, best=best, cache=cache, runs=runs, grads=grads)
+
+
+def _tune_smc_gradient(structure, scenarios, objective, w, o, engine_options, name, progress):
+    """SMC gains tuned with the engine's exact reverse gradient (module docstring)."""
+    from dataclasses import replace as dc_replace
+
+    import casadi as ca
+
+    from mfdopt.control.nlp_callbacks import objective_function
+
+    t0 = time.perf_counter()
+    pb = smc_gain_problem(structure, scenarios, w, o, engine_options, name, progress)
+    evaluate, _Lazy, k, base = pb.evaluate, pb.lazy, pb.k, pb.base
+    best, cache, runs, grads = pb.best, pb.cache, pb.runs, pb.grads
+    nx = pb.nx
+    start = evaluate(np.zeros(nx))
+    # a law whose desired forces exceed the capacities everywhere issues full or no command
+    # and its objective is flat in the gains: a scan of one common factor on the surface and
+    # the switching gains finds where the commands leave the limits, the start of IPOPT
+    x0, f_best, scan_true = np.zeros(nx), start["f"], start["true"]
+    for c in np.arange(-0.5, -o.scale_bound - 1e-9, -0.5):
+        x = np.zeros(nx)
+        x[: 1 + k] = c
+        v = evaluate(x)
+        if v["f"] < f_best:
+            x0, f_best, scan_true = x, v["f"], v["true"]
+    fun = objective_function("mfdopt_tune_smc", _Lazy, nx)
+    xs = ca.MX.sym("x", nx)
+    ip = {"hessian_approximation": "limited-memory", "max_iter": int(o.max_iter),
+          "print_level": 0, "sb": "yes", "tol": 1e-4, "acceptable_tol": 1e-3,
+          "mu_strategy": "monotone", "mu_init": 1e-3, "nlp_scaling_method": "none"}
+    solver = ca.nlpsol("mfdopt_tune", "ipopt", {"x": xs, "f": fun(xs)},
+                       {"ipopt": ip, "print_time": False})
+    solver(x0=x0, lbx=-o.scale_bound, ubx=1.0)
+    st_ = str(solver.stats().get("return_status", ""))
+    iters = int(solver.stats().get("iter_count", 0))
+    xb = best["x"]
+    f = 10.0 ** xb
+    scales = {"surface_scale": float(f[0]), "switching_scale": tuple(float(v) for v in f[1:1 + k]),
+              "boundary_layer_scale": tuple(float(v) for v in f[1 + k:])}
+    tuned = dc_replace(base, **scales)
+    status = {"Solve_Succeeded": "converged", "Solved_To_Acceptable_Level": "converged"}.get(
+        st_, "max_evaluations" if "Maximum" in st_ else "failed")
+    hz = [{"hazard": a["hazard"], "start_J1": a["J1"], "start_J2": a["J2"], "J1": b["J1"],
+           "J2": b["J2"]} for a, b in zip(start["rows"], best["rows"], strict=True)]
+    params = {"surface_scale": scales["surface_scale"],
+              **{f"switching_scale[{j}]": v for j, v in enumerate(scales["switching_scale"])},
+              **{f"boundary_layer_scale[{j}]": v
+                 for j, v in enumerate(scales["boundary_layer_scale"])}}
+    return TuneResult(
+        status=status, message=f"IPOPT {st_} after {iters} iterations; {grads[0]} reverse "
+        f"gradients; smooth switch (tanh) of the semi-active rule as the surrogate",
+        success=best["true"] <= start["true"], kind="smc", objective_text=objective,
+        objective=best["true"], start_objective=start["true"], parameters=params,
+        start_parameters={k_: 1.0 for k_ in params}, settings=tuned, hazards=hz,
+        evaluations=len(cache), runs=runs[0], wall_s=time.perf_counter() - t0,
+        scan_objective=scan_true)
