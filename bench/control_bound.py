@@ -13,7 +13,8 @@ Cases (``--case``, repeatable; default all):
 
 For each case: :func:`mfdopt.control.bound.clairvoyant_bound` on ``--objective``
 (default ``J1+0.5*J2``; repeatable) with ``--max-iter`` IPOPT iterations
-(default 200), then every control of ``CONTROLS`` through
+(default 200) and ``--max-wall-s`` of IPOPT's wall clock per bound, then
+every control of ``CONTROLS`` through
 :func:`mfdopt.simulate.case.run_case` (the path of ``mfdopt simulate``) on the
 same building, hazard, engine step and control period, and the bound's
 schedule replayed as ``schedule:`` (``replay_rel_diff``: the replay's objective
@@ -63,7 +64,7 @@ CONTROLS = {
 }
 
 
-def run(case: str, objectives: list[str], max_iter: int) -> dict:
+def run(case: str, objectives: list[str], max_iter: int, max_wall_s: float) -> dict:
     bname, hz_spec, kw = CASES[case]
     b = load_building(bname)
     st = build_structure(b, layout_for(None, b))
@@ -86,7 +87,7 @@ def run(case: str, objectives: list[str], max_iter: int) -> dict:
     for objective in objectives:
         w1, w2 = parse_objective(objective)
         res = clairvoyant_bound(st, sc, objective, reference=ref,
-                                options=BoundOptions(max_iter=max_iter),
+                                options=BoundOptions(max_iter=max_iter, max_wall_s=max_wall_s),
                                 progress=lambda s, o=objective: print(f"  {case} {o}: {s}",
                                                                       flush=True))
         with tempfile.TemporaryDirectory() as d:
@@ -131,14 +132,16 @@ def main() -> None:
     ap.add_argument("--case", action="append", choices=sorted(CASES))
     ap.add_argument("--objective", action="append")
     ap.add_argument("--max-iter", type=int, default=200)
+    ap.add_argument("--max-wall-s", type=float, default=3600.0,
+                    help="IPOPT's wall-clock budget per bound [s]")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     cases = a.case or list(CASES)
     objectives = a.objective or ["J1+0.5*J2"]
     t0 = time.perf_counter()
-    res = {c: run(c, objectives, a.max_iter) for c in cases}
+    res = {c: run(c, objectives, a.max_iter, a.max_wall_s) for c in cases}
     if a.json:
-        print(json.dumps({"cases": res, "max_iter": a.max_iter,
+        print(json.dumps({"cases": res, "max_iter": a.max_iter, "max_wall_s": a.max_wall_s,
                           "wall_s": time.perf_counter() - t0}))
 
 
