@@ -7,9 +7,10 @@ Cases (``--case``, repeatable; default all):
   the first 40 s;
 * ``wind``: the same building, 60 s of the building's wind preset (seed 0);
 * ``blast``: the same building, the shipped blast;
-* ``dyke3``: the ``dyke3`` building with the ``mr-dyke1996`` MR damper of its
-  layout, El Centro 1940 NS played 5 times faster (``time_scale`` 0.2, as
-  Dyke et al. 1996), 10 s.
+* ``dyke3``: the ``dyke3`` building with the ``mr-dyke1996`` MR damper between
+  the ground and floor 1 (chevron brace; the building ships no layout), El
+  Centro 1940 NS played 5 times faster (``time_scale`` 0.2, as Dyke et al.
+  1996), 10 s.
 
 For each case: :func:`mfdopt.control.bound.clairvoyant_bound` on ``--objective``
 (default ``J1+0.5*J2``; repeatable) with ``--max-iter`` IPOPT iterations
@@ -56,6 +57,14 @@ CASES = {
     "blast": ("short", "blast", {}),
     "dyke3": ("dyke3", "eq:elcentro1940_ns", {"duration": 10.0, "time_scale": 0.2}),
 }
+
+
+def _layout(bname: str, b):
+    if bname == "dyke3":  # no shipped layout: the MR damper at floor 1, as Dyke et al. 1996
+        from mfdopt.models.layout import uniform_layout
+
+        return uniform_layout([1], brace="chevron", params="mr-dyke1996", name="dyke3-mr")
+    return layout_for(None, b)
 CONTROLS = {
     "short": ("passive-off", "passive:0.25", "passive:0.5", "passive:0.75", "passive-on",
               "viscous", "smc:1", "smc:2", "smc:3", "smc:4", "smc:5", "clipped-optimal",
@@ -67,7 +76,7 @@ CONTROLS = {
 def run(case: str, objectives: list[str], max_iter: int, max_wall_s: float) -> dict:
     bname, hz_spec, kw = CASES[case]
     b = load_building(bname)
-    st = build_structure(b, layout_for(None, b))
+    st = build_structure(b, _layout(bname, b))
     sc = hazard(hz_spec, **kw).scenario(b)
     ref = run_case(st, sc, control_case("uncontrolled"), resolve=control_case).peaks
     out = {"case": f"{bname}, {hz_spec} {kw}", "n_devices": st.n_nonlinear,
@@ -139,7 +148,13 @@ def main() -> None:
     cases = a.case or list(CASES)
     objectives = a.objective or ["J1+0.5*J2"]
     t0 = time.perf_counter()
-    res = {c: run(c, objectives, a.max_iter, a.max_wall_s) for c in cases}
+    res = {}
+    for c in cases:
+        try:
+            res[c] = run(c, objectives, a.max_iter, a.max_wall_s)
+        except (ValueError, RuntimeError) as exc:  # the other cases' results are kept
+            res[c] = {"error": str(exc).splitlines()[0]}
+            print(f"{c}: error: {res[c]['error']}", flush=True)
     if a.json:
         print(json.dumps({"cases": res, "max_iter": a.max_iter, "max_wall_s": a.max_wall_s,
                           "wall_s": time.perf_counter() - t0}))

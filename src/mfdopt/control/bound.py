@@ -224,6 +224,8 @@ class _Objective:
         self._t0 = self._told = time.perf_counter()
 
     def at(self, x: np.ndarray) -> dict:
+        # IPOPT relaxes the bounds by about 1e-8: commands are never below 0 or above full
+        x = np.clip(x, 0.0, 1.0)
         if self.last is not None and np.array_equal(self.last[0], x):
             return self.last[1]
         U = x.reshape(self.ol.n_periods, self.ol.n_devices).T * self.scale
