@@ -586,6 +586,18 @@ class SMCController(SymbolicController):
         return ca.Function("law_smc_p", [y, zh, p], [u, z_next, f_des, S],
                            ["y", "z_hat", "p"], ["u", "z_hat_next", "f_des", "S"])
 
+    def _check_run(self, n_devices: int, n_measurements: int, dt_control: float) -> None:
+        """One-line error when the run is not the one the law was designed for."""
+        d = self.design
+        k = d.Lambda.shape[0]
+        if n_devices != k or n_measurements != d.Cy.shape[0]:
+            raise InputError(
+                f"{self.name}: designed for {k} devices and {d.Cy.shape[0]} channels, run "
+                f"with {n_devices} and {n_measurements}; design it from the context of this "
+                "run")
+        if d.Lc is not None:
+            check_period(self.name, d.dt_control, dt_control)
+
     def build_law(self, n_devices: int, n_measurements: int, dt_control: float):
         """``law(y, c) -> (u, c_next, force, sliding)`` with ``c = [z_hat; p]`` (module docstring).
 
@@ -594,13 +606,7 @@ class SMCController(SymbolicController):
         """
         d = self.design
         k, N = d.Lambda.shape
-        if n_devices != k or n_measurements != d.Cy.shape[0]:
-            raise InputError(
-                f"{self.name}: designed for {k} devices and {d.Cy.shape[0]} channels, run "
-                f"with {n_devices} and {n_measurements}; design it from the context of this "
-                "run")
-        if d.Lc is not None:
-            check_period(self.name, d.dt_control, dt_control)
+        self._check_run(n_devices, n_measurements, dt_control)
         law_p = self.parametric_law(n_measurements)
         nz = N if d.Lc is not None else 0
         g = d.gains
@@ -631,13 +637,7 @@ class SMCGainController(SMCController):
         """``law(y, c, g)`` (class docstring) and ``c0`` (the estimate's start, zeros)."""
         d = self.design
         k, N = d.Lambda.shape
-        if n_devices != k or n_measurements != d.Cy.shape[0]:
-            raise InputError(
-                f"{self.name}: designed for {k} devices and {d.Cy.shape[0]} channels, run "
-                f"with {n_devices} and {n_measurements}; design it from the context of this "
-                "run")
-        if d.Lc is not None:
-            check_period(self.name, d.dt_control, dt_control)
+        self._check_run(n_devices, n_measurements, dt_control)
         law_p = self.parametric_law(n_measurements)
         nz = N if d.Lc is not None else 0
         y = ca.SX.sym("y", n_measurements)
