@@ -386,6 +386,24 @@ def _mat(a):
     return ca.DM(ca.sparsify(ca.DM(np.asarray(a, dtype=float))))
 
 
+def substep_layout(st: Structure, h: float, measures: bool):
+    """What both sub-step builders start from (this module's and :mod:`graph_dense`'s).
+
+    Returns ``(Phi, G0, G1, steps, ns, nd, na, np_max, layout)``: the exact
+    discretisation, the device steps per group, each group's state size per
+    device, the device states, the measure accumulators, the largest
+    parameter vector and the :class:`ParamLayout`.
+    """
+    Phi, G0, G1 = discretize(st.A, st.B, h)
+    steps = device_functions(st)
+    ns = [s[2].nz + s[2].nlatch for s in steps]
+    nd = sum(ns[gi] * g.index.size for gi, g in enumerate(st.groups))
+    na = n_accumulators(st.n, st.m) if measures else 0
+    np_max = max([s[2].np for s in steps], default=0)
+    lay = ParamLayout(st.n, st.m, st.n_nonlinear, np_max, 0, is_viscous(st))
+    return Phi, G0, G1, steps, ns, nd, na, np_max, lay
+
+
 def substep_function(st: Structure, h: float, rate_limit: float, measures: bool = True):
     """One sub-step of building and devices, ``sub(X, e, w, cmd, Ps) -> (X_next, rec)`` (SX, CSE).
 
@@ -420,14 +438,7 @@ def substep_function(st: Structure, h: float, rate_limit: float, measures: bool 
     """
     n, mm, m = st.n, st.n_nonlinear, st.m
     N = 2 * n
-    A, B = st.A, st.B
-    Phi, G0, G1 = discretize(A, B, h)
-    steps = device_functions(st)
-    ns = [s[2].nz + s[2].nlatch for s in steps]
-    nd = sum(ns[gi] * g.index.size for gi, g in enumerate(st.groups))
-    na = n_accumulators(n, m) if measures else 0
-    np_max = max([s[2].np for s in steps], default=0)
-    lay = ParamLayout(n, m, mm, np_max, 0, is_viscous(st))
+    Phi, G0, G1, steps, ns, nd, na, np_max, lay = substep_layout(st, h, measures)
     off = lay.offsets
     Ps = ca.SX.sym("Ps", lay.n_sub_params)
 

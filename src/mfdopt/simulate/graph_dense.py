@@ -38,7 +38,7 @@ import numpy as np
 
 from mfdopt.simulate.friction_step import select_clip
 from mfdopt.simulate.inputs import capacity_mask
-from mfdopt.simulate.measures import accumulate, n_accumulators
+from mfdopt.simulate.measures import accumulate
 from mfdopt.simulate.sensors import Sensors, measurement_matrices
 from mfdopt.simulate.structure import Structure
 
@@ -137,17 +137,11 @@ def substep_dense(st: Structure, h: float, rate_limit: float, measures: bool = T
         Function with the same inputs and outputs.
     """
     # graph imports this module lazily (its dispatch points): no import cycle
-    from mfdopt.simulate.graph import ParamLayout, device_functions, discretize, is_viscous
+    from mfdopt.simulate.graph import substep_layout
 
     n, mm, m = st.n, st.n_nonlinear, st.m
     N = 2 * n
-    Phi, G0, G1 = discretize(st.A, st.B, h)
-    steps = device_functions(st)
-    ns = [s[2].nz + s[2].nlatch for s in steps]
-    nd = sum(ns[gi] * g.index.size for gi, g in enumerate(st.groups))
-    na = n_accumulators(n, m) if measures else 0
-    np_max = max([s[2].np for s in steps], default=0)
-    lay = ParamLayout(n, m, mm, np_max, 0, is_viscous(st))
+    Phi, G0, G1, steps, ns, nd, na, np_max, lay = substep_layout(st, h, measures)
     off = lay.offsets
     Ps = ca.MX.sym("Ps", lay.n_sub_params)
 
