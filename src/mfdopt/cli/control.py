@@ -162,6 +162,27 @@ def cmd_control_pareto(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_options(p: argparse.ArgumentParser, hazard_help: str, hazard_kw: dict) -> None:
+    """Building, layout, hazard and run length of ``control bound``, ``tune`` and ``pareto``."""
+    p.add_argument("--building", required=True, help="shipped building name or TOML file")
+    p.add_argument("--layout", default=None, metavar="FILE",
+                   help="damper layout TOML (default: the building's)")
+    p.add_argument("--hazard", required=True, help=hazard_help, **hazard_kw)
+    p.add_argument("--duration", type=float, default=None, help="length of each run [s]")
+    p.add_argument("--scale", choices=("design",), default=None,
+                   help="scale records to the site's ASCE 7 design spectrum")
+    p.add_argument("--seed", type=int, default=0, help="seed of the wind phases")
+
+
+def _output_options(p: argparse.ArgumentParser, json_help: str) -> None:
+    """``--json``, ``--quiet`` and the hazard settings of the same commands."""
+    from mfdopt.cli.simulate import add_hazard_options
+
+    p.add_argument("--json", action="store_true", help=json_help)
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    add_hazard_options(p)
+
+
 def add_parsers(subparsers) -> None:
     """Register ``control export``.
 
@@ -201,38 +222,20 @@ def add_parsers(subparsers) -> None:
     bd = csub.add_parser(
         "bound", help="the best command history knowing the hazard (IPOPT on engine gradients)"
     )
-    bd.add_argument("--building", required=True, help="shipped building name or TOML file")
-    bd.add_argument("--layout", default=None, metavar="FILE",
-                    help="damper layout TOML (default: the building's)")
-    bd.add_argument("--hazard", required=True, help="wind, blast or eq:NAME_OR_PATH")
+    _run_options(bd, "wind, blast or eq:NAME_OR_PATH", {})
     bd.add_argument("--objective", default="J1", metavar="EXPR",
                     help='J1, J2 or a weighted sum such as "J1+0.5*J2" (default J1)')
-    bd.add_argument("--duration", type=float, default=None, help="length of the run [s]")
-    bd.add_argument("--scale", choices=("design",), default=None,
-                    help="scale the record to the site's ASCE 7 design spectrum")
-    bd.add_argument("--seed", type=int, default=0, help="seed of the wind phases")
     bd.add_argument("--max-iter", type=int, default=300, metavar="N",
                     help="IPOPT iterations (default 300)")
     bd.add_argument("--out", default=None, metavar="FILE.csv", help="the command history")
-    bd.add_argument("--json", action="store_true", help="print a JSON summary line")
-    bd.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    from mfdopt.cli.simulate import add_hazard_options
-
-    add_hazard_options(bd)
+    _output_options(bd, "print a JSON summary line")
     bd.set_defaults(func=cmd_control_bound)
 
     tn = csub.add_parser("tune", help="tune a controller's design parameters on hazards")
     tn.add_argument("--control", required=True, choices=("smc", "clipped-optimal"))
-    tn.add_argument("--building", required=True, help="shipped building name or TOML file")
-    tn.add_argument("--layout", default=None, metavar="FILE", help="damper layout TOML")
-    tn.add_argument("--hazard", required=True, action="append",
-                    help="training hazard (repeat for several)")
+    _run_options(tn, "training hazard (repeat for several)", {"action": "append"})
     tn.add_argument("--objective", default="J1+0.5*J2", metavar="EXPR",
                     help='J1, J2 or a weighted sum such as "J1+0.5*J2" (default)')
-    tn.add_argument("--duration", type=float, default=None, help="length of each run [s]")
-    tn.add_argument("--scale", choices=("design",), default=None,
-                    help="scale records to the site's ASCE 7 design spectrum")
-    tn.add_argument("--seed", type=int, default=0, help="seed of the wind phases")
     tn.add_argument("--method", choices=("auto", "gradient", "nelder-mead"), default="auto",
                     help="auto: exact closed-loop gradients for smc (its gains), Nelder-Mead "
                          "for clipped-optimal (its weights)")
@@ -242,19 +245,11 @@ def add_parsers(subparsers) -> None:
                     help="Nelder-Mead evaluations (each a run per hazard; default 40)")
     tn.add_argument("--name", default=None, help="name of the tuned settings (default: file)")
     tn.add_argument("--out", required=True, metavar="FILE.toml", help="the settings file")
-    tn.add_argument("--json", action="store_true", help="print a JSON summary line")
-    tn.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    add_hazard_options(tn)
+    _output_options(tn, "print a JSON summary line")
     tn.set_defaults(func=cmd_control_tune)
 
     pf = csub.add_parser("pareto", help="J1 against J2: passive levels, controllers, bounds")
-    pf.add_argument("--building", required=True, help="shipped building name or TOML file")
-    pf.add_argument("--layout", default=None, metavar="FILE", help="damper layout TOML")
-    pf.add_argument("--hazard", required=True, help="wind, blast or eq:NAME_OR_PATH")
-    pf.add_argument("--duration", type=float, default=None, help="length of the run [s]")
-    pf.add_argument("--scale", choices=("design",), default=None,
-                    help="scale the record to the site's ASCE 7 design spectrum")
-    pf.add_argument("--seed", type=int, default=0, help="seed of the wind phases")
+    _run_options(pf, "wind, blast or eq:NAME_OR_PATH", {})
     pf.add_argument("--levels", type=int, default=11, help="constant actuation levels (11)")
     pf.add_argument("--controls", default=None, metavar="LIST",
                     help="comma-separated controls (default smc:1..5 and clipped-optimal)")
@@ -263,7 +258,5 @@ def add_parsers(subparsers) -> None:
     pf.add_argument("--bound-iter", type=int, default=150, metavar="N",
                     help="IPOPT iterations of each bound (default 150)")
     pf.add_argument("--out", required=True, metavar="FILE.png", help="the figure")
-    pf.add_argument("--json", action="store_true", help="print the points as one JSON line")
-    pf.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    add_hazard_options(pf)
+    _output_options(pf, "print the points as one JSON line")
     pf.set_defaults(func=cmd_control_pareto)
