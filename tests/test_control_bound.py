@@ -130,3 +130,19 @@ def test_cli_bound_json_and_bad_objective(tmp_path):
     assert {"status", "objective", "J1", "J2"} <= set(last)
     assert last["objective"] == pytest.approx(last["J1"])
     assert read_schedule(out)[1].shape == (7, last["n_periods"])
+
+
+def test_a_schedule_file_is_hashed_into_campaign_run_ids(tmp_path):
+    from mfdopt.campaign.spec import load_spec
+
+    spec = tmp_path / "spec.toml"
+    spec.write_text('[campaign]\nname = "t"\n[[grid]]\nbuildings = ["short"]\n'
+                    'hazards = ["eq:elcentro1940_ns"]\nduration_s = 1.0\n'
+                    'controls = ["schedule:s.csv"]\n')
+
+    def run_id(level: float) -> str:
+        write_schedule(tmp_path / "s.csv", np.arange(100) * 0.01, np.full((7, 100), level))
+        s = load_spec(spec)
+        return next(r.run_id for r in s.runs.values() if r.control == "schedule:s.csv")
+
+    assert run_id(1e6) != run_id(2e6)

@@ -249,7 +249,8 @@ def _schedule(arg: str | None) -> ControlCase:
 
         return structure, schedule_controller(arg, structure, setup.dt_control)
 
-    return ControlCase(f"schedule:{arg}", True, (), make, semiactive=False)
+    # the file is the case's settings: a campaign hashes its content into the run ids
+    return ControlCase(f"schedule:{arg}", True, (), make, settings=arg, semiactive=False)
 
 
 register_control("passive", _passive_level)
